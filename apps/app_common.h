@@ -1,0 +1,18 @@
+// What every gsscale app shares: the --device flag and turning exceptions into one clear error line and
+// a non-zero exit.
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <string>
+
+namespace gss::app {
+
+// Adds --device (index or substring of "platform: device"; GSS_DEVICE is the fallback).
+void add_device_option(CLI::App& app, std::string& device);
+
+// Parses the command line and runs `body`; gss::Error and std::exception become "<app>: error: ..." on
+// stderr and exit code 1 (2 for bad flags).
+int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body);
+
+}  // namespace gss::app

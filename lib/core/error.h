@@ -1,0 +1,20 @@
+// Errors thrown by gsscale. Every exception the library throws derives from gss::Error, so callers can
+// catch one type; the message names the file, shape or value that is wrong.
+#pragma once
+#include <stdexcept>
+#include <string>
+
+namespace gss {
+
+class Error : public std::runtime_error {
+ public:
+  explicit Error(const std::string& what) : std::runtime_error(what) {}
+};
+
+// Malformed user input (a file, a flag, a value): the message names the source and the problem.
+class InputError : public Error {
+ public:
+  explicit InputError(const std::string& what) : Error(what) {}
+};
+
+}  // namespace gss

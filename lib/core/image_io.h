@@ -1,0 +1,21 @@
+// Image files via OpenImageIO: float pixels in, 8-bit (or whatever the extension implies) out.
+#pragma once
+#include <string>
+#include <vector>
+
+namespace gss {
+
+struct Image {
+  int width = 0, height = 0, channels = 0;
+  std::vector<float> pixels;  // [H, W, C] linear 0..1, as stored in the file (no colour conversion)
+};
+
+// Reads any format OIIO knows, converted to float. Throws gss::InputError naming the file.
+Image read_image(const std::string& path);
+
+// Writes by extension (PNG is 8-bit). Values are clamped to [0, 1] and rounded for integer formats.
+// Writes "<dir>/.<name>.tmp.<ext>" first and renames it into place, so readers never see half a file.
+// Throws gss::Error naming the path on failure.
+void write_image(const std::string& path, const Image& image);
+
+}  // namespace gss

@@ -1,0 +1,34 @@
+// Scene bounds and camera placement for renders without a dataset (demos, benchmarks, golden images).
+//
+// Convention: world "up" is -Y, matching the camera's +Y-down axis, so an identity viewmat is a level
+// camera looking along +Z. Orbits circle the Y axis through the bounds' centre; positive elevation
+// raises the cameras toward -Y, looking down at the centre.
+#pragma once
+#include <vector>
+
+#include "core/camera.h"
+#include "core/gaussians.h"
+
+namespace gss {
+
+struct Bounds {
+  float lo[3], hi[3];
+};
+
+// Per-axis 1st..99th percentile of the means, so a few stray Gaussians do not blow up the box.
+// Throws gss::Error on an empty set.
+Bounds scene_bounds(const GaussianSet& gaussians);
+
+// A pinhole camera at eye looking at target (COLMAP axes: +X right, +Y down, +Z forward); `up` is the
+// world direction that appears toward the top of the image. fx = fy from fov_y, principal point at the
+// image centre. Throws gss::Error if eye == target.
+Camera look_at(const float eye[3], const float target[3], const float up[3], int width, int height,
+               float fov_y_deg);
+
+// `count` cameras evenly spaced in azimuth around the bounds' centre, all at the same distance, chosen
+// so the bounds' enclosing sphere fits inside both the horizontal and vertical field of view. Camera 0
+// sits on the -Z side of the centre.
+std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, int height, float fov_y_deg = 60,
+                                  float elevation_deg = 20);
+
+}  // namespace gss

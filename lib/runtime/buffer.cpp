@@ -1,0 +1,93 @@
+#include "runtime/buffer.h"
+
+#include <utility>
+
+#include "runtime/cl_check.h"
+#include "runtime/context.h"
+
+namespace gss {
+
+Buffer::Buffer(Context& ctx, std::string owner, size_t bytes, Residency residency)
+    : ctx_(&ctx), bytes_(bytes), residency_(residency), owner_(std::move(owner)) {
+  if (bytes_ == 0) return;
+  if (bytes_ > ctx.device().max_alloc_bytes)
+    throw OutOfDeviceMemory("\"" + owner_ + "\" requests " + format_bytes(bytes_) +
+                            " in one buffer, more than the device's largest allocation (" +
+                            format_bytes(ctx.device().max_alloc_bytes) + ")");
+  ctx.ledger().allocate(residency_, owner_, bytes_);
+  const cl_mem_flags flags = CL_MEM_READ_WRITE | (residency_ == Residency::mapped_host ? CL_MEM_ALLOC_HOST_PTR : 0);
+  cl_int err = CL_SUCCESS;
+  mem_ = ClMem(clCreateBuffer(ctx.cl(), flags, bytes_, nullptr, &err));
+  if (err != CL_SUCCESS) {
+    ctx.ledger().release(residency_, owner_, bytes_);
+    if (err == CL_MEM_OBJECT_ALLOCATION_FAILURE || err == CL_OUT_OF_RESOURCES || err == CL_OUT_OF_HOST_MEMORY)
+      throw OutOfDeviceMemory("the OpenCL driver could not allocate " + format_bytes(bytes_) + " for \"" + owner_ +
+                              "\" (" + cl_error_name(err) + ") with " +
+                              format_bytes(ctx.ledger().current(Residency::device)) + " of device memory in use");
+    throw_cl_error(err, "clCreateBuffer", __FILE__, __LINE__);
+  }
+}
+
+Buffer::Buffer(Buffer&& o) noexcept
+    : ctx_(std::exchange(o.ctx_, nullptr)),
+      mem_(std::move(o.mem_)),
+      bytes_(std::exchange(o.bytes_, 0)),
+      residency_(o.residency_),
+      owner_(std::move(o.owner_)) {}
+
+Buffer& Buffer::operator=(Buffer&& o) noexcept {
+  if (this != &o) {
+    release();
+    ctx_ = std::exchange(o.ctx_, nullptr);
+    mem_ = std::move(o.mem_);
+    bytes_ = std::exchange(o.bytes_, 0);
+    residency_ = o.residency_;
+    owner_ = std::move(o.owner_);
+  }
+  return *this;
+}
+
+Buffer::~Buffer() { release(); }
+
+void Buffer::release() {
+  if (ctx_ && mem_) ctx_->ledger().release(residency_, owner_, bytes_);
+  mem_ = ClMem();
+  bytes_ = 0;
+}
+
+void Buffer::write(const void* src, size_t bytes, size_t offset) {
+  if (bytes == 0) return;
+  if (offset + bytes > bytes_) throw Error("write of " + std::to_string(bytes) + " bytes past the end of " + owner_);
+  GSS_CL_CHECK(clEnqueueWriteBuffer(ctx_->compute_queue(), mem_.get(), CL_TRUE, offset, bytes, src, 0, nullptr,
+                                    nullptr));
+}
+
+void Buffer::read(void* dst, size_t bytes, size_t offset) const {
+  if (bytes == 0) return;
+  if (offset + bytes > bytes_) throw Error("read of " + std::to_string(bytes) + " bytes past the end of " + owner_);
+  GSS_CL_CHECK(
+      clEnqueueReadBuffer(ctx_->compute_queue(), mem_.get(), CL_TRUE, offset, bytes, dst, 0, nullptr, nullptr));
+}
+
+void Buffer::fill_zero() {
+  if (bytes_ == 0) return;
+  const cl_uchar zero = 0;
+  GSS_CL_CHECK(clEnqueueFillBuffer(ctx_->compute_queue(), mem_.get(), &zero, 1, 0, bytes_, 0, nullptr, nullptr));
+}
+
+void* Buffer::map(cl_map_flags flags) {
+  if (bytes_ == 0) return nullptr;
+  cl_int err = CL_SUCCESS;
+  void* p = clEnqueueMapBuffer(ctx_->compute_queue(), mem_.get(), CL_TRUE, flags, 0, bytes_, 0, nullptr, nullptr,
+                               &err);
+  GSS_CL_CHECK(err);
+  return p;
+}
+
+void Buffer::unmap(void* ptr) {
+  if (!ptr) return;
+  GSS_CL_CHECK(clEnqueueUnmapMemObject(ctx_->compute_queue(), mem_.get(), ptr, 0, nullptr, nullptr));
+  GSS_CL_CHECK(clFinish(ctx_->compute_queue()));
+}
+
+}  // namespace gss

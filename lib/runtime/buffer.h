@@ -1,0 +1,72 @@
+// A typed-agnostic OpenCL buffer whose bytes are recorded in the context's ledger under a named owner.
+// Residency::device buffers are plain device allocations; Residency::mapped_host buffers use
+// CL_MEM_ALLOC_HOST_PTR and are read/written by the host through map()/unmap().
+#pragma once
+#include <CL/cl.h>
+
+#include <string>
+#include <vector>
+
+#include "runtime/cl_handle.h"
+#include "runtime/ledger.h"
+
+namespace gss {
+
+class Context;
+
+class Buffer {
+ public:
+  Buffer() = default;
+  // A zero-byte buffer holds no cl_mem (kernels see a null pointer) but is still valid.
+  Buffer(Context& ctx, std::string owner, size_t bytes, Residency residency = Residency::device);
+  Buffer(Buffer&& o) noexcept;
+  Buffer& operator=(Buffer&& o) noexcept;
+  Buffer(const Buffer&) = delete;
+  Buffer& operator=(const Buffer&) = delete;
+  ~Buffer();
+
+  cl_mem mem() const { return mem_.get(); }
+  operator cl_mem() const { return mem_.get(); }
+  size_t bytes() const { return bytes_; }
+  Residency residency() const { return residency_; }
+  const std::string& owner() const { return owner_; }
+
+  // Blocking transfers on the compute queue (after everything enqueued before them).
+  void write(const void* src, size_t bytes, size_t offset = 0);
+  void read(void* dst, size_t bytes, size_t offset = 0) const;
+  void fill_zero();
+
+  template <typename T>
+  void upload(const std::vector<T>& v) {
+    write(v.data(), v.size() * sizeof(T));
+  }
+  template <typename T>
+  std::vector<T> download(size_t count) const {
+    std::vector<T> v(count);
+    read(v.data(), count * sizeof(T));
+    return v;
+  }
+
+  // Blocking map of the whole buffer for host access (mapped_host buffers are meant for this).
+  void* map(cl_map_flags flags = CL_MAP_READ | CL_MAP_WRITE);
+  void unmap(void* ptr);
+
+ private:
+  void release();
+
+  Context* ctx_ = nullptr;
+  ClMem mem_;
+  size_t bytes_ = 0;
+  Residency residency_ = Residency::device;
+  std::string owner_;
+};
+
+// Allocates and uploads in one go.
+template <typename T>
+Buffer make_buffer(Context& ctx, const std::string& owner, const std::vector<T>& v) {
+  Buffer b(ctx, owner, v.size() * sizeof(T));
+  if (!v.empty()) b.upload(v);
+  return b;
+}
+
+}  // namespace gss

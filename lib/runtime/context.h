@@ -1,0 +1,80 @@
+// The OpenCL context gsscale runs on: one device, a compute queue and a transfer queue (so copies can overlap
+// kernels; events order them), the memory ledger and the program cache. Not copyable; buffers and kernels
+// made from it must not outlive it. One thread enqueues at a time.
+#pragma once
+#include <CL/cl.h>
+
+#include <map>
+#include <memory>
+#include <string>
+#include <type_traits>
+
+#include "runtime/cl_check.h"
+#include "runtime/cl_handle.h"
+#include "runtime/device.h"
+#include "runtime/ledger.h"
+#include "runtime/program_cache.h"
+
+namespace gss {
+
+class Context {
+ public:
+  // device_spec: "" (default rule, then GSS_DEVICE), an index or a substring of "platform: device".
+  explicit Context(const std::string& device_spec = "");
+  Context(const Context&) = delete;
+  Context& operator=(const Context&) = delete;
+
+  const DeviceInfo& device() const { return device_; }
+  const std::string& choice_reason() const { return reason_; }
+  cl_context cl() const { return context_.get(); }
+  cl_command_queue compute_queue() const { return compute_.get(); }
+  cl_command_queue transfer_queue() const { return transfer_.get(); }
+  Ledger& ledger() { return ledger_; }
+  const Ledger& ledger() const { return ledger_; }
+  ProgramCache& programs() { return *programs_; }
+
+  // Kernel `name` from cl/<file> built with `options` (e.g. "-DTILE=16"); cached per (file, options, name).
+  cl_kernel kernel(const std::string& file, const std::string& name, const std::string& options = "");
+
+  // Wait for all enqueued work on both queues.
+  void finish() const;
+
+ private:
+  DeviceInfo device_;
+  std::string reason_;
+  ClContext context_;
+  ClQueue compute_, transfer_;
+  Ledger ledger_;
+  std::unique_ptr<ProgramCache> programs_;
+  std::map<std::string, ClKernel> kernels_;
+};
+
+// Local-memory kernel argument of the given size.
+struct LocalBytes {
+  size_t bytes;
+};
+
+namespace detail {
+inline void set_arg(cl_kernel k, cl_uint i, cl_mem m) { GSS_CL_CHECK(clSetKernelArg(k, i, sizeof(cl_mem), &m)); }
+inline void set_arg(cl_kernel k, cl_uint i, LocalBytes l) { GSS_CL_CHECK(clSetKernelArg(k, i, l.bytes, nullptr)); }
+template <typename T>
+std::enable_if_t<std::is_arithmetic_v<T> || std::is_trivially_copyable_v<T>> set_arg(cl_kernel k, cl_uint i,
+                                                                                     const T& v) {
+  GSS_CL_CHECK(clSetKernelArg(k, i, sizeof(T), &v));
+}
+}  // namespace detail
+
+template <typename... Args>
+void set_kernel_args(cl_kernel k, const Args&... args) {
+  cl_uint i = 0;
+  (detail::set_arg(k, i++, args), ...);
+}
+
+inline size_t round_up(size_t n, size_t multiple) { return (n + multiple - 1) / multiple * multiple; }
+
+// Enqueues a 1-3D launch; `name` names the stage in errors. With GSS_SYNC_LAUNCHES=1 every launch is
+// followed by clFinish, so an asynchronous failure is reported at the launch that caused it.
+void enqueue_kernel(cl_command_queue queue, cl_kernel kernel, const char* name, cl_uint dims,
+                    const size_t* global, const size_t* local);
+
+}  // namespace gss

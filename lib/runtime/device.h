@@ -1,0 +1,49 @@
+// OpenCL device discovery and choice. gsscale picks the first GPU if there is one, else the first CPU
+// device; GSS_DEVICE or an app's --device flag (an index into list_devices(), or a case-insensitive
+// substring of "platform: device") overrides that.
+#pragma once
+#include <CL/cl.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace gss {
+
+struct DeviceInfo {
+  cl_platform_id platform = nullptr;
+  cl_device_id id = nullptr;
+  int index = 0;                 // position in list_devices()
+  std::string platform_name;
+  std::string name;
+  std::string label;             // "platform: device"
+  cl_device_type type = 0;
+  std::string type_name;         // "GPU", "CPU", "accelerator", ...
+  std::string version;           // CL_DEVICE_VERSION
+  std::string driver_version;
+  std::string opencl_c_version;
+  uint64_t global_mem_bytes = 0;
+  uint64_t max_alloc_bytes = 0;
+  uint64_t local_mem_bytes = 0;
+  uint32_t compute_units = 0;
+  size_t max_work_group_size = 0;
+  uint32_t preferred_float_width = 1;
+  bool fp64 = false;
+  bool int64_atomics = false;
+  bool float_atomics = false;    // cl_ext_float_atomics
+  std::string extensions;
+};
+
+// Every device of every platform, in platform then device order. Empty when no OpenCL driver is installed.
+std::vector<DeviceInfo> list_devices();
+
+struct DeviceChoice {
+  DeviceInfo device;
+  std::string reason;  // why this one: "first GPU", "GSS_DEVICE=1", ...
+};
+
+// spec: "" for the default rule (then GSS_DEVICE is consulted), otherwise an index or substring.
+// Throws gss::Error when there is no device (with a hint to install pocl-opencl-icd) or when spec matches none.
+DeviceChoice choose_device(const std::string& spec = "");
+
+}  // namespace gss

@@ -1,0 +1,149 @@
+#include "runtime/program_cache.h"
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+#include "runtime/cl_check.h"
+#include "runtime/kernel_sources.h"
+
+namespace gss {
+namespace {
+
+// FNV-1a, 64 bit: a cache key, not a security boundary.
+uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+
+std::string hex64(uint64_t v) {
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
+std::string read_file(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) return {};
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string build_log(cl_program program, cl_device_id device) {
+  size_t n = 0;
+  if (clGetProgramBuildInfo(program, device, CL_PROGRAM_BUILD_LOG, 0, nullptr, &n) != CL_SUCCESS) return {};
+  std::string log(n, '\0');
+  clGetProgramBuildInfo(program, device, CL_PROGRAM_BUILD_LOG, n, log.data(), nullptr);
+  while (!log.empty() && (log.back() == '\0' || log.back() == '\n')) log.pop_back();
+  return log;
+}
+
+}  // namespace
+
+ProgramCache::ProgramCache(cl_context context, const DeviceInfo& device) : context_(context), device_(device) {}
+
+std::filesystem::path ProgramCache::cache_dir() {
+  if (const char* d = std::getenv("GSS_CACHE_DIR"); d && *d) return d;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::filesystem::path(x) / "gsscale";
+  if (const char* h = std::getenv("HOME"); h && *h) return std::filesystem::path(h) / ".cache" / "gsscale";
+  return {};
+}
+
+std::string ProgramCache::source_text(const std::string& file) const {
+  // GSS_KERNEL_DIR points at cl/ to edit kernels without rebuilding the library.
+  if (const char* dir = std::getenv("GSS_KERNEL_DIR"); dir && *dir) {
+    const std::string text = read_file(std::filesystem::path(dir) / file);
+    if (text.empty()) throw Error("GSS_KERNEL_DIR=" + std::string(dir) + ": cannot read " + file);
+    return text;
+  }
+  for (const KernelSource& s : embedded_kernel_sources())
+    if (s.name == file) return std::string(s.text);
+  throw Error("no embedded OpenCL source named " + file);
+}
+
+cl_program ProgramCache::get(const std::string& file, const std::string& options) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::string key = file + "\n" + options;
+  if (auto it = programs_.find(key); it != programs_.end()) return it->second.get();
+
+  const std::string source = "#line 1 \"common.cl\"\n" + source_text("common.cl") + "\n#line 1 \"" + file +
+                             "\"\n" + source_text(file);
+  const std::string full_options = options + " -cl-std=CL1.2";
+  const uint64_t h = fnv1a(source, fnv1a(full_options, fnv1a(device_.label + "\n" + device_.driver_version)));
+  const std::filesystem::path dir = cache_dir();
+  const std::filesystem::path path =
+      dir.empty() ? std::filesystem::path() : dir / (file.substr(0, file.find('.')) + "-" + hex64(h) + ".bin");
+
+  ClProgram program;
+  if (!path.empty() && !std::getenv("GSS_NO_KERNEL_CACHE")) program = load_binary(path, full_options);
+  if (program) {
+    ++binary_loads_;
+  } else {
+    program = build_from_source(source, full_options, file);
+    ++source_builds_;
+    if (!path.empty()) store_binary(program.get(), path);
+  }
+  cl_program raw = program.get();
+  programs_.emplace(key, std::move(program));
+  return raw;
+}
+
+ClProgram ProgramCache::build_from_source(const std::string& source, const std::string& options,
+                                          const std::string& file) {
+  const char* text = source.c_str();
+  const size_t length = source.size();
+  cl_int err = CL_SUCCESS;
+  ClProgram program(clCreateProgramWithSource(context_, 1, &text, &length, &err));
+  GSS_CL_CHECK(err);
+  cl_device_id dev = device_.id;
+  const cl_int status = clBuildProgram(program.get(), 1, &dev, options.c_str(), nullptr, nullptr);
+  if (status != CL_SUCCESS)
+    throw ClError("building OpenCL program " + file + " for " + device_.label + " failed (" +
+                      cl_error_name(status) + "), options \"" + options + "\"; build log:\n" +
+                      build_log(program.get(), dev),
+                  status);
+  return program;
+}
+
+ClProgram ProgramCache::load_binary(const std::filesystem::path& path, const std::string& options) {
+  const std::string bytes = read_file(path);
+  if (bytes.empty()) return {};
+  const unsigned char* data = reinterpret_cast<const unsigned char*>(bytes.data());
+  const size_t length = bytes.size();
+  cl_int binary_status = CL_SUCCESS, err = CL_SUCCESS;
+  cl_device_id dev = device_.id;
+  ClProgram program(clCreateProgramWithBinary(context_, 1, &dev, &length, &data, &binary_status, &err));
+  // A truncated or foreign file fails here or at build: then it is rebuilt from source and overwritten.
+  if (err != CL_SUCCESS || binary_status != CL_SUCCESS || !program) return {};
+  if (clBuildProgram(program.get(), 1, &dev, options.c_str(), nullptr, nullptr) != CL_SUCCESS) return {};
+  return program;
+}
+
+void ProgramCache::store_binary(cl_program program, const std::filesystem::path& path) {
+  size_t size = 0;
+  if (clGetProgramInfo(program, CL_PROGRAM_BINARY_SIZES, sizeof size, &size, nullptr) != CL_SUCCESS || size == 0)
+    return;
+  std::vector<unsigned char> binary(size);
+  unsigned char* ptr = binary.data();
+  if (clGetProgramInfo(program, CL_PROGRAM_BINARIES, sizeof ptr, &ptr, nullptr) != CL_SUCCESS) return;
+  // The disk cache is an optimisation: failing to write it is not an error.
+  std::error_code ec;
+  std::filesystem::create_directories(path.parent_path(), ec);
+  if (ec) return;
+  const std::filesystem::path tmp = path.string() + ".tmp" + std::to_string(std::rand());
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out.write(reinterpret_cast<const char*>(binary.data()), static_cast<std::streamsize>(size))) {
+      out.close();
+      std::filesystem::remove(tmp, ec);
+      return;
+    }
+  }
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) std::filesystem::remove(tmp, ec);
+}
+
+}  // namespace gss

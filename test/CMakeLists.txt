@@ -1,0 +1,39 @@
+# Catch2 tests, one binary per area, discovered by ctest. Tags become labels via the test name prefix.
+include(${Catch2_DIR}/Catch.cmake)
+
+add_library(gss_catch_main OBJECT catch_main.cpp)
+target_link_libraries(gss_catch_main PUBLIC Catch2::Catch2)
+
+add_library(gss_test_support STATIC support/test_data.cpp)
+target_include_directories(gss_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(gss_test_support PUBLIC GSS_SHARED_DATA="${GSS_SHARED_DATA}")
+target_link_libraries(gss_test_support PUBLIC gss_core Catch2::Catch2)
+
+add_subdirectory(reference)
+
+# gss_add_tests(NAME LABEL LIBRARY sources...): a test binary whose cases become ctest tests labelled LABEL.
+function(gss_add_tests name label lib)
+  add_executable(${name} ${ARGN} $<TARGET_OBJECTS:gss_catch_main>)
+  target_link_libraries(${name} PRIVATE ${lib} gss_test_support gss_reference Catch2::Catch2 gss_warnings)
+  catch_discover_tests(${name} TEST_PREFIX "${label}:" PROPERTIES LABELS ${label}
+                       WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+endfunction()
+
+gss_add_tests(test_reference reference gss_core
+  reference/test_project_ref.cpp
+  reference/test_sh_ref.cpp
+  reference/test_raster_ref.cpp
+  reference/test_golden_ref.cpp)
+gss_add_tests(test_core unit gss_core
+  core/test_npy.cpp
+  core/test_ply.cpp)
+gss_add_tests(test_runtime runtime gsscale
+  runtime/test_runtime.cpp)
+gss_add_tests(test_kernels kernel gsscale
+  ops/test_project.cpp
+  ops/test_sh.cpp
+  ops/test_sort.cpp
+  ops/test_raster.cpp
+  ops/test_hard_cases.cpp)
+gss_add_tests(test_golden golden gsscale
+  golden/test_golden.cpp)

@@ -1,0 +1,23 @@
+#include "support/test_data.h"
+
+#include <cstdlib>
+#include <filesystem>
+
+namespace gss::test {
+
+std::string shared_data_dir() {
+  const char* env = std::getenv("GSS_SHARED_DATA");
+  std::filesystem::path dir = env && *env ? env : GSS_SHARED_DATA;
+  std::error_code ec;
+  return std::filesystem::is_directory(dir, ec) ? dir.string() : std::string();
+}
+
+std::string shared_data_or_skip(const std::string& relative) {
+  const std::string dir = shared_data_dir();
+  if (dir.empty()) return {};
+  std::filesystem::path p = std::filesystem::path(dir) / relative;
+  std::error_code ec;
+  return std::filesystem::exists(p, ec) ? p.string() : std::string();
+}
+
+}  // namespace gss::test
