@@ -26,7 +26,9 @@ gss_add_tests(test_reference reference gss_core
   reference/test_golden_ref.cpp)
 gss_add_tests(test_core unit gss_core
   core/test_npy.cpp
-  core/test_ply.cpp)
+  core/test_ply.cpp
+  core/test_image_io.cpp
+  core/test_orbit.cpp)
 gss_add_tests(test_runtime runtime gsscale
   runtime/test_runtime.cpp)
 gss_add_tests(test_kernels kernel gsscale

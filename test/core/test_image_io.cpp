@@ -1,0 +1,89 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <unistd.h>
+
+#include "core/error.h"
+#include "core/image_io.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path scratch_dir(const std::string& name) {
+  fs::path dir = fs::temp_directory_path() / ("gss_test_image_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+}  // namespace
+
+TEST_CASE("image_io: PNG round trip quantizes to 8 bits with clamping", "[unit]") {
+  const fs::path dir = scratch_dir("png");
+  gss::Image img;
+  img.width = 5;
+  img.height = 3;
+  img.channels = 3;
+  img.pixels.resize(5 * 3 * 3);
+  for (size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = static_cast<float>(i) / 44.0f;
+  img.pixels[0] = -0.5f;               // clamps to 0
+  img.pixels[1] = 2.0f;                // clamps to 1
+  img.pixels[2] = 0.5f / 255.0f + 1e-4f;  // rounds up to 1/255
+  const fs::path path = dir / "out.png";
+  gss::write_image(path.string(), img);
+  for (const auto& e : fs::directory_iterator(dir)) CHECK(e.path().filename() == "out.png");
+
+  const gss::Image back = gss::read_image(path.string());
+  REQUIRE(back.width == 5);
+  REQUIRE(back.height == 3);
+  REQUIRE(back.channels == 3);
+  REQUIRE(back.pixels.size() == img.pixels.size());
+  CHECK(back.pixels[0] == 0.0f);
+  CHECK(back.pixels[1] == 1.0f);
+  CHECK(back.pixels[2] == Approx(1.0f / 255.0f));
+  for (size_t i = 3; i < img.pixels.size(); ++i) {
+    const float expected = std::round(std::min(img.pixels[i], 1.0f) * 255.0f) / 255.0f;
+    CHECK(back.pixels[i] == Approx(expected).margin(1e-6));
+  }
+  // Single-channel and RGBA are fine too.
+  img.channels = 1;
+  img.pixels.assign(15, 0.25f);
+  gss::write_image((dir / "grey.png").string(), img);
+  CHECK(gss::read_image((dir / "grey.png").string()).channels == 1);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("image_io: errors name the file", "[unit]") {
+  const fs::path dir = scratch_dir("errors");
+  const fs::path missing = dir / "missing_image.png";
+  try {
+    gss::read_image(missing.string());
+    FAIL("read a missing file");
+  } catch (const gss::InputError& e) {
+    CHECK(std::string(e.what()).find("missing_image.png") != std::string::npos);
+  }
+  const fs::path garbage = dir / "garbage_image.png";
+  std::ofstream(garbage, std::ios::binary) << "definitely not a png";
+  CHECK_THROWS_AS(gss::read_image(garbage.string()), gss::InputError);
+
+  gss::Image img;
+  img.width = 2;
+  img.height = 2;
+  img.channels = 3;
+  img.pixels.assign(12, 0.5f);
+  const fs::path bad = dir / "no_such_folder" / "x.png";
+  try {
+    gss::write_image(bad.string(), img);
+    FAIL("wrote into a missing folder");
+  } catch (const gss::Error& e) {
+    CHECK(std::string(e.what()).find("x.png") != std::string::npos);
+  }
+  img.pixels.resize(5);  // does not match the dimensions
+  CHECK_THROWS_AS(gss::write_image((dir / "y.png").string(), img), gss::Error);
+  fs::remove_all(dir);
+}
