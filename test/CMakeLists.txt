@@ -4,10 +4,10 @@ include(${Catch2_DIR}/Catch.cmake)
 add_library(gss_catch_main OBJECT catch_main.cpp)
 target_link_libraries(gss_catch_main PUBLIC Catch2::Catch2)
 
-add_library(gss_test_support STATIC support/test_data.cpp)
+add_library(gss_test_support STATIC support/test_data.cpp support/scenes.cpp)
 target_include_directories(gss_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(gss_test_support PUBLIC GSS_SHARED_DATA="${GSS_SHARED_DATA}")
-target_link_libraries(gss_test_support PUBLIC gss_core Catch2::Catch2)
+target_link_libraries(gss_test_support PUBLIC gss_core gss_reference Catch2::Catch2)
 
 add_subdirectory(reference)
 

@@ -72,7 +72,8 @@ void set_kernel_args(cl_kernel k, const Args&... args) {
 
 inline size_t round_up(size_t n, size_t multiple) { return (n + multiple - 1) / multiple * multiple; }
 
-// Enqueues a 1-3D launch; `name` names the stage in errors. With GSS_SYNC_LAUNCHES=1 every launch is
+// Enqueues a 1-3D launch; `name` names the stage in errors. local = nullptr lets the driver choose the
+// work-group size for the device. With GSS_SYNC_LAUNCHES=1 every launch is
 // followed by clFinish, so an asynchronous failure is reported at the launch that caused it.
 void enqueue_kernel(cl_command_queue queue, cl_kernel kernel, const char* name, cl_uint dims,
                     const size_t* global, const size_t* local);

@@ -1,0 +1,29 @@
+// Tile binning: each projected Gaussian is assigned to the 16x16 tiles its radius box touches (gsplat's
+// _isect_tiles rule), one intersection per (tile, Gaussian), with key (tile id << 32 | float depth bits),
+// sorted, then each tile's range of sorted intersections is found.
+#pragma once
+#include <cstdint>
+
+#include "runtime/buffer.h"
+#include "runtime/context.h"
+
+namespace gss {
+
+constexpr int kTileSize = 16;
+
+struct TileBins {
+  int tiles_x = 0, tiles_y = 0;
+  uint32_t n_isects = 0;  // M
+  // Intersections are first emitted Gaussian by Gaussian: slot j in [offsets[g], offsets[g+1]) belongs to g.
+  Buffer offsets;        // [N + 1] uint, exclusive scan of the tile counts
+  Buffer slot_gauss;     // [M] uint, Gaussian of each emission slot
+  Buffer sorted_keys;    // [M] ulong, ascending
+  Buffer sorted_slots;   // [M] uint, emission slot of each sorted intersection
+  Buffer tile_ranges;    // [tiles_y * tiles_x, 2] uint, [start, end) into the sorted arrays
+};
+
+// radii == (0, 0) means culled (no intersections). Reads back one number (M) to size the buffers.
+TileBins bin_gaussians(Context& ctx, const Buffer& means2d /* [N, 2] float */, const Buffer& radii /* [N, 2] int */,
+                       const Buffer& depths /* [N] float */, uint32_t n, int width, int height);
+
+}  // namespace gss
