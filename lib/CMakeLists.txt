@@ -34,9 +34,11 @@ add_library(gsscale
   render/sort.cpp
   render/raster.cpp
   render/renderer.cpp
+  render/golden.cpp
+  render/render_image.cpp
   ${GSS_EMBEDDED_CL}
 )
 add_library(gsscale::gsscale ALIAS gsscale)
 target_include_directories(gsscale PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(gsscale PUBLIC gss_core gss_opencl OpenMP::OpenMP_CXX Threads::Threads
-                              PRIVATE OpenImageIO::OpenImageIO gss_warnings)
+                              PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)

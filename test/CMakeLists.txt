@@ -39,3 +39,4 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_hard_cases.cpp)
 gss_add_tests(test_golden golden gsscale
   golden/test_golden.cpp)
+target_link_libraries(test_golden PRIVATE nlohmann_json::nlohmann_json)

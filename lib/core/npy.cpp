@@ -301,5 +301,12 @@ void write_npy(const std::string& path, const std::vector<size_t>& shape, const 
 void write_npy(const std::string& path, const std::vector<size_t>& shape, const int32_t* data) {
   write_any(path, shape, "<i4", data, sizeof(int32_t));
 }
+void write_npy(const std::string& path, const std::vector<size_t>& shape, const int64_t* data) {
+  write_any(path, shape, "<i8", data, sizeof(int64_t));
+}
+void write_npy(const std::string& path, const NpyArray& array) {
+  const size_t n = array.count();
+  write_any(path, array.shape, array.dtype.c_str(), array.bytes.data(), n ? array.bytes.size() / n : 0);
+}
 
 }  // namespace gss

@@ -27,5 +27,7 @@ NpyArray read_npy(const std::string& path);
 void write_npy(const std::string& path, const std::vector<size_t>& shape, const float* data);
 void write_npy(const std::string& path, const std::vector<size_t>& shape, const double* data);
 void write_npy(const std::string& path, const std::vector<size_t>& shape, const int32_t* data);
+void write_npy(const std::string& path, const std::vector<size_t>& shape, const int64_t* data);
+void write_npy(const std::string& path, const NpyArray& array);
 
 }  // namespace gss

@@ -77,7 +77,7 @@ Camera look_at(const float eye[3], const float target[3], const float up[3], int
 }
 
 std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, int height, float fov_y_deg,
-                                  float elevation_deg) {
+                                  float elevation_deg, const std::array<float, 3>& up) {
   if (count < 0 || width <= 0 || height <= 0 || !(fov_y_deg > 0 && fov_y_deg < 180)) {
     throw Error("orbit_cameras: bad arguments (count " + std::to_string(count) + ", " + std::to_string(width) +
                 "x" + std::to_string(height) + ", fov " + std::to_string(fov_y_deg) + ")");
@@ -94,18 +94,30 @@ std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, in
   const double half_min = std::min(half_fx, half_fy);
   const double dist = 1.05 * radius / std::sin(half_min);  // 5% margin
 
+  const Vec3 axis{up[0], up[1], up[2]};
+  if (!(norm(axis) > 0)) throw Error("orbit_cameras: the up direction is zero");
+  const Vec3 u = scale(axis, 1.0 / norm(axis));
+  // Azimuth 0 looks from `back`, a fixed direction across the axis: -Z, or -Y (Blender's front view)
+  // when the axis is close to Z. `side` completes the basis so azimuth turns the same way for any axis.
+  const Vec3 back_ref = std::fabs(u.z) < 0.9 ? Vec3{0, 0, -1} : Vec3{0, -1, 0};
+  Vec3 back = sub(back_ref, scale(u, dot(back_ref, u)));
+  back = scale(back, 1.0 / norm(back));
+  const Vec3 side = cross(u, back);
+
   const double el = elevation_deg * kPi / 180.0;
   const float target[3] = {static_cast<float>(centre.x), static_cast<float>(centre.y),
                            static_cast<float>(centre.z)};
-  const float up[3] = {0.0f, -1.0f, 0.0f};
+  const float up_f[3] = {static_cast<float>(u.x), static_cast<float>(u.y), static_cast<float>(u.z)};
   std::vector<Camera> cams;
   cams.reserve(static_cast<size_t>(count));
   for (int i = 0; i < count; ++i) {
     const double az = 2 * kPi * i / count;
-    const float eye[3] = {static_cast<float>(centre.x + dist * std::cos(el) * std::sin(az)),
-                          static_cast<float>(centre.y - dist * std::sin(el)),
-                          static_cast<float>(centre.z - dist * std::cos(el) * std::cos(az))};
-    cams.push_back(look_at(eye, target, up, width, height, fov_y_deg));
+    const double a = dist * std::cos(el) * std::cos(az), b = dist * std::cos(el) * std::sin(az),
+                 c = dist * std::sin(el);
+    const float eye[3] = {static_cast<float>(centre.x + a * back.x + b * side.x + c * u.x),
+                          static_cast<float>(centre.y + a * back.y + b * side.y + c * u.y),
+                          static_cast<float>(centre.z + a * back.z + b * side.z + c * u.z)};
+    cams.push_back(look_at(eye, target, up_f, width, height, fov_y_deg));
   }
   return cams;
 }

@@ -1,9 +1,10 @@
 // Scene bounds and camera placement for renders without a dataset (demos, benchmarks, golden images).
 //
-// Convention: world "up" is -Y, matching the camera's +Y-down axis, so an identity viewmat is a level
-// camera looking along +Z. Orbits circle the Y axis through the bounds' centre; positive elevation
-// raises the cameras toward -Y, looking down at the centre.
+// Convention: world "up" is -Y by default, matching the camera's +Y-down axis, so an identity viewmat is
+// a level camera looking along +Z. Orbits circle the up axis through the bounds' centre; positive
+// elevation raises the cameras toward up, looking down at the centre.
 #pragma once
+#include <array>
 #include <vector>
 
 #include "core/camera.h"
@@ -26,9 +27,11 @@ Camera look_at(const float eye[3], const float target[3], const float up[3], int
                float fov_y_deg);
 
 // `count` cameras evenly spaced in azimuth around the bounds' centre, all at the same distance, chosen
-// so the bounds' enclosing sphere fits inside both the horizontal and vertical field of view. Camera 0
-// sits on the -Z side of the centre.
+// so the bounds' enclosing sphere fits inside both the horizontal and vertical field of view. `up` is the
+// scene's up direction (the orbit axis; need not be unit length): the default -Y suits COLMAP-style
+// captures, +Z suits Blender-made scenes. Camera 0 sits on the -Z side of the centre, or on the -Y side
+// when `up` is (nearly) along Z. Throws gss::Error on a zero `up`.
 std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, int height, float fov_y_deg = 60,
-                                  float elevation_deg = 20);
+                                  float elevation_deg = 20, const std::array<float, 3>& up = {0.0f, -1.0f, 0.0f});
 
 }  // namespace gss

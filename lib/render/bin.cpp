@@ -32,9 +32,10 @@ void launch(Context& ctx, cl_kernel k, const char* name, size_t n) {
 }  // namespace
 
 TileBins bin_gaussians(Context& ctx, const Buffer& means2d, const Buffer& radii, const Buffer& depths, uint32_t n,
-                       int width, int height) {
+                       int width, int height, StageTimer* timer) {
   if (width <= 0 || height <= 0) throw InputError("bin_gaussians: image size " + std::to_string(width) + "x" +
                                                   std::to_string(height));
+  stage_start(timer);
   TileBins bins;
   bins.tiles_x = (width + kTileSize - 1) / kTileSize;
   bins.tiles_y = (height + kTileSize - 1) / kTileSize;
@@ -55,18 +56,24 @@ TileBins bin_gaussians(Context& ctx, const Buffer& means2d, const Buffer& radii,
   bins.sorted_slots = Buffer(ctx, "bin", m * sizeof(cl_uint));
   bins.tile_ranges = Buffer(ctx, "bin", n_tiles * 2 * sizeof(cl_uint));
   bins.tile_ranges.fill_zero();
-  if (m == 0) return bins;
+  if (m == 0) {
+    stage_stop(timer, ctx, "binning");
+    return bins;
+  }
 
   cl_kernel emit = ctx.kernel("bin.cl", "bin_emit");
   set_kernel_args(emit, means2d.mem(), radii.mem(), depths.mem(), n, tx, ty, bins.offsets.mem(),
                   bins.sorted_keys.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem());
   launch(ctx, emit, "bin_emit", n);
+  stage_stop(timer, ctx, "binning");
   radix_sort(ctx, bins.sorted_keys, bins.sorted_slots, m, 32 + bits_needed(n_tiles));
+  stage_stop(timer, ctx, "sort");
 
   cl_kernel ranges = ctx.kernel("bin.cl", "bin_tile_ranges");
   const uint32_t m32 = uint32_t(m);
   set_kernel_args(ranges, bins.sorted_keys.mem(), m32, bins.tile_ranges.mem());
   launch(ctx, ranges, "bin_tile_ranges", m);
+  stage_stop(timer, ctx, "binning");
   return bins;
 }
 

@@ -4,6 +4,7 @@
 #pragma once
 #include <cstdint>
 
+#include "render/stage_timer.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
 
@@ -23,7 +24,9 @@ struct TileBins {
 };
 
 // radii == (0, 0) means culled (no intersections). Reads back one number (M) to size the buffers.
+// With a timer, the radix sort is charged to "sort" and the rest (count, scan, emit, ranges) to "binning".
 TileBins bin_gaussians(Context& ctx, const Buffer& means2d /* [N, 2] float */, const Buffer& radii /* [N, 2] int */,
-                       const Buffer& depths /* [N] float */, uint32_t n, int width, int height);
+                       const Buffer& depths /* [N] float */, uint32_t n, int width, int height,
+                       StageTimer* timer = nullptr);
 
 }  // namespace gss

@@ -52,10 +52,9 @@ Frame render_forward(Context& ctx, const DeviceScene& scene, const Camera& cam, 
   f.colors = sh_fwd(ctx, scene.means, scene.sh_coeffs, scene.n, scene.K(), degree, cam);
   stage_stop(timer, ctx, "projection");
 
-  stage_start(timer);
+  // Times "binning" and "sort" itself.
   f.bins = bin_gaussians(ctx, f.projection.means2d, f.projection.radii, f.projection.depths, scene.n, cam.width,
-                         cam.height);
-  stage_stop(timer, ctx, "binning");
+                         cam.height, timer);
 
   stage_start(timer);
   const Splats splats{scene.n, &f.projection.means2d, &f.projection.conics, &f.colors, &f.projection.opacities};
