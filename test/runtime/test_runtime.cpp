@@ -1,0 +1,178 @@
+// The OpenCL runtime layer: checked calls, device choice, the ledger, buffers and the program cache.
+#include <catch2/catch.hpp>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "runtime/buffer.h"
+#include "runtime/context.h"
+#include "runtime/device.h"
+#include "runtime/ledger.h"
+#include "support/device.h"
+
+using namespace gss;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Sets an environment variable for the scope of a test.
+struct ScopedEnv {
+  std::string name;
+  std::string old;
+  bool had;
+  ScopedEnv(const char* n, const std::string& value) : name(n) {
+    const char* o = std::getenv(n);
+    had = o != nullptr;
+    if (had) old = o;
+    setenv(n, value.c_str(), 1);
+  }
+  ~ScopedEnv() {
+    if (had) setenv(name.c_str(), old.c_str(), 1);
+    else unsetenv(name.c_str());
+  }
+};
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("OpenCL errors carry the call and the error's name", "[runtime]") {
+  CHECK(cl_error_name(CL_OUT_OF_RESOURCES) == "CL_OUT_OF_RESOURCES");
+  CHECK(cl_error_name(CL_INVALID_KERNEL_NAME) == "CL_INVALID_KERNEL_NAME");
+  CHECK(cl_error_name(-9999) == "CL_UNKNOWN_ERROR(-9999)");
+  try {
+    GSS_CL_CHECK(clReleaseMemObject(nullptr));
+    FAIL("no exception");
+  } catch (const ClError& e) {
+    CHECK(e.code() == CL_INVALID_MEM_OBJECT);
+    CHECK_THAT(e.what(), Catch::Contains("clReleaseMemObject(nullptr)") && Catch::Contains("CL_INVALID_MEM_OBJECT"));
+  }
+}
+
+TEST_CASE("device choice: default rule, index, substring and clear errors", "[runtime]") {
+  const auto devices = list_devices();
+  REQUIRE(!devices.empty());
+  const DeviceChoice d = choose_device();
+  CHECK(!d.reason.empty());
+  CHECK(choose_device("0").device.label == devices[0].label);
+  CHECK(choose_device(devices[0].name.substr(0, 4)).reason.find("matches") != std::string::npos);
+  CHECK_THROWS_WITH(choose_device("99"), Catch::Contains("no device with that index") && Catch::Contains("[0]"));
+  CHECK_THROWS_WITH(choose_device("no-such-device-xyz"), Catch::Contains("matches no device"));
+  {
+    ScopedEnv env("GSS_DEVICE", "0");
+    CHECK(choose_device().reason == "GSS_DEVICE=0");
+  }
+}
+
+TEST_CASE("the ledger tracks current and peak bytes per residency and owner", "[runtime]") {
+  Ledger ledger;
+  ledger.allocate(Residency::device, "means", 1000);
+  ledger.allocate(Residency::device, "image", 500);
+  ledger.allocate(Residency::mapped_host, "appearance", 4000);
+  ledger.release(Residency::device, "image", 500);
+  CHECK(ledger.current(Residency::device) == 1000);
+  CHECK(ledger.peak(Residency::device) == 1500);
+  CHECK(ledger.current(Residency::mapped_host) == 4000);
+  REQUIRE(ledger.holders(Residency::device).size() == 1);
+  CHECK(ledger.peak_holders(Residency::device)[0].owner == "means");
+  ledger.set_device_budget(1200);
+  try {
+    ledger.allocate(Residency::device, "sort", 300);
+    FAIL("no exception");
+  } catch (const OutOfDeviceMemory& e) {
+    CHECK_THAT(e.what(), Catch::Contains("\"sort\" requests 300 B") && Catch::Contains("budget of 1.17 KiB") &&
+                             Catch::Contains("means 1000 B"));
+  }
+  CHECK(ledger.current(Residency::device) == 1000);  // the refused request left no trace
+  ledger.reset_peaks();
+  CHECK(ledger.peak(Residency::device) == 1000);
+}
+
+TEST_CASE("byte counts parse with units and reject garbage", "[runtime]") {
+  CHECK(parse_bytes("2G") == 2ull << 30);
+  CHECK(parse_bytes("512M") == 512ull << 20);
+  CHECK(parse_bytes("1.5KiB") == 1536);
+  CHECK(parse_bytes("1000") == 1000);
+  CHECK_THROWS_AS(parse_bytes("lots"), InputError);
+  CHECK_THROWS_AS(parse_bytes("3X"), InputError);
+}
+
+TEST_CASE("buffers go through the ledger, respect the budget and map host memory", "[runtime]") {
+  Context& ctx = test::context();
+  const uint64_t before = ctx.ledger().current(Residency::device);
+  {
+    Buffer b(ctx, "test buffer", 4096);
+    CHECK(ctx.ledger().current(Residency::device) == before + 4096);
+    std::vector<float> v(1024, 2.5f);
+    b.upload(v);
+    CHECK(b.download<float>(1024) == v);
+    Buffer moved = std::move(b);
+    CHECK(ctx.ledger().current(Residency::device) == before + 4096);
+  }
+  CHECK(ctx.ledger().current(Residency::device) == before);
+
+  Buffer host(ctx, "appearance", 256 * sizeof(float), Residency::mapped_host);
+  CHECK(ctx.ledger().current(Residency::mapped_host) >= 1024);
+  float* p = static_cast<float*>(host.map());
+  for (int i = 0; i < 256; ++i) p[i] = float(i);
+  host.unmap(p);
+  CHECK(host.download<float>(256)[255] == 255.f);
+
+  ctx.ledger().set_device_budget(before + 1000);
+  CHECK_THROWS_AS(Buffer(ctx, "too big", 2000), OutOfDeviceMemory);
+  ctx.ledger().set_device_budget(0);
+  Buffer empty(ctx, "empty", 0);
+  CHECK(empty.mem() == nullptr);
+}
+
+TEST_CASE("program binaries are cached on disk and a corrupt entry is rebuilt", "[runtime]") {
+  const fs::path cache = fresh_dir("gss_test_kernel_cache");
+  ScopedEnv env("GSS_CACHE_DIR", cache.string());
+  {
+    Context ctx;
+    ctx.kernel("sh.cl", "sh_fwd");
+    CHECK(ctx.programs().source_builds() == 1);
+    CHECK(ctx.programs().binary_loads() == 0);
+  }
+  std::vector<fs::path> entries;
+  for (const auto& e : fs::directory_iterator(cache)) entries.push_back(e.path());
+  REQUIRE(entries.size() == 1);
+  {
+    Context ctx;  // a second start loads the binary
+    ctx.kernel("sh.cl", "sh_fwd");
+    CHECK(ctx.programs().source_builds() == 0);
+    CHECK(ctx.programs().binary_loads() == 1);
+  }
+  std::ofstream(entries[0], std::ios::binary | std::ios::trunc) << "not a program binary";
+  {
+    Context ctx;  // the corrupt entry is ignored and rebuilt
+    CHECK(ctx.kernel("sh.cl", "sh_fwd") != nullptr);
+    CHECK(ctx.programs().source_builds() == 1);
+  }
+  CHECK(fs::file_size(entries[0]) > 100);
+  fs::remove_all(cache);
+}
+
+TEST_CASE("a kernel that does not compile reports the build log with file and line", "[runtime]") {
+  const fs::path dir = fresh_dir("gss_test_broken_kernels");
+  std::ofstream(dir / "common.cl") << "// empty prelude\n";
+  std::ofstream(dir / "broken.cl") << "__kernel void f(__global float* x) {\n  x[0] = 1.f;\n  y = 2;\n}\n";
+  ScopedEnv kernels("GSS_KERNEL_DIR", dir.string());
+  ScopedEnv nocache("GSS_NO_KERNEL_CACHE", "1");
+  Context ctx;
+  try {
+    ctx.kernel("broken.cl", "f");
+    FAIL("no exception");
+  } catch (const ClError& e) {
+    CHECK(e.code() == CL_BUILD_PROGRAM_FAILURE);
+    CHECK_THAT(e.what(), Catch::Contains("broken.cl:3") && Catch::Contains("build log"));
+  }
+  CHECK_THROWS_WITH(ctx.kernel("missing.cl", "f"), Catch::Contains("cannot read missing.cl"));
+  fs::remove_all(dir);
+}
