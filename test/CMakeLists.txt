@@ -40,3 +40,10 @@ gss_add_tests(test_kernels kernel gsscale
 gss_add_tests(test_golden golden gsscale
   golden/test_golden.cpp)
 target_link_libraries(test_golden PRIVATE nlohmann_json::nlohmann_json)
+
+# The apps end to end, as users run them.
+if(GSS_BUILD_APPS)
+  add_test(NAME e2e:apps COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_apps.sh $<TARGET_FILE_DIR:gsscale-info>
+                                 ${GSS_SHARED_DATA})
+  set_tests_properties(e2e:apps PROPERTIES LABELS e2e)
+endif()

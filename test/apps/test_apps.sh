@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# End-to-end checks of the apps as users run them: exit codes, files written, error lines.
+# Usage: test_apps.sh APPS_DIR SHARED_DATA_DIR
+set -uo pipefail
+apps="$1"
+shared="$2"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+failures=0
+passed=0
+
+expect() {  # expect NAME EXPECTED_RC COMMAND... ; stdout+stderr in $tmp/out
+  local name="$1" want="$2"
+  shift 2
+  "$@" >"$tmp/out" 2>&1
+  local rc=$?
+  if [ "$rc" -ne "$want" ]; then
+    echo "FAIL: $name: exit $rc, expected $want"; sed 's/^/    /' "$tmp/out"; failures=$((failures + 1))
+  else
+    passed=$((passed + 1))
+  fi
+}
+contains() {  # contains NAME TEXT: the last command's output contains TEXT
+  if grep -qF -- "$2" "$tmp/out"; then passed=$((passed + 1)); else
+    echo "FAIL: $1: output lacks '$2'"; sed 's/^/    /' "$tmp/out"; failures=$((failures + 1)); fi
+}
+exists() {
+  if [ -s "$2" ]; then passed=$((passed + 1)); else echo "FAIL: $1: $2 missing or empty"; failures=$((failures + 1)); fi
+}
+
+expect "info" 0 "$apps/gsscale-info"
+contains "info names the chosen device" "gsscale uses"
+expect "info with an unknown device" 1 "$apps/gsscale-info" --device no-such-device
+contains "info lists the devices" "matches no device"
+
+expect "render torus" 0 "$apps/gsscale-render" --torus 2000 --orbit 2 --width 96 --height 64 --out "$tmp/torus"
+exists "render torus frame" "$tmp/torus/frame_001.png"
+printf 'ply\nformat binary_little_endian 1.0\nelement vertex 1000\nproperty float x\nend_header\n' >"$tmp/bad.ply"
+expect "render a truncated PLY" 2 "$apps/gsscale-render" --ply "$tmp/bad.ply" --out "$tmp/bad.png"
+contains "PLY error names the file" "bad.ply"
+[ -e "$tmp/bad.png" ] && { echo "FAIL: a failed render left $tmp/bad.png"; failures=$((failures + 1)); }
+expect "render with a bad flag" 2 "$apps/gsscale-render" --no-such-flag
+
+if [ -d "$shared/golden/small_raster" ]; then
+  expect "golden raster set" 0 "$apps/gsscale-golden" "$shared/golden/small_raster" "$tmp/golden"
+  for a in render alpha radii isect_ids grad_means grad_sh_coeffs grad_opacity_logits; do
+    exists "golden writes $a" "$tmp/golden/$a.npy"
+  done
+  mkdir -p "$tmp/unknown"
+  sed 's/"name": "render"/"name": "render_mystery"/' "$shared/golden/small_raster/manifest.json" >"$tmp/unknown/manifest.json"
+  expect "golden set with an unknown output" 2 "$apps/gsscale-golden" "$tmp/unknown" "$tmp/unknown-out"
+  contains "golden names the unknown array" "render_mystery"
+  [ -e "$tmp/unknown-out" ] && { echo "FAIL: a failed golden run created its output folder"; failures=$((failures + 1)); }
+else
+  echo "skipped: golden app checks ($shared/golden is absent)"
+fi
+
+echo "$passed passed, $failures failed"
+[ "$failures" -eq 0 ]
