@@ -8,6 +8,8 @@ set(GSS_CL_SOURCES
   sort.cl
   raster_fwd.cl
   raster_bwd.cl
+  loss.cl
+  raster_limit.cl
 )
 set(GSS_CL_PATHS "")
 foreach(f IN LISTS GSS_CL_SOURCES)

@@ -29,6 +29,8 @@ __kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raste
   __local uint s_slot[BWD_BATCH];
   __local float s_contrib[BWD_BATCH * NGRAD * NPIX];  // [j][k][pixel]
   __local int n_contributing;
+  __local int tile_last;            // furthest sorted position any pixel of the tile composited
+  __local int s_taken[BWD_BATCH];   // did any pixel composite batch Gaussian j
 
   const int lx = get_local_id(0), ly = get_local_id(1), lid = ly * GSS_TILE + lx;
   const int px = get_group_id(0) * GSS_TILE + lx, py = get_group_id(1) * GSS_TILE + ly;
@@ -47,10 +49,23 @@ __kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raste
   float T = T_end;
   float3 behind = (float3)(0.f);  // sum of c alpha T over the Gaussians behind the current one
 
-  for (uint batch_end = end; batch_end > start;) {
+  // Gaussians behind every pixel's last contributor get no gradient from this tile: once the tile
+  // saturates (often a small fraction of its list) the rest only needs zero partials, no per-pixel work.
+  if (lid == 0) tile_last = (int)start - 1;
+  barrier(CLK_LOCAL_MEM_FENCE);
+  atomic_max(&tile_last, last);
+  barrier(CLK_LOCAL_MEM_FENCE);
+  const uint walk_end = (uint)(tile_last + 1);
+  for (uint i = walk_end + lid; i < end; i += NPIX) {
+    __global float* p = partials + (size_t)sorted_slots[i] * NGRAD;
+    for (int k = 0; k < NGRAD; ++k) p[k] = 0.f;
+  }
+
+  for (uint batch_end = walk_end; batch_end > start;) {
     const uint batch_start = batch_end - min((uint)BWD_BATCH, batch_end - start);
     const int count = (int)(batch_end - batch_start);
     if (lid == 0) n_contributing = 0;
+    if (lid < count) s_taken[lid] = 0;
     if (lid < count) {  // j = 0 is the back-most Gaussian of the batch
       const uint slot = sorted_slots[batch_end - 1 - lid];
       const uint g = slot_gauss[slot];
@@ -63,6 +78,10 @@ __kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raste
     int contributed = 0;
     for (int j = 0; j < count; ++j) {
       const int pos = (int)(batch_end - 1) - j;
+      if (pos > last) {  // behind this pixel's last contributor: nothing to compute
+        for (int k = 0; k < NGRAD; ++k) s_contrib[(j * NGRAD + k) * NPIX + lid] = 0.f;
+        continue;
+      }
       const float4 xyo = s_xyo[j], q = s_conic[j];
       const float dx = xyo.x - fx, dy = xyo.y - fy;
       const float sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
@@ -92,17 +111,27 @@ __kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raste
         g[8] = raw > GSS_ALPHA_MAX ? 0.f : vis * v_a;
         g[9] = sqrt(v_x * v_x + v_y * v_y);
         contributed = 1;
+        s_taken[j] = 1;  // every writer stores the same value
       }
       for (int k = 0; k < NGRAD; ++k) s_contrib[(j * NGRAD + k) * NPIX + lid] = g[k];
     }
     if (contributed) atomic_inc(&n_contributing);
     barrier(CLK_LOCAL_MEM_FENCE);
-    // Sum each (Gaussian, component) over the tile's pixels in pixel order: deterministic.
+    // Sum each (Gaussian, component) over the tile's pixels in pixel order: deterministic. A Gaussian
+    // no pixel composited sums to exactly +0, so it is skipped.
     const bool any = n_contributing > 0;
     for (int idx = lid; idx < count * NGRAD; idx += NPIX) {
       float sum = 0.f;
-      if (any)
-        for (int p = 0; p < NPIX; ++p) sum += s_contrib[idx * NPIX + p];
+      if (any && s_taken[idx / NGRAD]) {
+        // 16 interleaved partial sums, then a fixed pairwise tree: the same order every run, and SIMD.
+        const __local float* row = s_contrib + idx * NPIX;
+        float16 acc = vload16(0, row);
+        for (int p = 1; p < NPIX / 16; ++p) acc += vload16(p, row);
+        const float8 s8 = acc.lo + acc.hi;
+        const float4 s4 = s8.lo + s8.hi;
+        const float2 s2 = s4.lo + s4.hi;
+        sum = s2.x + s2.y;
+      }
       partials[(size_t)s_slot[idx / NGRAD] * NGRAD + idx % NGRAD] = sum;
     }
     barrier(CLK_LOCAL_MEM_FENCE);

@@ -53,7 +53,7 @@ __kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raste
     }
     barrier(CLK_LOCAL_MEM_FENCE);
     const int count = min((uint)BATCH, end - batch);
-    for (int j = 0; j < count; ++j) {
+    for (int j = 0; j < count && !done; ++j) {
       const float4 xyo = s_xyo[j], q = s_conic[j];
       const float dx = xyo.x - fx, dy = xyo.y - fy;
       const float sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
