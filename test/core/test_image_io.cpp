@@ -7,6 +7,7 @@
 
 #include <unistd.h>
 
+#include "support/test_data.h"
 #include "core/error.h"
 #include "core/image_io.h"
 
@@ -14,12 +15,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-fs::path scratch_dir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("gss_test_image_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path scratch_dir(const std::string& name) { return gss::test::scratch_dir("gss_test_image_" + name); }
 
 }  // namespace
 

@@ -10,6 +10,7 @@
 
 #include <unistd.h>
 
+#include "support/test_data.h"
 #include "core/error.h"
 #include "core/npy.h"
 
@@ -17,13 +18,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A fresh folder per test so parallel ctest runs do not collide.
-fs::path scratch_dir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("gss_test_npy_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path scratch_dir(const std::string& name) { return gss::test::scratch_dir("gss_test_npy_" + name); }
 
 // A hand-built npy file: version, header dict and body bytes exactly as given.
 void write_raw(const fs::path& p, int major, const std::string& dict, const std::string& body) {

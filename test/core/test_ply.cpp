@@ -12,6 +12,7 @@
 
 #include <unistd.h>
 
+#include "support/test_data.h"
 #include "core/error.h"
 #include "core/ply.h"
 #include "core/procedural.h"
@@ -21,13 +22,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A fresh folder per test so parallel ctest runs do not collide.
-fs::path scratch_dir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("gss_test_ply_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path scratch_dir(const std::string& name) { return gss::test::scratch_dir("gss_test_ply_" + name); }
 
 bool has_tmp_files(const fs::path& dir) {
   for (const auto& e : fs::directory_iterator(dir)) {

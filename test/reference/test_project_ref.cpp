@@ -1,4 +1,5 @@
 // Finite-difference and closed-form checks of the projection reference.
+#include "support/finite_diff.h"
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -107,30 +108,6 @@ double objective(const Problem& p, const std::vector<double>& means, const std::
   return l;
 }
 
-// Central differences of f over every entry of x.
-std::vector<double> fd(std::vector<double>& x, const std::function<double()>& f, double h) {
-  std::vector<double> g(x.size());
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double x0 = x[i];
-    x[i] = x0 + h;
-    const double fp = f();
-    x[i] = x0 - h;
-    const double fm = f();
-    x[i] = x0;
-    g[i] = (fp - fm) / (2 * h);
-  }
-  return g;
-}
-
-// Max |a - b| relative to max |b| (a scale-aware componentwise check).
-double max_err(const std::vector<double>& a, const std::vector<double>& b) {
-  double m = 0, s = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    m = std::max(m, std::abs(a[i] - b[i]));
-    s = std::max(s, std::abs(b[i]));
-  }
-  return m / std::max(s, 1e-300);
-}
 
 }  // namespace
 
@@ -204,12 +181,12 @@ TEST_CASE("project_bwd matches central differences", "[reference]") {
 
     auto f = [&] { return objective(p, p.means, p.quats, p.log_scales, base.radii); };
     const double h = 1e-6;
-    const std::vector<double> fd_means = fd(p.means, f, h);
-    const std::vector<double> fd_quats = fd(p.quats, f, h);
-    const std::vector<double> fd_scales = fd(p.log_scales, f, h);
-    const double e_means = max_err(g.v_means, fd_means);
-    const double e_quats = max_err(g.v_quats, fd_quats);
-    const double e_scales = max_err(g.v_log_scales, fd_scales);
+    const std::vector<double> fd_means = gss::test::central_differences(p.means, f, h);
+    const std::vector<double> fd_quats = gss::test::central_differences(p.quats, f, h);
+    const std::vector<double> fd_scales = gss::test::central_differences(p.log_scales, f, h);
+    const double e_means = gss::test::max_error_over_max(g.v_means, fd_means);
+    const double e_quats = gss::test::max_error_over_max(g.v_quats, fd_quats);
+    const double e_scales = gss::test::max_error_over_max(g.v_log_scales, fd_scales);
     INFO("seed " << seed << ": max err / max |grad|: means " << e_means << " quats " << e_quats << " log_scales "
                  << e_scales);
     CHECK(e_means < 1e-6);

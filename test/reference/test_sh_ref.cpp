@@ -1,4 +1,5 @@
 // Checks of the SH colour reference: orthonormality of the basis, finite differences of sh_bwd.
+#include "support/finite_diff.h"
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -22,28 +23,6 @@ double basis(int k, const double d[3]) {
   return (c[0] - 0.5) / 0.1;
 }
 
-std::vector<double> fd(std::vector<double>& x, const std::function<double()>& f, double h) {
-  std::vector<double> g(x.size());
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double x0 = x[i];
-    x[i] = x0 + h;
-    const double fp = f();
-    x[i] = x0 - h;
-    const double fm = f();
-    x[i] = x0;
-    g[i] = (fp - fm) / (2 * h);
-  }
-  return g;
-}
-
-double max_err(const std::vector<double>& a, const std::vector<double>& b) {
-  double m = 0, s = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    m = std::max(m, std::abs(a[i] - b[i]));
-    s = std::max(s, std::abs(b[i]));
-  }
-  return m / std::max(s, 1e-300);
-}
 
 }  // namespace
 
@@ -140,9 +119,9 @@ TEST_CASE("sh_bwd matches central differences", "[reference]") {
       for (size_t i = 0; i < c.size(); ++i) l += cot[i] * c[i];
       return l;
     };
-    const auto fd_coeffs = fd(coeffs, f, 1e-6);
-    const auto fd_dirs = fd(dirs, f, 1e-6);
-    const double e_c = max_err(g.v_coeffs, fd_coeffs), e_d = max_err(g.v_dirs, fd_dirs);
+    const auto fd_coeffs = gss::test::central_differences(coeffs, f, 1e-6);
+    const auto fd_dirs = gss::test::central_differences(dirs, f, 1e-6);
+    const double e_c = gss::test::max_error_over_max(g.v_coeffs, fd_coeffs), e_d = gss::test::max_error_over_max(g.v_dirs, fd_dirs);
     INFO("degree " << deg << ": max err / max |grad| coeffs " << e_c << " dirs " << e_d);
     CHECK(e_c < 1e-7);
     if (deg == 0) {

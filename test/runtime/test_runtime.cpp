@@ -10,6 +10,7 @@
 #include "runtime/device.h"
 #include "runtime/ledger.h"
 #include "support/device.h"
+#include "support/test_data.h"
 
 using namespace gss;
 namespace fs = std::filesystem;
@@ -33,12 +34,6 @@ struct ScopedEnv {
   }
 };
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
 
 }  // namespace
 
@@ -132,7 +127,7 @@ TEST_CASE("buffers go through the ledger, respect the budget and map host memory
 }
 
 TEST_CASE("program binaries are cached on disk and a corrupt entry is rebuilt", "[runtime]") {
-  const fs::path cache = fresh_dir("gss_test_kernel_cache");
+  const fs::path cache = gss::test::scratch_dir("gss_test_kernel_cache");
   ScopedEnv env("GSS_CACHE_DIR", cache.string());
   {
     Context ctx;
@@ -160,7 +155,7 @@ TEST_CASE("program binaries are cached on disk and a corrupt entry is rebuilt", 
 }
 
 TEST_CASE("a kernel that does not compile reports the build log with file and line", "[runtime]") {
-  const fs::path dir = fresh_dir("gss_test_broken_kernels");
+  const fs::path dir = gss::test::scratch_dir("gss_test_broken_kernels");
   std::ofstream(dir / "common.cl") << "// empty prelude\n";
   std::ofstream(dir / "broken.cl") << "__kernel void f(__global float* x) {\n  x[0] = 1.f;\n  y = 2;\n}\n";
   ScopedEnv kernels("GSS_KERNEL_DIR", dir.string());

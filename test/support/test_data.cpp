@@ -2,6 +2,9 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <string>
+
+#include <unistd.h>
 
 namespace gss::test {
 
@@ -18,6 +21,18 @@ std::string shared_data_or_skip(const std::string& relative) {
   std::filesystem::path p = std::filesystem::path(dir) / relative;
   std::error_code ec;
   return std::filesystem::exists(p, ec) ? p.string() : std::string();
+}
+
+}  // namespace gss::test
+
+namespace gss::test {
+
+std::filesystem::path scratch_dir(const std::string& name) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / (name + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
 }
 
 }  // namespace gss::test

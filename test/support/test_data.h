@@ -1,6 +1,7 @@
 // Locating ../shared/data for tests. Tests that need it call shared_data_or_skip(), which returns an
 // empty string (and warns) when the folder is absent, so a fresh clone skips them cleanly.
 #pragma once
+#include <filesystem>
 #include <string>
 
 namespace gss::test {
@@ -20,3 +21,10 @@ std::string shared_data_or_skip(const std::string& relative);
     WARN("skipped: ../shared/data/" << relative << " is absent");                 \
     return;                                                                       \
   }
+
+namespace gss::test {
+
+// A fresh, empty folder under the system temp dir, unique per process so parallel ctest runs do not collide.
+std::filesystem::path scratch_dir(const std::string& name);
+
+}  // namespace gss::test
