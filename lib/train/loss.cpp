@@ -1,0 +1,96 @@
+#include "train/loss.h"
+
+#include <cmath>
+#include <vector>
+
+#include "core/error.h"
+
+namespace gss {
+namespace {
+
+constexpr int kWindow = 11;
+constexpr double kSigma = 1.5;
+
+// The normalized 1D Gaussian the Inria trainer builds (exp(-(k - 5)^2 / (2 sigma^2)) / sum); computed
+// in double and rounded once so the taps are the nearest floats to the exact weights.
+std::vector<float> gaussian_window() {
+  std::vector<double> w(kWindow);
+  double sum = 0;
+  for (int k = 0; k < kWindow; ++k) {
+    const double d = k - kWindow / 2;
+    w[k] = std::exp(-d * d / (2 * kSigma * kSigma));
+    sum += w[k];
+  }
+  std::vector<float> out(kWindow);
+  for (int k = 0; k < kWindow; ++k) out[k] = float(w[k] / sum);
+  return out;
+}
+
+}  // namespace
+
+LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, int width, int height,
+                      float ssim_lambda, bool want_grad) {
+  if (width <= 0 || height <= 0) throw Error("image_loss: empty image");
+  const size_t pixels = size_t(width) * height;
+  const size_t values = pixels * 3;
+  if (render.bytes() < values * sizeof(float) || target.bytes() < values * sizeof(float))
+    throw Error("image_loss: render/target smaller than " + std::to_string(width) + "x" + std::to_string(height) +
+                "x3 floats");
+
+  const Buffer win = make_buffer(ctx, "loss", gaussian_window());
+  Buffer stats(ctx, "loss", 5 * values * sizeof(float));
+  Buffer ssim_map(ctx, "loss", values * sizeof(float));
+  Buffer partials(ctx, "loss", want_grad ? 3 * values * sizeof(float) : 0);
+  Buffer row_sums(ctx, "loss", size_t(height) * 2 * sizeof(float));
+
+  const size_t global2[2] = {size_t(width), size_t(height)};
+  const cl_int w = width, h = height;
+  // Every SSIM map entry enters the loss as -lambda / count (L = ... + lambda (1 - mean S)).
+  const float ssim_scale = float(-double(ssim_lambda) / double(values));
+
+  cl_kernel kh = ctx.kernel("loss.cl", "loss_blur_h");
+  set_kernel_args(kh, render.mem(), target.mem(), win.mem(), w, h, stats.mem());
+  enqueue_kernel(ctx.compute_queue(), kh, "loss_blur_h", 2, global2, nullptr);
+
+  cl_kernel km = ctx.kernel("loss.cl", "loss_ssim_map");
+  set_kernel_args(km, stats.mem(), win.mem(), w, h, cl_int(want_grad ? 1 : 0), ssim_scale, ssim_map.mem(),
+                  partials.mem());
+  enqueue_kernel(ctx.compute_queue(), km, "loss_ssim_map", 2, global2, nullptr);
+
+  cl_kernel kr = ctx.kernel("loss.cl", "loss_row_sums");
+  set_kernel_args(kr, ssim_map.mem(), render.mem(), target.mem(), w, h, row_sums.mem());
+  const size_t rows = size_t(height);
+  enqueue_kernel(ctx.compute_queue(), kr, "loss_row_sums", 1, &rows, nullptr);
+
+  LossResult out;
+  if (want_grad) {
+    // The horizontal adjoint pass reuses the statistics buffer's first three planes as scratch.
+    cl_kernel gh = ctx.kernel("loss.cl", "loss_grad_h");
+    set_kernel_args(gh, partials.mem(), win.mem(), w, h, stats.mem());
+    enqueue_kernel(ctx.compute_queue(), gh, "loss_grad_h", 2, global2, nullptr);
+
+    out.v_render = Buffer(ctx, "gradients", values * sizeof(float));
+    const float l1_scale = float((1.0 - double(ssim_lambda)) / double(values));
+    cl_kernel gv = ctx.kernel("loss.cl", "loss_grad_v");
+    set_kernel_args(gv, stats.mem(), render.mem(), target.mem(), win.mem(), w, h, l1_scale, out.v_render.mem());
+    enqueue_kernel(ctx.compute_queue(), gv, "loss_grad_v", 2, global2, nullptr);
+  }
+
+  // Blocking read after the kernels above; rows are added in order in double.
+  const std::vector<float> sums = row_sums.download<float>(size_t(height) * 2);
+  double s = 0, l = 0;
+  for (int i = 0; i < height; ++i) {
+    s += sums[2 * i];
+    l += sums[2 * i + 1];
+  }
+  out.ssim = s / double(values);
+  out.l1 = l / double(values);
+  out.loss = (1.0 - double(ssim_lambda)) * out.l1 + double(ssim_lambda) * (1.0 - out.ssim);
+  return out;
+}
+
+double ssim(Context& ctx, const Buffer& a, const Buffer& b, int width, int height) {
+  return image_loss(ctx, a, b, width, height, 0.2f, false).ssim;
+}
+
+}  // namespace gss
