@@ -1,0 +1,35 @@
+// Dense Adam step (torch.optim.Adam's default single-tensor formula, no amsgrad, no weight decay).
+// The bias corrections depend only on the step number, so the host computes them once in double and
+// passes the resulting scalars; the kernel does the per-element float work.
+
+// Contraction into fma would make the rounding depend on the compiler; keep each operation rounded as
+// written so every device gives the same bits as the formula's float evaluation order.
+#pragma OPENCL FP_CONTRACT OFF
+
+// Thread mapping: one work-item per scalar parameter (the launch is rounded up; items >= n return).
+// Each element is read and written by exactly one work-item, so the result is deterministic.
+//   m = b1 m + (1 - b1) g
+//   v = b2 v + (1 - b2) g^2
+//   p = p - step_size * m / (sqrt(v) / bc2_sqrt + eps),  step_size = lr / (1 - b1^t), bc2_sqrt = sqrt(1 - b2^t)
+__kernel void adam_step(__global float* param,        // [n] updated in place
+                        __global float* exp_avg,      // [n] first moment m, updated in place
+                        __global float* exp_avg_sq,   // [n] second moment v, updated in place
+                        const __global float* grad,   // [n]
+                        const uint n,
+                        const float beta1, const float one_minus_beta1,
+                        const float beta2, const float one_minus_beta2,
+                        const float step_size,        // lr / bias_correction1
+                        const float bc2_sqrt,         // sqrt(bias_correction2)
+                        const float eps)
+{
+  const uint i = get_global_id(0);
+  if (i >= n) return;
+  const float g = grad[i];
+  const float m = beta1 * exp_avg[i] + one_minus_beta1 * g;
+  const float v = beta2 * exp_avg_sq[i] + one_minus_beta2 * (g * g);
+  exp_avg[i] = m;
+  exp_avg_sq[i] = v;
+  // eps is added after the bias-corrected sqrt (torch's order), so a zero v gives denom = eps, not 0.
+  const float denom = sqrt(v) / bc2_sqrt + eps;
+  param[i] = param[i] - step_size * (m / denom);
+}
