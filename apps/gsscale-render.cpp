@@ -1,5 +1,5 @@
 // gsscale-render: pictures of a Gaussian scene (a 3DGS PLY or the procedural torus) from one orbit view,
-// a turntable of orbit views, or (later) a COLMAP camera.
+// a turntable of orbit views, or the camera of an image in a COLMAP model.
 #include <algorithm>
 #include <array>
 #include <cstdio>
@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "app_common.h"
+#include "core/colmap.h"
 #include "core/error.h"
 #include "core/gaussians.h"
 #include "core/orbit.h"
@@ -17,6 +18,22 @@
 #include "runtime/context.h"
 
 namespace fs = std::filesystem;
+
+namespace {
+
+// The pinhole camera of image `name` in the COLMAP model at `dir` (its own size, not --width/--height).
+gss::Camera colmap_camera(const std::string& dir, const std::string& name) {
+  const gss::ColmapModel model = gss::read_colmap_model(dir);
+  for (const gss::ColmapImage& image : model.images)
+    if (image.name == name) return gss::pinhole_camera(model, image);
+  std::string known;
+  for (size_t i = 0; i < model.images.size() && i < 5; ++i) known += (i ? ", " : "") + model.images[i].name;
+  throw gss::InputError("COLMAP model " + model.source_dir + " has no image named \"" + name + "\" (it has " +
+                        std::to_string(model.images.size()) + " images: " + known +
+                        (model.images.size() > 5 ? ", ..." : "") + ")");
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app("Render a Gaussian scene to PNG images", "gsscale-render");
@@ -32,7 +49,7 @@ int main(int argc, char** argv) {
       app.add_option("--torus", torus_count, "render the procedural SH-coloured torus of N Gaussians instead")
           ->check(CLI::PositiveNumber);
   ply_opt->excludes(torus_opt);
-  auto* colmap_opt = app.add_option("--colmap", colmap_dir, "COLMAP sparse model folder (not implemented yet)");
+  auto* colmap_opt = app.add_option("--colmap", colmap_dir, "COLMAP model folder (or capture root with sparse/0): render from one of its cameras");
   auto* image_opt = app.add_option("--image", colmap_image, "image name in the COLMAP model whose camera to use");
   colmap_opt->needs(image_opt);
   image_opt->needs(colmap_opt);
@@ -55,9 +72,6 @@ int main(int argc, char** argv) {
 
   return gss::app::run(app, argc, argv, [&] {
     if (ply.empty() && torus_count == 0) throw gss::InputError("give a scene: --ply FILE or --torus N");
-    if (!colmap_dir.empty()) {
-      throw gss::InputError("--colmap: not implemented yet: COLMAP camera input arrives with the trainer");
-    }
     if (background.size() != 3) throw gss::InputError("--background wants three values R,G,B");
 
     const gss::GaussianSet gaussians = ply.empty() ? gss::make_torus_scene(torus_count, 3, 1) : gss::read_ply(ply);
@@ -65,8 +79,9 @@ int main(int argc, char** argv) {
     // Without --orbit the single view is orbit camera 0: the scene seen from its -Z side, slightly above.
     std::array<float, 3> up{};
     up[static_cast<size_t>(up_axis[1] - 'x')] = up_axis[0] == '+' ? 1.0f : -1.0f;
-    const std::vector<gss::Camera> cameras =
+    std::vector<gss::Camera> cameras =
         gss::orbit_cameras(bounds, orbit_frames > 0 ? orbit_frames : 1, width, height, 60, 20, up);
+    if (!colmap_dir.empty()) cameras = {colmap_camera(colmap_dir, colmap_image)};
 
     gss::Context ctx(device);
     const int evaluated_degree = sh_degree < 0 ? gaussians.sh_degree : std::min(sh_degree, gaussians.sh_degree);
