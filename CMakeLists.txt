@@ -10,6 +10,8 @@ endif()
 
 option(GSS_BUILD_TESTS "Build the Catch2 test suite" ON)
 option(GSS_BUILD_APPS "Build the command-line programs" ON)
+option(GSS_SANITIZE "Build our code with AddressSanitizer + UndefinedBehaviorSanitizer (scripts/test.sh --sanitize)" OFF)
+option(GSS_FUZZ "Build the libFuzzer targets in test/fuzz (needs clang; scripts/fuzz.sh)" OFF)
 
 # Where the read-only shared data lives (tests that need it skip when it is absent).
 set(GSS_SHARED_DATA "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" CACHE PATH "gsscale shared test data")

@@ -9,6 +9,8 @@ set(GSS_CL_SOURCES
   raster_fwd.cl
   raster_bwd.cl
   loss.cl
+  adam.cl
+  densify.cl
   raster_limit.cl
 )
 set(GSS_CL_PATHS "")

@@ -20,7 +20,10 @@ __kernel void adam_step(__global float* param,        // [n] updated in place
                         const float beta2, const float one_minus_beta2,
                         const float step_size,        // lr / bias_correction1
                         const float bc2_sqrt,         // sqrt(bias_correction2)
-                        const float eps)
+                        const float eps,
+                        const uint period,            // elements i with i % period >= head use tail_step_size
+                        const uint head,              // (SH DC and SH rest share one [N, K, 3] tensor)
+                        const float tail_step_size)
 {
   const uint i = get_global_id(0);
   if (i >= n) return;
@@ -31,5 +34,6 @@ __kernel void adam_step(__global float* param,        // [n] updated in place
   exp_avg_sq[i] = v;
   // eps is added after the bias-corrected sqrt (torch's order), so a zero v gives denom = eps, not 0.
   const float denom = sqrt(v) / bc2_sqrt + eps;
-  param[i] = param[i] - step_size * (m / denom);
+  const float lr = i % period < head ? step_size : tail_step_size;
+  param[i] = param[i] - lr * (m / denom);
 }

@@ -6,6 +6,8 @@ add_library(gss_core STATIC
   core/image_io.cpp
   core/procedural.cpp
   core/orbit.cpp
+  core/colmap.cpp
+  core/colmap_write.cpp
 )
 target_include_directories(gss_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(gss_core PRIVATE OpenImageIO::OpenImageIO gss_warnings)
@@ -35,6 +37,15 @@ add_library(gsscale
   render/raster.cpp
   render/renderer.cpp
   render/golden.cpp
+  train/loss.cpp
+  optim/adam.cpp
+  optim/deferred_adam.cpp
+  train/model.cpp
+  train/dataset.cpp
+  train/init.cpp
+  train/densify.cpp
+  train/checkpoint.cpp
+  train/trainer.cpp
   render/render_image.cpp
   ${GSS_EMBEDDED_CL}
 )
@@ -42,3 +53,6 @@ add_library(gsscale::gsscale ALIAS gsscale)
 target_include_directories(gsscale PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(gsscale PUBLIC gss_core gss_opencl OpenMP::OpenMP_CXX Threads::Threads
                               PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)
+
+# The synthetic capture generator (Embree ray tracing), a library of its own so only gsscale-synth links Embree.
+add_subdirectory(synth)

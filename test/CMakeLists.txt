@@ -23,9 +23,11 @@ gss_add_tests(test_reference reference gss_core
   reference/test_project_ref.cpp
   reference/test_sh_ref.cpp
   reference/test_raster_ref.cpp
-  reference/test_golden_ref.cpp)
+  reference/test_golden_ref.cpp
+  reference/test_loss_ref.cpp)
 gss_add_tests(test_core unit gss_core
   core/test_npy.cpp
+  core/test_colmap.cpp
   core/test_ply.cpp
   core/test_image_io.cpp
   core/test_orbit.cpp)
@@ -36,7 +38,15 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_sh.cpp
   ops/test_sort.cpp
   ops/test_raster.cpp
-  ops/test_hard_cases.cpp)
+  ops/test_hard_cases.cpp
+  ops/test_loss.cpp
+  ops/test_adam.cpp
+  ops/test_densify.cpp)
+gss_add_tests(test_train train gsscale
+  train/test_dataset.cpp
+  train/test_deferred_adam.cpp)
+gss_add_tests(test_synth synth gsscale_synth
+  synth/test_synth.cpp)
 gss_add_tests(test_golden golden gsscale
   golden/test_golden.cpp)
 target_link_libraries(test_golden PRIVATE nlohmann_json::nlohmann_json)
@@ -47,3 +57,6 @@ if(GSS_BUILD_APPS)
                                  ${GSS_SHARED_DATA})
   set_tests_properties(e2e:apps PROPERTIES LABELS e2e)
 endif()
+
+# Fuzz targets: libFuzzer executables with GSS_FUZZ=ON (clang), corpus replayers under ctest otherwise.
+add_subdirectory(fuzz)

@@ -1,5 +1,6 @@
 #include "core/npy.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cstring>
 #include <filesystem>
@@ -273,9 +274,12 @@ NpyArray read_npy(const std::string& path) {
   parse_dtype(out.dtype, info);
   const size_t available = static_cast<size_t>(file_size - header_start - header_len);
   // Check shape product and byte count against the file before allocating anything.
-  size_t n = 1;
+  // An array with a zero dimension is empty whatever the other dimensions say.
+  const bool empty = std::find(out.shape.begin(), out.shape.end(), size_t{0}) != out.shape.end();
+  size_t n = empty ? 0 : 1;
   for (size_t d : out.shape) {
-    if (d != 0 && n > available / d) {
+    if (empty) break;
+    if (n > available / d) {
       n = std::numeric_limits<size_t>::max();
       break;
     }

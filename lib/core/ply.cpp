@@ -254,12 +254,13 @@ Layout find_layout(const Element& vertex, const std::string& path, int* sh_degre
 void store_row(const std::vector<double>& row, const Layout& L, const Element& vertex, size_t n,
                const std::string& path, GaussianSet* g) {
   auto get = [&](int prop) -> float {
-    const float v = static_cast<float>(row[prop]);
-    if (!std::isfinite(v)) {
+    // Range-check in double first: converting a double outside float's range is undefined behaviour.
+    const double d = row[prop];
+    if (!std::isfinite(d) || std::fabs(d) > static_cast<double>(std::numeric_limits<float>::max())) {
       fail(path, "vertex " + std::to_string(n) + " property '" + vertex.properties[prop].name + "' is " +
-                     (std::isnan(v) ? "NaN" : "infinite or out of float range"));
+                     (std::isnan(d) ? "NaN" : "infinite or out of float range"));
     }
-    return v;
+    return static_cast<float>(d);
   };
   for (int i = 0; i < 3; ++i) g->means[n * 3 + i] = get(L.mean[i]);
   for (int i = 0; i < 3; ++i) g->log_scales[n * 3 + i] = get(L.scale[i]);

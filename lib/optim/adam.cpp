@@ -42,11 +42,14 @@ void adam_step(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq,
   const double bc1 = 1.0 - std::pow(b1, step);
   const double bc2 = 1.0 - std::pow(b2, step);
   const float step_size = float(double(p.lr) / bc1);
+  const float tail_step_size = float(double(p.tail_lr) / bc1);
+  if (p.period == 0 || p.head > p.period) throw Error("adam_step: period must be > 0 and head <= period");
   const float bc2_sqrt = float(std::sqrt(bc2));
 
   cl_kernel k = ctx.kernel("adam.cl", "adam_step");
   set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), cl_uint(count), p.beta1,
-                  float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, bc2_sqrt, p.eps);
+                  float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, bc2_sqrt, p.eps, cl_uint(p.period),
+                  cl_uint(p.head), tail_step_size);
   const size_t global = count;
   enqueue_kernel(ctx.compute_queue(), k, "adam_step", 1, &global, nullptr);
 }

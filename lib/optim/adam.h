@@ -2,6 +2,7 @@
 // torch.optim.Adam's default formula. The deferred and host-side variants build on the same math.
 #pragma once
 #include <cstddef>
+#include <cstdint>
 #include <string>
 
 #include "runtime/buffer.h"
@@ -12,6 +13,10 @@ namespace gss {
 struct AdamParams {
   float lr;
   float beta1 = 0.9f, beta2 = 0.999f, eps = 1e-15f;
+  // A second learning rate inside one tensor: element i uses tail_lr when i % period >= head. The SH
+  // coefficients [N, K, 3] use it for DC (head 3 of period 3K) against the higher bands. Off by default.
+  uint32_t period = 1, head = 1;
+  float tail_lr = 0.f;
 };
 
 // The two moment buffers of one parameter tensor.

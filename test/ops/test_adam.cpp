@@ -239,6 +239,27 @@ TEST_CASE("adam_step's first step moves each parameter by about lr * sign(g)", "
   CHECK(p[3] == 3.f);
 }
 
+TEST_CASE("adam_step's second learning rate applies to the tail of each period", "[kernel]") {
+  // [N, 2, 3] like SH with K = 2: the first 3 floats of every 6 use lr, the other 3 use tail_lr.
+  Context& ctx = test::context();
+  const size_t n = 6 * 50;
+  const std::vector<float> p0 = test::random_normal(n, 3), g0 = test::random_normal(n, 4);
+  AdamParams ap{0.01f};
+  ap.period = 6;
+  ap.head = 3;
+  ap.tail_lr = 0.0005f;
+  Buffer param = make_buffer(ctx, "test", p0);
+  const Buffer g = make_buffer(ctx, "test", g0);
+  AdamState st = make_adam_state(ctx, n, "test");
+  adam_step(ctx, param, st.exp_avg, st.exp_avg_sq, g, n, ap, 1);
+  const std::vector<float> p = param.download<float>(n);
+  for (size_t i = 0; i < n; ++i) {
+    std::vector<double> rp = {p0[i]}, m = {0}, v = {0};
+    ref::adam_step(rp, m, v, {g0[i]}, ref::Adam{i % 6 < 3 ? ap.lr : ap.tail_lr}, 1);
+    CHECK(std::abs(p[i] - rp[0]) <= 1e-6 * std::max(1.0, std::abs(rp[0])));
+  }
+}
+
 TEST_CASE("adam_step rejects bad arguments", "[kernel]") {
   Context& ctx = test::context();
   Buffer param(ctx, "test", 16), g(ctx, "test", 16);

@@ -1,0 +1,131 @@
+// gsscale-train: trains a COLMAP capture to a 3DGS model (Inria-layout PLY) on an OpenCL device.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+
+#include "app_common.h"
+#include "core/error.h"
+#include "runtime/context.h"
+#include "train/trainer.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// One status line: a bar when stderr is a terminal (redrawn in place), otherwise a line every 5%.
+class Progress {
+ public:
+  explicit Progress(int total) : total_(total), tty_(isatty(fileno(stderr))) {}
+  void update(const gss::StepStats& s, double it_per_s) {
+    const int pct = total_ > 0 ? int(100.0 * s.step / total_) : 100;
+    if (!tty_ && pct < next_pct_ && s.step != total_) return;
+    next_pct_ = pct + 5;
+    const int width = 30, filled = total_ > 0 ? int(double(width) * s.step / total_) : width;
+    const double eta = it_per_s > 0 ? (total_ - s.step) / it_per_s : 0;
+    std::fprintf(stderr, "%s[%-*s] %d/%d loss %.4f  %u Gaussians  SH %d  %.1f it/s  ETA %d:%02d%s",
+                 tty_ ? "\r" : "", width, std::string(filled, '=').c_str(), s.step, total_, s.loss, s.gaussians,
+                 s.sh_degree, it_per_s, int(eta) / 60, int(eta) % 60, tty_ ? "" : "\n");
+    std::fflush(stderr);
+  }
+  void done() {
+    if (tty_) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  int total_;
+  bool tty_;
+  int next_pct_ = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app("Train a 3D Gaussian Splatting model from a COLMAP capture", "gsscale-train");
+  gss::TrainConfig cfg;
+  std::string device, offload = "none";
+  bool resume = false, eval_only = false, white_background = false;
+  size_t cache_mb = cfg.image_cache_bytes >> 20;
+  app.add_option("--data", cfg.data_dir, "COLMAP capture: sparse/0 (or sparse) and images/")->required();
+  app.add_option("--out", cfg.out_dir, "output folder: point_cloud.ply, ply/, checkpoint/, metrics.json")->required();
+  app.add_option("--images", cfg.images_dir, "image folder (default DATA/images)");
+  app.add_option("--iterations", cfg.iterations, "training steps")->capture_default_str();
+  app.add_option("--test-every", cfg.test_every, "hold out every N-th image by sorted name (0: none)")
+      ->capture_default_str();
+  app.add_option("--downscale", cfg.downscale, "image downscale factor (uses DATA/images_N when present)")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_flag("--undistort", cfg.undistort,
+               "undistort SIMPLE_RADIAL, RADIAL and OPENCV cameras on load (default: refuse them)");
+  app.add_option("--sh-degree", cfg.sh_degree, "spherical harmonics degree")->check(CLI::Range(0, 3))
+      ->capture_default_str();
+  app.add_option("--sh-degree-interval", cfg.sh_degree_interval, "steps per SH degree increase")
+      ->capture_default_str();
+  app.add_option("--ssim-lambda", cfg.ssim_lambda, "weight of 1 - SSIM in the loss")->capture_default_str();
+  app.add_option("--seed", cfg.seed, "seed of the view order, random backgrounds and splits")->capture_default_str();
+  app.add_option("--save-every", cfg.save_every, "also write ply/step_N.ply and a checkpoint every N steps")
+      ->capture_default_str();
+  app.add_flag("--resume", resume, "continue from OUT/checkpoint when it exists");
+  app.add_flag("--eval-only", eval_only, "evaluate OUT/checkpoint on the test views and write metrics.json");
+  app.add_flag("--random-background", cfg.random_background, "a random background colour every step");
+  app.add_flag("--white-background", white_background, "composite over white instead of black");
+  app.add_option("--offload", offload, "where the model lives: none (device only)")->capture_default_str();
+  app.add_option("--cache-mb", cache_mb, "memory cap of the decoded image cache in MiB")->capture_default_str();
+  app.add_option("--means-lr", cfg.means_lr, "means learning rate (times the scene scale)")->capture_default_str();
+  app.add_option("--scales-lr", cfg.scales_lr, "log-scales learning rate")->capture_default_str();
+  app.add_option("--quats-lr", cfg.quats_lr, "quaternions learning rate")->capture_default_str();
+  app.add_option("--opacities-lr", cfg.opacities_lr, "opacity logits learning rate")->capture_default_str();
+  app.add_option("--sh0-lr", cfg.sh0_lr, "SH DC learning rate")->capture_default_str();
+  app.add_option("--shN-lr", cfg.shN_lr, "higher SH bands learning rate")->capture_default_str();
+  app.add_option("--init-opa", cfg.init_opacity, "initial opacity of the SfM points")->capture_default_str();
+  app.add_option("--refine-start-iter", cfg.densify.refine_start, "first densification step")->capture_default_str();
+  app.add_option("--refine-stop-iter", cfg.densify.refine_stop, "densification stops here")->capture_default_str();
+  app.add_option("--refine-every", cfg.densify.refine_every, "steps between densifications")->capture_default_str();
+  app.add_option("--reset-every", cfg.densify.reset_every, "steps between opacity resets")->capture_default_str();
+  app.add_option("--grow-grad2d", cfg.densify.grow_grad2d, "mean 2D gradient that grows a Gaussian")
+      ->capture_default_str();
+  app.add_option("--grow-scale3d", cfg.densify.grow_scale3d, "clone below, split above (times scene scale)")
+      ->capture_default_str();
+  app.add_option("--prune-opa", cfg.densify.prune_opacity, "opacity below which Gaussians are pruned")
+      ->capture_default_str();
+  app.add_option("--prune-scale3d", cfg.densify.prune_scale3d, "scale above which Gaussians are pruned")
+      ->capture_default_str();
+  gss::app::add_device_option(app, device);
+
+  return gss::app::run(app, argc, argv, [&] {
+    if (offload != "none")
+      throw gss::InputError("--offload " + offload + ": only 'none' is implemented so far (host offloading is in progress)");
+    if (white_background) cfg.background = {1.f, 1.f, 1.f};
+    cfg.image_cache_bytes = cache_mb << 20;
+    gss::Context ctx(device);
+    gss::Trainer trainer(ctx, cfg, resume || eval_only);
+    if (eval_only && !trainer.resumed())
+      throw gss::InputError("--eval-only: " + (fs::path(cfg.out_dir) / "checkpoint").string() + " does not exist");
+    std::fprintf(stderr, "gsscale-train: %zu views (%zu test), %u Gaussians, scene scale %.3f, device %s%s\n",
+                 trainer.dataset().size(), trainer.dataset().test_views().size(), trainer.gaussian_count(),
+                 trainer.scene_scale(), ctx.device().label.c_str(),
+                 trainer.resumed() ? (", resumed at step " + std::to_string(trainer.step_count())).c_str() : "");
+
+    if (!eval_only) {
+      Progress progress(cfg.iterations);
+      const auto start = std::chrono::steady_clock::now();
+      const int first = trainer.step_count();
+      while (trainer.step_count() < cfg.iterations) {
+        const gss::StepStats s = trainer.step();
+        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        progress.update(s, (s.step - first) / std::max(elapsed, 1e-9));
+        if (cfg.save_every > 0 && s.step % cfg.save_every == 0 && s.step < cfg.iterations) {
+          trainer.save_ply((fs::path(cfg.out_dir) / "ply" / ("step_" + std::to_string(s.step) + ".ply")).string());
+          trainer.save_checkpoint();
+        }
+      }
+      progress.done();
+      trainer.save_ply((fs::path(cfg.out_dir) / "point_cloud.ply").string());
+      trainer.save_checkpoint();
+    }
+    const gss::EvalResult r = trainer.evaluate();
+    trainer.write_metrics(r);
+    std::printf("step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f over %zu views; wrote %s\n", r.step,
+                r.gaussians, r.psnr, r.ssim, r.views.size(), cfg.out_dir.c_str());
+  });
+}

@@ -1,0 +1,119 @@
+// Host-side Adam for the offloaded appearance parameters (GS-Scale §4.3, DESIGN.md §1 item 3 and §3),
+// with the paper's deferred optimizer update and parameter forwarding, parallelized with OpenMP.
+//
+// Layout: one row of `width` floats per Gaussian (e.g. opacity 1 + SH 48 = 49). params, exp_avg and
+// exp_avg_sq are plain float arrays of rows * width that the caller owns (mapped OpenCL host buffers);
+// HostAdam owns only the per-row skip counters (one byte per row, values 0..15: the paper's 4-bit counter).
+// Gradients arrive compact: for the touched row ids[j], its gradient is grads[j*width .. j*width+width);
+// every row not in ids has a zero gradient this step.
+//
+// The update of one row is torch.optim.Adam's, evaluated in the same float order as cl/adam.cl:
+//   m = b1 m + (1-b1) g;  v = b2 v + (1-b2) (g g);
+//   p = p - step_size_t * (m / (sqrt(v) / bc2_sqrt_t + eps)),
+//   step_size_t = float(lr_t / (1 - b1^t)), bc2_sqrt_t = float(sqrt(1 - b2^t)) (both from double).
+//
+// Modes:
+//  - dense:  every row moves every step (untouched rows with g = 0). The reference; same bits as the
+//            device kernel on the same inputs.
+//  - exact:  a row with zero gradient is skipped and its counter incremented. When it is next touched,
+//            or it is untouched with counter 15 (forced, paper Fig. 10 line 11), or flush() runs, the k
+//            skipped zero-gradient moves are replayed with their own step numbers and learning rates,
+//            then the current move is applied. Every move runs the same float operations on the same
+//            values as dense, so exact == dense bit for bit (tests compare with ==). Replaying costs the
+//            same arithmetic as dense but none of its memory traffic for skipped rows.
+//  - approx: the paper's closed form (§4.3.1 Eq. 2-3, Fig. 10): m and v catch up as b1^k m, b2^k v and the
+//            weight catches up by w_scale(k) * m / (sqrt(v) + eps), which is exact except that eps is
+//            moved out of the sum (see deferred_adam.cpp for the derivation of the w_scale table).
+//
+// Learning rates: step() takes the lr of each step; HostAdam keeps the lr of the last 16 steps (a ring of
+// 16 scalars, nothing per row), which is all a replay can need since no row waits more than 15 steps.
+// So any schedule is replayed exactly. Steps must therefore be consecutive (t = previous + 1); after a
+// flush() (or on a fresh object) the next step may be any t >= 1, e.g. when resuming from a checkpoint.
+//
+// Threading: OpenMP `parallel for schedule(static)` over the touched ids and over all rows; every row is
+// read and written by exactly one thread and nothing is reduced across rows, so the results are the same
+// bits for any thread count. The inner loop over a row uses AVX2 or SSE2 when the CPU has it; the vector
+// and scalar paths give identical bits (only +, -, *, / and sqrt, all correctly rounded, no FMA).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace gss {
+
+enum class DeferredMode { dense, exact, approx };
+
+struct HostAdamConfig {
+  float beta1 = 0.9f, beta2 = 0.999f, eps = 1e-15f;  // eps must be > 0 (a never-touched row has m = v = 0)
+  uint32_t width = 1;                                // floats per row, >= 1
+  DeferredMode mode = DeferredMode::exact;
+  // Optional per-column factor on the step's lr (empty = 1 for every column), e.g. one row holding
+  // [opacity | SH DC | SH rest] with their different learning rates. Column k uses lr_t * scale[k]
+  // (in double). Leave empty to get the device kernel's bits for a tensor with a single lr.
+  std::vector<double> column_lr_scale;
+};
+
+class HostAdam {
+ public:
+  static constexpr uint8_t max_skips = 15;  // the paper's 4-bit counter
+
+  // `rows` rows, all counters 0. Throws gss::Error on an invalid config.
+  HostAdam(const HostAdamConfig& cfg, size_t rows);
+
+  // Step t (1-based) with learning rate lr. ids: n_ids distinct row ids (< rows(), any order); grads:
+  // n_ids * width floats, row j for ids[j]. Updates params/exp_avg/exp_avg_sq in place according to the
+  // mode and advances the counters. Throws gss::Error (before touching anything) on an out-of-range or
+  // repeated id, or a non-consecutive step.
+  void step(float* params, float* exp_avg, float* exp_avg_sq, const uint32_t* ids, const float* grads,
+            size_t n_ids, int step, float lr);
+
+  // Brings every pending row up to date through the last step taken (replays or closes its skipped
+  // moves, no current move); all counters become 0. Run before densification, evaluation and saving.
+  void flush(float* params, float* exp_avg, float* exp_avg_sq);
+
+  // Parameter forwarding (paper §4.3.3, DESIGN §3): the value each row ids[i] will have after step
+  // `step`, written to out[i*width ..], without modifying params, moments or counters. Call it before
+  // step(step, ...) (i.e. step == last_step() + 1, or any step when nothing is pending).
+  // grad_index: for ids[i], the row of `grads` holding its step gradient, or -1 for a zero gradient;
+  // nullptr means grads row i belongs to ids[i] (the ids of step() itself). The ids need not be
+  // distinct here. For a touched row the output is exactly what step() then writes. For an untouched
+  // row it is the dense-equivalent value after `step` (replay of its pending moves plus a zero move): in
+  // dense and exact mode the same bits a later update produces; in approx mode the closed form over a
+  // shorter window, so a later catch-up may differ from it by the approximation's rounding.
+  void forward_rows(const float* params, const float* exp_avg, const float* exp_avg_sq, const uint32_t* ids,
+                    size_t n_ids, const int64_t* grad_index, const float* grads, int step, float lr,
+                    float* out) const;
+
+  // Densification. resize: keeps the first min(old, new) counters, new rows start at 0 (a new row must
+  // be up to date, e.g. freshly initialized moments). permute: new row i takes the counter of old row
+  // src[i] (UINT32_MAX = new row, counter 0), so rows may be reordered, cloned or dropped without a flush
+  // as long as the caller moves their params and moments the same way.
+  void resize(size_t rows);
+  void permute(const uint32_t* src, size_t new_rows);
+
+  size_t rows() const { return counters_.size(); }
+  uint32_t width() const { return cfg_.width; }
+  DeferredMode mode() const { return cfg_.mode; }
+  int last_step() const { return last_step_; }  // 0 before the first step
+  const uint8_t* counters() const { return counters_.data(); }
+  bool pending() const;  // any row with skipped moves (a scan of the counters)
+
+  // For tests: restrict the row kernels to a narrower instruction set (0 scalar, 1 SSE2, 2 AVX2; the
+  // default is the widest the CPU has). All give the same bits; this lets a test prove it.
+  static void set_simd_level(int level);
+
+ private:
+  struct Window;  // the per-step constants of the 16 steps ending at one step (deferred_adam.cpp)
+  void make_window(int end_step, float end_lr, bool have_end_lr, Window& w) const;
+  void check_next_step(int step, const char* what) const;
+  float lr_of(int step) const { return lr_ring_[unsigned(step) % ring]; }
+
+  static constexpr int ring = 16;
+  HostAdamConfig cfg_;
+  std::vector<uint8_t> counters_;  // low 4 bits: skipped steps; bit 7 marks "touched" inside step()
+  float lr_ring_[ring] = {};
+  int last_step_ = 0;
+  bool all_current_ = true;  // every counter is 0 (fresh, after flush or in dense mode)
+};
+
+}  // namespace gss

@@ -1,0 +1,25 @@
+// Training checkpoints: a folder holding every device tensor of the model as .npy (parameters, Adam
+// moments, densification statistics) and state.json (format version, step, sizes, the dataset's
+// fingerprint). Written as <dir>.tmp-<pid> and switched in whole, so a crash at any moment leaves either
+// the previous checkpoint or the new one, never a mix.
+#pragma once
+#include <string>
+
+#include "train/model.h"
+
+namespace gss {
+
+struct CheckpointInfo {
+  int step = 0;
+  float scene_scale = 1.f;
+  std::string dataset_fingerprint;
+};
+
+void save_checkpoint(const std::string& dir, const TrainableScene& scene, const CheckpointInfo& info);
+
+// Throws gss::InputError naming the file when the checkpoint is from another format version, another
+// dataset (fingerprint), or its arrays disagree in size.
+TrainableScene load_checkpoint(Context& ctx, const std::string& dir, const std::string& dataset_fingerprint,
+                               CheckpointInfo& info);
+
+}  // namespace gss

@@ -1,0 +1,176 @@
+#include "train/densify.h"
+
+#include <cmath>
+#include <string>
+
+#include "core/error.h"
+#include "render/scan.h"
+
+namespace gss {
+namespace {
+
+// Row counts are scanned in uint32 and a refine at most doubles the model.
+constexpr uint32_t kMaxGaussians = 0x7fffffffu;
+
+void check_rows(const Buffer& b, const char* what, size_t rows, size_t row_bytes) {
+  if (b.bytes() < rows * row_bytes)
+    throw Error(std::string("densify: ") + what + " holds " + std::to_string(b.bytes()) + " bytes, need " +
+                std::to_string(rows * row_bytes) + " for " + std::to_string(rows) + " Gaussians");
+}
+
+struct Plan {      // the classify + scan result for one refine
+  Buffer codes;    // [N] DENSIFY_* bits
+  Buffer offsets;  // [N + 1] first output row of each Gaussian; offsets[N] = M
+  uint32_t cloned = 0, split = 0, m = 0;
+};
+
+Plan classify(Context& ctx, TrainableScene& s, bool prune_big, float scene_scale, const DensifyConfig& c) {
+  const uint32_t n = s.size();
+  Plan p;
+  p.codes = Buffer(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
+  Buffer counts(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
+  p.offsets = Buffer(ctx, "densify scratch", (size_t(n) + 1) * sizeof(uint32_t));
+  Buffer tally(ctx, "densify scratch", 3 * sizeof(uint32_t));
+  tally.fill_zero();
+
+  cl_kernel k = ctx.kernel("densify.cl", "densify_classify");
+  set_kernel_args(k, s.grad2d_sum.mem(), s.grad2d_count.mem(), s.params.log_scales.mem(), s.params.opacity_logits.mem(),
+                  cl_uint(n), c.grow_grad2d, c.grow_scale3d * scene_scale, c.prune_opacity,
+                  c.prune_scale3d * scene_scale, cl_uint(prune_big ? 1 : 0), p.codes.mem(), counts.mem(), tally.mem());
+  const size_t global = n;
+  enqueue_kernel(ctx.compute_queue(), k, "densify_classify", 1, &global, nullptr);
+  exclusive_scan(ctx, counts, p.offsets, n);
+
+  // The new count joins the two tallies so one 12-byte read is the only transfer to the host.
+  GSS_CL_CHECK(clEnqueueCopyBuffer(ctx.compute_queue(), p.offsets.mem(), tally.mem(), size_t(n) * sizeof(uint32_t),
+                                   2 * sizeof(uint32_t), sizeof(uint32_t), 0, nullptr, nullptr));
+  uint32_t host[3] = {0, 0, 0};
+  tally.read(host, sizeof(host));
+  p.cloned = host[0];
+  p.split = host[1];
+  p.m = host[2];
+  return p;
+}
+
+// New buffer of M rows of w floats under the same ledger owner, filled by the generic scatter.
+Buffer scatter(Context& ctx, const Plan& p, uint32_t n, const Buffer& src, uint32_t w, bool zero_new) {
+  Buffer dst(ctx, src.owner(), size_t(p.m) * w * sizeof(float));
+  if (p.m == 0 || w == 0) return dst;
+  cl_kernel k = ctx.kernel("densify.cl", "densify_scatter");
+  set_kernel_args(k, src.mem(), p.codes.mem(), p.offsets.mem(), cl_uint(n), cl_uint(w), cl_uint(zero_new ? 1 : 0),
+                  dst.mem());
+  const size_t global = n;
+  enqueue_kernel(ctx.compute_queue(), k, "densify_scatter", 1, &global, nullptr);
+  return dst;
+}
+
+// Replaces param and moments one buffer at a time, so the ledger peak is the model plus one buffer, not
+// two models. (A released cl_mem lives on until the in-order queue's kernels that read it are done.)
+void rebuild_moments(Context& ctx, const Plan& p, uint32_t n, AdamState& a, uint32_t w) {
+  a.exp_avg = scatter(ctx, p, n, a.exp_avg, w, true);
+  a.exp_avg_sq = scatter(ctx, p, n, a.exp_avg_sq, w, true);
+}
+
+void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const DensifyConfig& c, uint32_t seed,
+            DensifyReport& report) {
+  const uint32_t n = s.size();
+  if (n == 0) return;  // nothing to grow or prune; the statistics are empty already
+  const bool prune_big = step > c.reset_every;
+  Plan p = classify(ctx, s, prune_big, scene_scale, c);
+  const uint32_t K3 = uint32_t(3 * s.params.K());
+
+  rebuild_moments(ctx, p, n, s.opacity_adam, 1);
+  rebuild_moments(ctx, p, n, s.sh_adam, K3);
+  rebuild_moments(ctx, p, n, s.quats_adam, 4);
+  rebuild_moments(ctx, p, n, s.log_scales_adam, 3);
+  rebuild_moments(ctx, p, n, s.means_adam, 3);
+  DeviceScene& d = s.params;
+  d.opacity_logits = scatter(ctx, p, n, d.opacity_logits, 1, false);
+  d.sh_coeffs = scatter(ctx, p, n, d.sh_coeffs, K3, false);
+
+  // The split children's geometry is computed from the old mean, quaternion and log-scale, so those three
+  // are swapped in only after the children are written.
+  Buffer means = scatter(ctx, p, n, d.means, 3, false);
+  Buffer log_scales = scatter(ctx, p, n, d.log_scales, 3, false);
+  if (p.split > 0 && p.m > 0) {
+    cl_kernel k = ctx.kernel("densify.cl", "densify_split_children");
+    set_kernel_args(k, d.means.mem(), d.quats.mem(), d.log_scales.mem(), p.codes.mem(), p.offsets.mem(), cl_uint(n),
+                    cl_uint(seed), cl_uint(step), means.mem(), log_scales.mem());
+    const size_t global = n;
+    enqueue_kernel(ctx.compute_queue(), k, "densify_split_children", 1, &global, nullptr);
+  }
+  d.means = std::move(means);
+  d.log_scales = std::move(log_scales);
+  d.quats = scatter(ctx, p, n, d.quats, 4, false);
+  d.n = p.m;
+
+  // Statistics restart after every refine (gsplat zeroes them), so the new ones are fresh zeros.
+  s.grad2d_sum = Buffer(ctx, s.grad2d_sum.owner(), size_t(p.m) * sizeof(float));
+  s.grad2d_count = Buffer(ctx, s.grad2d_count.owner(), size_t(p.m) * sizeof(uint32_t));
+  s.grad2d_sum.fill_zero();
+  s.grad2d_count.fill_zero();
+
+  report.cloned = p.cloned;
+  report.split = p.split;
+  report.after = p.m;
+  report.pruned = n + p.cloned + p.split - p.m;
+}
+
+void reset_opacity(Context& ctx, TrainableScene& s, float max_opacity) {
+  const uint32_t n = s.size();
+  if (n == 0) return;
+  // The cap is the logit of the opacity ceiling, computed once in double and rounded to float.
+  const double v = max_opacity;
+  const float max_logit = float(std::log(v / (1.0 - v)));
+  cl_kernel k = ctx.kernel("densify.cl", "densify_reset_opacity");
+  set_kernel_args(k, s.params.opacity_logits.mem(), s.opacity_adam.exp_avg.mem(), s.opacity_adam.exp_avg_sq.mem(),
+                  cl_uint(n), max_logit);
+  const size_t global = n;
+  enqueue_kernel(ctx.compute_queue(), k, "densify_reset_opacity", 1, &global, nullptr);
+}
+
+}  // namespace
+
+void accumulate_grad_stats(Context& ctx, TrainableScene& s, const Buffer& v_means2d, const Buffer& radii, int width,
+                           int height) {
+  const uint32_t n = s.size();
+  if (n == 0) return;
+  check_rows(v_means2d, "v_means2d", n, 2 * sizeof(float));
+  check_rows(radii, "radii", n, 2 * sizeof(int32_t));
+  check_rows(s.grad2d_sum, "grad2d_sum", n, sizeof(float));
+  check_rows(s.grad2d_count, "grad2d_count", n, sizeof(uint32_t));
+  cl_kernel k = ctx.kernel("densify.cl", "densify_accumulate");
+  set_kernel_args(k, v_means2d.mem(), radii.mem(), cl_uint(n), 0.5f * float(width), 0.5f * float(height),
+                  s.grad2d_sum.mem(), s.grad2d_count.mem());
+  const size_t global = n;
+  enqueue_kernel(ctx.compute_queue(), k, "densify_accumulate", 1, &global, nullptr);
+}
+
+DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scene_scale, const DensifyConfig& c,
+                           uint32_t seed) {
+  if (step < 1) throw Error("densify_step: step counts completed steps and starts at 1, got " + std::to_string(step));
+  if (!(scene_scale > 0.f) || !std::isfinite(scene_scale))
+    throw Error("densify_step: scene scale must be positive and finite, got " + std::to_string(scene_scale));
+  if (s.size() > kMaxGaussians)
+    throw Error("densify_step: " + std::to_string(s.size()) + " Gaussians exceed the 2^31 - 1 supported");
+  DensifyReport report;
+  report.before = report.after = s.size();
+  if (step >= c.refine_stop) return report;
+  const bool do_refine = c.refine_every > 0 && step > c.refine_start && step % c.refine_every == 0;
+  const bool do_reset = c.reset_every > 0 && step % c.reset_every == 0;
+  if (do_refine) refine(ctx, s, step, scene_scale, c, seed, report);
+  if (do_reset) reset_opacity(ctx, s, 2.f * c.prune_opacity);
+  return report;
+}
+
+Buffer densify_split_normals(Context& ctx, uint32_t n, int step, uint32_t seed) {
+  Buffer out(ctx, "test", size_t(n) * 6 * sizeof(float));
+  if (n == 0) return out;
+  cl_kernel k = ctx.kernel("densify.cl", "densify_normals");
+  set_kernel_args(k, cl_uint(n), cl_uint(seed), cl_uint(step), out.mem());
+  const size_t global = n;
+  enqueue_kernel(ctx.compute_queue(), k, "densify_normals", 1, &global, nullptr);
+  return out;
+}
+
+}  // namespace gss

@@ -1,0 +1,62 @@
+// Adaptive density control on the device (cl/densify.cl): gsplat 1.5's DefaultStrategy with absgrad off,
+// revised opacity off and no 2D-scale (screen radius) rules; the defaults of DESIGN.md §5.
+//
+// Step numbering. `step` is the number of completed training steps, 1-based: after the first
+// optimizer step it is 1. gsplat passes its 0-based loop index, so our `step` is gsplat's step + 1 and the
+// schedule below is the one of the Inria code (1-based iterations), shifted by one from gsplat's.
+//   refine  (grow, then prune, then zero the statistics) when refine_start < step < refine_stop and
+//           step % refine_every == 0;
+//   prune also drops Gaussians whose max scale exceeds prune_scale3d * scene_scale when step > reset_every;
+//   reset   the opacity (to at most 2 * prune_opacity, Adam moments of the opacity zeroed) when
+//           step % reset_every == 0 and step < refine_stop (gsplat and Inria both stop resetting with
+//           the refinement); in a step that does both, refine comes first.
+//
+// Refine, per Gaussian g with avg = grad2d_sum / max(grad2d_count, 1) and scale = max_axis exp(log_scale):
+//   high = avg > grow_grad2d, small = scale <= grow_scale3d * scene_scale;
+//   clone (high & small): g stays and an exact copy with zero Adam moments is appended after it;
+//   split (high & !small): g is replaced by two children, mean + R(q/|q|) (s * n_k) with n_k ~ N(0, I)
+//     (a counter-based hash of (seed, step, g, k, axis) plus Box-Muller, drawn on the device), log-scale
+//     log(s / 1.6), quaternion, opacity and SH copied, zero Adam moments;
+//   then prune the grown set: sigmoid(opacity_logit) < prune_opacity, or (step > reset_every) max scale
+//     > prune_scale3d * scene_scale, so children are pruned on their own (reduced) scale.
+// Output order: for each original Gaussian in index order, [g itself, or its two children], then its
+// clone, with pruned rows left out. (gsplat's order differs, a permutation: it appends clones and moves
+// split children to the end.) The new buffers replace those of the scene under the same ledger owners;
+// gradient statistics come back zeroed. Only three integers (clones, splits, new count) are read back.
+// Bit-deterministic: integer scans and atomics, one writer per output value.
+#pragma once
+#include <cstdint>
+
+#include "runtime/buffer.h"
+#include "runtime/context.h"
+#include "train/model.h"
+
+namespace gss {
+
+struct DensifyConfig {
+  int refine_start = 500, refine_stop = 15000, refine_every = 100, reset_every = 3000;
+  float grow_grad2d = 2e-4f, grow_scale3d = 0.01f, prune_opacity = 0.005f, prune_scale3d = 0.1f;
+};
+
+// After each backward pass: for each Gaussian visible in the view (both radii > 0),
+// grad2d_sum[g] += |(v_means2d[g].x * W/2, v_means2d[g].y * H/2)| and grad2d_count[g] += 1.
+// v_means2d [N, 2] float (gradient on the pixel-space 2D mean), radii [N, 2] int. Enqueued, not waited for.
+// gsplat stops collecting at refine_stop; collecting later is harmless (nothing reads the statistics).
+void accumulate_grad_stats(Context& ctx, TrainableScene& scene, const Buffer& v_means2d, const Buffer& radii, int width,
+                           int height);
+
+struct DensifyReport {
+  uint32_t cloned = 0, split = 0, pruned = 0;  // pruned counts rows of the grown set (children included)
+  uint32_t before = 0, after = 0;              // Gaussian counts; after = before + cloned + split - pruned
+};
+
+// The whole post-backward strategy for `step` (see the top of this file); a no-op (buffers untouched)
+// outside the refine and reset steps. scene_scale > 0. Throws gss::Error for step < 1, a non-positive
+// scene scale, or more than 2^31 - 1 Gaussians.
+DensifyReport densify_step(Context& ctx, TrainableScene& scene, int step, float scene_scale,
+                           const DensifyConfig& config, uint32_t seed);
+
+// For tests: the standard normals a split at (seed, step) draws, [N, 2, 3] (Gaussian, child, axis).
+Buffer densify_split_normals(Context& ctx, uint32_t n, int step, uint32_t seed);
+
+}  // namespace gss

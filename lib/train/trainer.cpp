@@ -1,0 +1,234 @@
+#include "train/trainer.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+
+#include "core/error.h"
+#include "core/ply.h"
+#include "optim/adam.h"
+#include "render/renderer.h"
+#include "train/checkpoint.h"
+#include "train/init.h"
+#include "train/loss.h"
+
+namespace gss {
+namespace {
+
+namespace fs = std::filesystem;
+
+// SplitMix64: a stateless hash, so the view order and random backgrounds depend on (seed, step) only
+// and a resumed run continues exactly where the interrupted one was.
+uint64_t mix(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+std::string dataset_fingerprint(const Dataset& d) {
+  uint64_t h = 1469598103934665603ull;
+  for (size_t i = 0; i < d.size(); ++i) {
+    const Dataset::View& v = d.view(i);
+    for (unsigned char c : v.name) h = (h ^ c) * 1099511628211ull;
+    h = mix(h ^ uint64_t(v.camera.width) << 32 ^ uint64_t(v.camera.height));
+  }
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%zu views, %016llx", d.size(), static_cast<unsigned long long>(h));
+  return buf;
+}
+
+}  // namespace
+
+double psnr(const std::vector<float>& a, const std::vector<float>& b) {
+  double se = 0;
+  for (size_t i = 0; i < a.size(); ++i) se += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
+  const double mse = se / std::max<size_t>(a.size(), 1);
+  return mse > 0 ? -10.0 * std::log10(mse) : INFINITY;
+}
+
+Trainer::Trainer(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), config_(std::move(config)) {
+  if (config_.iterations < 0) throw InputError("--iterations must be >= 0");
+  if (config_.sh_degree < 0 || config_.sh_degree > 3) throw InputError("--sh-degree must be in 0..3");
+  DatasetOptions options;
+  options.images_dir = config_.images_dir;
+  options.downscale = config_.downscale;
+  options.test_every = config_.test_every;
+  options.cache_bytes = config_.image_cache_bytes;
+  options.background = config_.background;
+  options.undistort = config_.undistort;
+  dataset_ = std::make_unique<Dataset>(Dataset::open(config_.data_dir, options));
+  train_views_ = dataset_->train_views();
+  if (train_views_.empty()) throw InputError(config_.data_dir + ": no training views (all held out by --test-every)");
+  if (!(resume && load_checkpoint())) init_from_sfm();
+}
+
+Trainer::~Trainer() = default;
+
+void Trainer::init_from_sfm() {
+  std::vector<Camera> cams;
+  for (size_t i = 0; i < dataset_->size(); ++i) cams.push_back(dataset_->view(i).camera);
+  scene_scale_ = gss::scene_scale(cams);
+  const GaussianSet init = init_from_points(dataset_->points().xyz, dataset_->points().rgb, config_.sh_degree, config_.init_opacity);
+  if (init.size() == 0) throw InputError(config_.data_dir + ": the COLMAP model has no 3D points to start from");
+  scene_ = make_trainable_scene(ctx_, init);
+  step_ = 0;
+}
+
+bool Trainer::load_checkpoint() {
+  const fs::path dir = fs::path(config_.out_dir) / "checkpoint";
+  if (!fs::exists(dir / "state.json")) return false;
+  CheckpointInfo info;
+  scene_ = gss::load_checkpoint(ctx_, dir.string(), dataset_fingerprint(*dataset_), info);
+  if (scene_.params.sh_degree != config_.sh_degree)
+    throw InputError("checkpoint " + dir.string() + " has SH degree " + std::to_string(scene_.params.sh_degree) +
+                     ", the run asks for " + std::to_string(config_.sh_degree));
+  step_ = info.step;
+  scene_scale_ = info.scene_scale;
+  resumed_ = true;
+  return true;
+}
+
+size_t Trainer::pick_view(int step) const {
+  // A fresh permutation of the training views every epoch, from (seed, epoch): Fisher-Yates on hashes.
+  const size_t n = train_views_.size();
+  const uint64_t epoch = uint64_t(step) / n;
+  std::vector<size_t> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  for (size_t i = n - 1; i > 0; --i) std::swap(order[i], order[mix(mix(config_.seed) ^ epoch * 1000003u ^ i) % (i + 1)]);
+  return train_views_[order[uint64_t(step) % n]];
+}
+
+std::array<float, 3> Trainer::background_for(int step) const {
+  if (!config_.random_background) return config_.background;
+  std::array<float, 3> bg;
+  for (int c = 0; c < 3; ++c) bg[c] = float(mix(mix(config_.seed + 7) ^ (uint64_t(step) * 3 + c)) >> 40) / float(1 << 24);
+  return bg;
+}
+
+float Trainer::means_lr_at(int step) const {
+  // gsplat: ExponentialLR with gamma = final_factor^(1 / iterations), stepped once per step.
+  const double t = config_.iterations > 0 ? double(step) / config_.iterations : 0.0;
+  return float(config_.means_lr * scene_scale_ * std::pow(double(config_.means_lr_final_factor), t));
+}
+
+StepStats Trainer::step() {
+  const auto t0 = std::chrono::steady_clock::now();
+  StepStats stats;
+  const int step = step_;  // 0-based index of the step being taken
+  const Dataset::View& view = dataset_->view(pick_view(step));
+  const Camera& cam = view.camera;
+
+  // Forward: render the view with the SH degree reached so far.
+  RenderSettings settings;
+  settings.background = background_for(step);
+  settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
+  const Frame frame = render_forward(ctx_, scene_.params, cam, settings);
+
+  // Loss against the captured image.
+  const std::shared_ptr<const Image> target = dataset_->image_shared(pick_view(step));
+  const Buffer target_buffer = make_buffer(ctx_, "target image", target->pixels);
+  const LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, cam.width, cam.height,
+                                     config_.ssim_lambda);
+  if (!std::isfinite(loss.loss))
+    throw Error("training diverged at step " + std::to_string(step + 1) + ": the loss is " +
+                std::to_string(loss.loss) + " on view " + view.name);
+
+  // Backward to every parameter; gradient statistics for densification.
+  const SceneGrads grads = render_backward(ctx_, scene_.params, frame, loss.v_render);
+  accumulate_grad_stats(ctx_, scene_, grads.raster.v_means2d, frame.projection.radii, cam.width, cam.height);
+
+  // Adam on each parameter group (dense: every Gaussian every step, as torch.optim.Adam in gsplat).
+  const uint32_t n = scene_.size();
+  const int t = step + 1;
+  adam_step(ctx_, scene_.params.means, scene_.means_adam.exp_avg, scene_.means_adam.exp_avg_sq,
+            grads.geometry.v_means, 3 * size_t(n), AdamParams{means_lr_at(step)}, t);
+  adam_step(ctx_, scene_.params.quats, scene_.quats_adam.exp_avg, scene_.quats_adam.exp_avg_sq,
+            grads.geometry.v_quats, 4 * size_t(n), AdamParams{config_.quats_lr}, t);
+  adam_step(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
+            grads.geometry.v_log_scales, 3 * size_t(n), AdamParams{config_.scales_lr}, t);
+  adam_step(ctx_, scene_.params.opacity_logits, scene_.opacity_adam.exp_avg, scene_.opacity_adam.exp_avg_sq,
+            grads.geometry.v_opacity_logits, n, AdamParams{config_.opacities_lr}, t);
+  AdamParams sh{config_.sh0_lr};
+  sh.period = 3 * uint32_t(scene_.params.K());
+  sh.head = 3;  // DC, then the higher bands at their own rate
+  sh.tail_lr = config_.shN_lr;
+  adam_step(ctx_, scene_.params.sh_coeffs, scene_.sh_adam.exp_avg, scene_.sh_adam.exp_avg_sq, grads.v_sh_coeffs,
+            size_t(n) * sh.period, sh, t);
+
+  // Densification and pruning (gsplat's default strategy), on the device.
+  stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
+  ctx_.finish();
+
+  step_ = t;
+  stats.step = t;
+  stats.loss = loss.loss;
+  stats.l1 = loss.l1;
+  stats.ssim = loss.ssim;
+  stats.gaussians = scene_.size();
+  stats.sh_degree = settings.sh_degree;
+  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return stats;
+}
+
+EvalResult Trainer::evaluate() {
+  EvalResult r;
+  r.step = step_;
+  r.gaussians = scene_.size();
+  const std::vector<size_t> test = dataset_->test_views();
+  for (size_t i : test) {
+    const Dataset::View& view = dataset_->view(i);
+    RenderSettings settings;
+    settings.background = config_.background;
+    settings.sh_degree = config_.sh_degree;
+    const Frame frame = render_forward(ctx_, scene_.params, view.camera, settings);
+    std::vector<float> render = download_render(frame);
+    for (float& v : render) v = std::clamp(v, 0.f, 1.f);
+    const Image target = dataset_->image(i);
+    const Buffer a = make_buffer(ctx_, "eval", render), b = make_buffer(ctx_, "eval", target.pixels);
+    ViewMetrics m{view.name, psnr(render, target.pixels), ssim(ctx_, a, b, view.camera.width, view.camera.height)};
+    r.psnr += m.psnr;
+    r.ssim += m.ssim;
+    r.views.push_back(m);
+  }
+  if (!test.empty()) {
+    r.psnr /= double(test.size());
+    r.ssim /= double(test.size());
+  }
+  return r;
+}
+
+GaussianSet Trainer::gaussians() const { return download_gaussians(scene_); }
+
+void Trainer::save_ply(const std::string& path) const {
+  fs::create_directories(fs::path(path).parent_path());
+  write_ply(path, gaussians());
+}
+
+void Trainer::save_checkpoint() const {
+  fs::create_directories(config_.out_dir);
+  gss::save_checkpoint((fs::path(config_.out_dir) / "checkpoint").string(), scene_,
+                       CheckpointInfo{step_, scene_scale_, dataset_fingerprint(*dataset_)});
+}
+
+void Trainer::write_metrics(const EvalResult& r) const {
+  nlohmann::json j = {{"step", r.step}, {"gaussians", r.gaussians}, {"psnr", r.psnr}, {"ssim", r.ssim},
+                      {"test_views", r.views.size()}};
+  for (const ViewMetrics& v : r.views) j["views"].push_back({{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}});
+  const fs::path path = fs::path(config_.out_dir) / "metrics.json";
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << j.dump(2) << "\n";
+    out.flush();
+    if (!out) throw Error("cannot write " + tmp.string() + " (disk full?)");
+  }
+  fs::rename(tmp, path);
+}
+
+}  // namespace gss

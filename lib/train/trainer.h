@@ -1,0 +1,109 @@
+// gss::Trainer: trains a COLMAP capture to a 3DGS model with the gsplat/Inria recipe (DESIGN.md §5).
+// This is the device-resident mode (--offload none): parameters, Adam moments and gradient statistics all
+// live on the OpenCL device; the host only picks views, uploads target images and reads loss values.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "train/dataset.h"
+#include "train/densify.h"
+#include "train/model.h"
+
+namespace gss {
+
+struct TrainConfig {
+  std::string data_dir;    // COLMAP capture (sparse/0 or sparse, images/)
+  std::string images_dir;  // default data_dir/images
+  std::string out_dir;
+  int iterations = 30000;
+  int test_every = 8;  // every n-th image by sorted name is held out; 0 = none
+  int downscale = 1;
+  bool undistort = false;  // undistort SIMPLE_RADIAL / RADIAL / OPENCV cameras on load (else they are refused)
+  int sh_degree = 3;
+  int sh_degree_interval = 1000;  // the active degree grows by one every this many steps
+  float ssim_lambda = 0.2f;
+  uint32_t seed = 42;
+  int save_every = 0;  // also write ply/step_<N>.ply and a checkpoint every this many steps; 0 = only at the end
+  bool random_background = false;
+  std::array<float, 3> background = {0.f, 0.f, 0.f};
+  size_t image_cache_bytes = size_t(2) << 30;
+  // Learning rates (gsplat defaults); the means' rate is scaled by the scene scale and decays
+  // exponentially to means_lr_final_factor of itself at the last step.
+  float means_lr = 1.6e-4f, means_lr_final_factor = 0.01f;
+  float scales_lr = 5e-3f, quats_lr = 1e-3f, opacities_lr = 5e-2f;
+  float sh0_lr = 2.5e-3f, shN_lr = 2.5e-3f / 20.f;
+  float init_opacity = 0.1f;
+  DensifyConfig densify;
+};
+
+struct StepStats {
+  int step = 0;  // steps completed
+  double loss = 0, l1 = 0, ssim = 0;
+  uint32_t gaussians = 0;
+  int sh_degree = 0;
+  DensifyReport densify;
+  double seconds = 0;  // wall time of this step
+};
+
+struct ViewMetrics {
+  std::string name;
+  double psnr = 0, ssim = 0;
+};
+
+struct EvalResult {
+  int step = 0;
+  double psnr = 0, ssim = 0;  // means over the test views
+  std::vector<ViewMetrics> views;
+  uint32_t gaussians = 0;
+};
+
+class Trainer {
+ public:
+  // Opens the dataset and initialises from the SfM points, or continues from out_dir's checkpoint when
+  // `resume` is set and one exists. Throws gss::InputError for bad input, naming the file.
+  Trainer(Context& ctx, TrainConfig config, bool resume = false);
+  ~Trainer();
+
+  const TrainConfig& config() const { return config_; }
+  const Dataset& dataset() const { return *dataset_; }
+  int step_count() const { return step_; }
+  float scene_scale() const { return scene_scale_; }
+  uint32_t gaussian_count() const { return scene_.size(); }
+  bool resumed() const { return resumed_; }
+
+  // One training step: render a training view, loss, backward, Adam, densification.
+  StepStats step();
+  // PSNR/SSIM over the test views (renders clamped to [0, 1], as gsplat evaluates).
+  EvalResult evaluate();
+  // The model as host arrays, for PLY output.
+  GaussianSet gaussians() const;
+  // Atomic writes: the PLY through a temp file; the checkpoint as a folder switched in whole.
+  void save_ply(const std::string& path) const;
+  void save_checkpoint() const;
+  void write_metrics(const EvalResult& result) const;
+
+ private:
+  void init_from_sfm();
+  bool load_checkpoint();
+  size_t pick_view(int step) const;
+  std::array<float, 3> background_for(int step) const;
+  float means_lr_at(int step) const;
+
+  Context& ctx_;
+  TrainConfig config_;
+  std::unique_ptr<Dataset> dataset_;
+  std::vector<size_t> train_views_;
+  TrainableScene scene_;
+  float scene_scale_ = 1.f;
+  int step_ = 0;
+  bool resumed_ = false;
+};
+
+// Peak signal-to-noise ratio of two [H, W, C] images in [0, 1].
+double psnr(const std::vector<float>& a, const std::vector<float>& b);
+
+}  // namespace gss

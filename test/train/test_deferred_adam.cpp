@@ -1,0 +1,458 @@
+// Host Adam with deferred updates (lib/optim/deferred_adam.h): exact deferral against dense (same bits),
+// dense against the float64 reference, the paper's approx restoration's drift, forwarding, counters,
+// tiny gradients, determinism across thread counts and instruction sets; plus a hidden micro-benchmark.
+#include <catch2/catch.hpp>
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "core/error.h"
+#include "optim/deferred_adam.h"
+#include "reference/adam_ref.h"
+
+using namespace gss;
+
+namespace {
+
+// One optimizer's state arrays, rows * width each.
+struct State {
+  std::vector<float> p, m, v;
+  State(size_t rows, uint32_t width, uint32_t seed) : p(rows * width), m(rows * width, 0.f), v(rows * width, 0.f) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<float> n01(0.f, 1.f);
+    for (float& x : p) x = n01(rng);
+  }
+};
+
+// A reproducible sparse gradient sequence over `rows` rows. Each row has a touch pattern:
+//   0 never touched, 1 every step, 2..4 Bernoulli 1% / 5% / 30%, 5 bursts (touched for 20 steps,
+//   then silent for 400: long zero stretches), 6 touched only every 16th..40th step (saturation).
+// The gradients are normal with a per-row scale; `tiny` scales them to 1e-30 (denormal g^2).
+struct TouchPlan {
+  size_t rows;
+  uint32_t width;
+  bool tiny = false;
+  float tiny_scale = 1e-30f;
+  std::vector<int> kind;
+  std::vector<float> scale;
+  std::mt19937 rng;
+
+  TouchPlan(size_t rows_, uint32_t width_, uint32_t seed, bool tiny_ = false)
+      : rows(rows_), width(width_), tiny(tiny_), kind(rows_), scale(rows_), rng(seed) {
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    for (size_t i = 0; i < rows; ++i) {
+      kind[i] = int(i % 7);
+      scale[i] = std::pow(10.f, -4.f + 4.f * u(rng));  // 1e-4 .. 1
+    }
+  }
+
+  // The ids touched at step t (sorted, distinct) and their compact gradients.
+  void make(int t, std::vector<uint32_t>& ids, std::vector<float>& grads) {
+    ids.clear();
+    grads.clear();
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    std::normal_distribution<float> n01(0.f, 1.f);
+    for (size_t i = 0; i < rows; ++i) {
+      bool on = false;
+      switch (kind[i]) {
+        case 0: on = false; break;
+        case 1: on = true; break;
+        case 2: on = u(rng) < 0.01f; break;
+        case 3: on = u(rng) < 0.05f; break;
+        case 4: on = u(rng) < 0.30f; break;
+        case 5: on = ((t + int(i) * 37) % 420) < 20; break;
+        case 6: on = ((t + int(i)) % (16 + int(i % 25))) == 0; break;
+      }
+      if (!on) continue;
+      ids.push_back(uint32_t(i));
+      for (uint32_t k = 0; k < width; ++k) grads.push_back((tiny ? tiny_scale : scale[i]) * n01(rng));
+    }
+  }
+};
+
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+bool all_finite(const std::vector<float>& a) {
+  return std::all_of(a.begin(), a.end(), [](float x) { return std::isfinite(x); });
+}
+
+HostAdamConfig config(uint32_t width, DeferredMode mode) {
+  HostAdamConfig c;
+  c.width = width;
+  c.mode = mode;
+  return c;
+}
+
+// lr of step t: constant, or (schedule) an exponential decay to 0.01x over 10k steps, which makes every
+// replayed move use a different lr.
+float lr_of(int t, bool schedule) {
+  const float lr0 = 1e-2f;
+  return schedule ? float(lr0 * std::pow(0.01, double(t) / 10000.0)) : lr0;
+}
+
+}  // namespace
+
+TEST_CASE("deferred exact equals dense bit for bit over 10k sparse steps", "[train][optim]") {
+  const bool schedule = GENERATE(false, true);
+  const size_t rows = 210;
+  const uint32_t width = 13;  // one AVX2 vector + a 5-float tail (SSE2: three vectors + 1)
+  const int steps = 10000;
+  State dense(rows, width, 7), exact(rows, width, 7);
+  HostAdam ad(config(width, DeferredMode::dense), rows), ae(config(width, DeferredMode::exact), rows);
+  TouchPlan plan(rows, width, 11);
+  std::vector<uint32_t> ids;
+  std::vector<float> grads;
+  size_t forced = 0, mismatched_current_rows = 0;
+  for (int t = 1; t <= steps; ++t) {
+    plan.make(t, ids, grads);
+    // Rows that will be forced this step: untouched with 15 pending skips.
+    for (size_t i = 0; i < rows; ++i)
+      if (ae.counters()[i] == HostAdam::max_skips && !std::binary_search(ids.begin(), ids.end(), uint32_t(i)))
+        ++forced;
+    const float lr = lr_of(t, schedule);
+    ad.step(dense.p.data(), dense.m.data(), dense.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    ae.step(exact.p.data(), exact.m.data(), exact.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    // Every row whose counter is 0 is up to date and must hold the dense bits now.
+    for (size_t i = 0; i < rows; ++i) {
+      if (ae.counters()[i] != 0) continue;
+      const size_t o = i * width;
+      if (std::memcmp(&exact.p[o], &dense.p[o], width * 4) || std::memcmp(&exact.m[o], &dense.m[o], width * 4) ||
+          std::memcmp(&exact.v[o], &dense.v[o], width * 4))
+        ++mismatched_current_rows;
+    }
+    if (t == steps / 2) ae.flush(exact.p.data(), exact.m.data(), exact.v.data());  // a mid-run flush too
+  }
+  CHECK(mismatched_current_rows == 0);
+  CHECK(forced > 1000);  // never-touched rows are forced every 16th step
+  CHECK(ae.pending());
+  ae.flush(exact.p.data(), exact.m.data(), exact.v.data());
+  CHECK_FALSE(ae.pending());
+  CHECK(same_bits(exact.p, dense.p));
+  CHECK(same_bits(exact.m, dense.m));
+  CHECK(same_bits(exact.v, dense.v));
+  CHECK(all_finite(exact.p));
+}
+
+TEST_CASE("dense host Adam follows the float64 reference", "[train][optim]") {
+  const size_t rows = 70;
+  const uint32_t width = 13;
+  const int steps = 10000;
+  State st(rows, width, 3);
+  std::vector<double> rp(st.p.begin(), st.p.end()), rm(rows * width, 0.0), rv(rows * width, 0.0),
+      rg(rows * width);
+  HostAdam a(config(width, DeferredMode::dense), rows);
+  TouchPlan plan(rows, width, 5);
+  std::vector<uint32_t> ids;
+  std::vector<float> grads;
+  ref::Adam ra;
+  ra.lr = double(lr_of(1, false));
+  for (int t = 1; t <= steps; ++t) {
+    plan.make(t, ids, grads);
+    std::fill(rg.begin(), rg.end(), 0.0);
+    for (size_t j = 0; j < ids.size(); ++j)
+      for (uint32_t k = 0; k < width; ++k) rg[ids[j] * width + k] = grads[j * width + k];
+    a.step(st.p.data(), st.m.data(), st.v.data(), ids.data(), grads.data(), ids.size(), t, lr_of(t, false));
+    ref::adam_step(rp, rm, rv, rg, ra, t);
+  }
+  // The weight moves by up to lr per step; measure its error against the total distance travelled
+  // (float rounding of 10k moves accumulates like a random walk).
+  double max_err = 0.0;
+  for (size_t i = 0; i < rp.size(); ++i) max_err = std::max(max_err, std::abs(double(st.p[i]) - rp[i]));
+  INFO("max |p - p_ref| after 10k steps: " << max_err);
+  std::printf("[hadam] dense vs float64: max |dp| = %.3g (lr 1e-2, 10k steps)\n", max_err);
+  CHECK(max_err < 1e-4);
+}
+
+TEST_CASE("deferred approx drift against exact is bounded", "[train][optim]") {
+  const size_t rows = 210;
+  const uint32_t width = 13;
+  const int steps = 10000;
+  State ex(rows, width, 7), ap(rows, width, 7);
+  HostAdam ae(config(width, DeferredMode::exact), rows), aa(config(width, DeferredMode::approx), rows);
+  TouchPlan plan(rows, width, 11);
+  std::vector<uint32_t> ids;
+  std::vector<float> grads;
+  bool every_step_rows_equal = true;
+  for (int t = 1; t <= steps; ++t) {
+    plan.make(t, ids, grads);
+    ae.step(ex.p.data(), ex.m.data(), ex.v.data(), ids.data(), grads.data(), ids.size(), t, lr_of(t, false));
+    aa.step(ap.p.data(), ap.m.data(), ap.v.data(), ids.data(), grads.data(), ids.size(), t, lr_of(t, false));
+    // Rows touched every step (kind 1) never skip: approx with k = 0 is the dense move, same bits.
+    for (size_t i = 1; i < rows; i += 7)
+      if (std::memcmp(&ex.p[i * width], &ap.p[i * width], width * 4)) every_step_rows_equal = false;
+  }
+  CHECK(every_step_rows_equal);
+  ae.flush(ex.p.data(), ex.m.data(), ex.v.data());
+  aa.flush(ap.p.data(), ap.m.data(), ap.v.data());
+  // Drift relative to max(|p|, 1) (weights start ~N(0, 1) and travel up to ~lr per step): the
+  // approximation's rounding, since eps = 1e-15 is far below sqrt(v-hat) for these gradients (>= 1e-4
+  // scale). For scale, dense float32 itself is ~2e-5 from the float64 reference on this sequence.
+  double max_rel = 0.0, max_abs = 0.0, max_rel_m = 0.0;
+  for (size_t i = 0; i < ex.p.size(); ++i) {
+    const double d = std::abs(double(ap.p[i]) - double(ex.p[i]));
+    max_abs = std::max(max_abs, d);
+    max_rel = std::max(max_rel, d / std::max(std::abs(double(ex.p[i])), 1.0));
+    if (ex.m[i] != 0.f)
+      max_rel_m = std::max(max_rel_m, std::abs(double(ap.m[i]) - double(ex.m[i])) / std::abs(double(ex.m[i])));
+  }
+  std::printf("[hadam] approx vs exact after 10k steps: max |dp| = %.3g, max |dp|/max(|p|,1) = %.3g, "
+              "max rel dm = %.3g\n", max_abs, max_rel, max_rel_m);
+  CHECK(all_finite(ap.p));
+  CHECK(max_abs < 1e-4);
+  CHECK(max_rel < 1e-4);
+  CHECK(max_rel_m < 1e-4);
+}
+
+TEST_CASE("forward_rows gives what step then writes", "[train][optim]") {
+  const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
+  const size_t rows = 140;
+  const uint32_t width = 13;
+  State st(rows, width, 1), dense(rows, width, 1);
+  HostAdam a(config(width, mode), rows), ad(config(width, DeferredMode::dense), rows);
+  TouchPlan plan(rows, width, 2);
+  std::vector<uint32_t> ids, all(rows);
+  std::vector<float> grads, fwd, fwd_all(rows * width);
+  std::vector<int64_t> gidx(rows);
+  for (size_t i = 0; i < rows; ++i) all[i] = uint32_t(i);
+  size_t touched_mismatch = 0, untouched_mismatch = 0;
+  for (int t = 1; t <= 600; ++t) {
+    plan.make(t, ids, grads);
+    const float lr = lr_of(t, true);
+    fwd.assign(ids.size() * width, 0.f);
+    const std::vector<float> before = st.p;
+    a.forward_rows(st.p.data(), st.m.data(), st.v.data(), ids.data(), ids.size(), nullptr, grads.data(), t, lr,
+                   fwd.data());
+    // Every row (the next view's visible set can be anything), with its gradient row or -1.
+    std::fill(gidx.begin(), gidx.end(), -1);
+    for (size_t j = 0; j < ids.size(); ++j) gidx[ids[j]] = int64_t(j);
+    a.forward_rows(st.p.data(), st.m.data(), st.v.data(), all.data(), rows, gidx.data(), grads.data(), t, lr,
+                   fwd_all.data());
+    REQUIRE(same_bits(before, st.p));  // forwarding does not touch the stored state
+    a.step(st.p.data(), st.m.data(), st.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    ad.step(dense.p.data(), dense.m.data(), dense.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    for (size_t j = 0; j < ids.size(); ++j) {
+      if (std::memcmp(&fwd[j * width], &st.p[ids[j] * width], width * 4)) ++touched_mismatch;
+      if (std::memcmp(&fwd_all[ids[j] * width], &fwd[j * width], width * 4)) ++touched_mismatch;
+    }
+    // Untouched rows: the dense value after step t (exact and dense modes: bit for bit).
+    if (mode != DeferredMode::approx)
+      for (size_t i = 0; i < rows; ++i)
+        if (std::memcmp(&fwd_all[i * width], &dense.p[i * width], width * 4)) ++untouched_mismatch;
+  }
+  CHECK(touched_mismatch == 0);
+  CHECK(untouched_mismatch == 0);
+}
+
+TEST_CASE("tiny and zero gradients over long stretches stay finite with eps 1e-15", "[train][optim]") {
+  const size_t rows = 140;
+  const uint32_t width = 9;
+  State d(rows, width, 4), e(rows, width, 4), x(rows, width, 4);
+  HostAdam ad(config(width, DeferredMode::dense), rows), ae(config(width, DeferredMode::exact), rows),
+      ax(config(width, DeferredMode::approx), rows);
+  // |g| ~ 1e-30: g^2 is below float's range (v = 0, m tiny); 1e-18: v denormal; 1e-15: sqrt(v-hat) ~ eps,
+  // where the paper's approximation is weakest.
+  const float tiny = GENERATE(1e-30f, 1e-18f, 1e-15f);
+  TouchPlan plan(rows, width, 9, /*tiny=*/true);
+  plan.tiny_scale = tiny;
+  std::vector<uint32_t> ids;
+  std::vector<float> grads;
+  for (int t = 1; t <= 5000; ++t) {
+    plan.make(t, ids, grads);
+    ad.step(d.p.data(), d.m.data(), d.v.data(), ids.data(), grads.data(), ids.size(), t, 1e-2f);
+    ae.step(e.p.data(), e.m.data(), e.v.data(), ids.data(), grads.data(), ids.size(), t, 1e-2f);
+    ax.step(x.p.data(), x.m.data(), x.v.data(), ids.data(), grads.data(), ids.size(), t, 1e-2f);
+  }
+  ae.flush(e.p.data(), e.m.data(), e.v.data());
+  ax.flush(x.p.data(), x.m.data(), x.v.data());
+  CHECK(all_finite(d.p));
+  CHECK(all_finite(d.m));
+  CHECK(all_finite(d.v));
+  CHECK(all_finite(x.p));
+  CHECK(all_finite(x.m));
+  CHECK(all_finite(x.v));
+  CHECK(same_bits(e.p, d.p));
+  CHECK(same_bits(e.m, d.m));
+  CHECK(same_bits(e.v, d.v));
+  // Approx against dense here: it must stay finite; its weights differ by a fraction of the distance
+  // travelled. Measured: 0 at 1e-30 (nothing moves), ~7% of the travel at 1e-18 and 1e-15, where
+  // sqrt(v-hat) ~ eps and dropping eps from the catch-up sum (paper Eq. 3) is no longer negligible.
+  double max_abs = 0.0, max_travel = 0.0;
+  const State p0(rows, width, 4);
+  for (size_t i = 0; i < d.p.size(); ++i) {
+    max_abs = std::max(max_abs, std::abs(double(x.p[i]) - double(d.p[i])));
+    max_travel = std::max(max_travel, std::abs(double(d.p[i]) - double(p0.p[i])));
+  }
+  std::printf("[hadam] tiny gradients (%.0e), approx vs dense after 5k steps: max |dp| = %.3g "
+              "(dense max travel %.3g)\n", double(tiny), max_abs, max_travel);
+  CHECK(max_abs <= 0.15 * max_travel + 1e-6);
+}
+
+TEST_CASE("skip counters saturate at 15, force an update and reset when touched", "[train][optim]") {
+  const uint32_t width = 3;
+  State s(4, width, 1), d(4, width, 1);
+  HostAdam a(config(width, DeferredMode::exact), 4), ad(config(width, DeferredMode::dense), 4);
+  const uint32_t id0 = 0, id2 = 2;
+  const float g[3] = {0.5f, -1.f, 2.f};
+  auto step = [&](int t, const uint32_t* ids, size_t n) {
+    a.step(s.p.data(), s.m.data(), s.v.data(), ids, g, n, t, 1e-2f);
+    ad.step(d.p.data(), d.m.data(), d.v.data(), ids, g, n, t, 1e-2f);
+  };
+  step(1, &id0, 1);
+  CHECK(a.counters()[0] == 0);
+  CHECK(a.counters()[1] == 1);
+  for (int t = 2; t <= 16; ++t) {
+    const std::vector<float> p_before = s.p;
+    step(t, nullptr, 0);
+    CHECK(a.counters()[0] == uint8_t(t - 1));
+    CHECK(std::memcmp(&p_before[0], &s.p[0], width * 4) == 0);  // skipped: not written
+    if (t == 15) CHECK(a.counters()[1] == 15);  // rows never touched count from step 1
+  }
+  CHECK(a.counters()[0] == 15);
+  CHECK(a.counters()[1] == 0);  // untouched at step 16 with 15 pending: forced
+  CHECK(std::memcmp(&s.p[width], &d.p[width], width * 4) == 0);
+  step(17, nullptr, 0);  // row 0 now: 15 pending + untouched: forced (16 moves), counter back to 0
+  CHECK(a.counters()[0] == 0);
+  CHECK(a.counters()[1] == 1);
+  CHECK(std::memcmp(&s.p[0], &d.p[0], width * 4) == 0);
+  CHECK(std::memcmp(&s.m[0], &d.m[0], width * 4) == 0);
+  step(18, nullptr, 0);
+  step(19, &id2, 1);  // touched: reset; others count on
+  CHECK(a.counters()[2] == 0);
+  CHECK(a.counters()[0] == 2);
+  a.flush(s.p.data(), s.m.data(), s.v.data());
+  CHECK(same_bits(s.p, d.p));
+  CHECK(same_bits(s.v, d.v));
+}
+
+TEST_CASE("host Adam gives the same bits for any thread count and instruction set", "[train][optim]") {
+  const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
+  // Big enough that every parallel loop really runs on several threads (see parallel_worth()).
+  const size_t rows = 6000;
+  const uint32_t width = 49;
+  auto run = [&](int threads, int simd) {
+    omp_set_num_threads(threads);
+    HostAdam::set_simd_level(simd);
+    State st(rows, width, 5);
+    HostAdam a(config(width, mode), rows);
+    TouchPlan plan(rows, width, 6);
+    std::vector<uint32_t> ids;
+    std::vector<float> grads;
+    for (int t = 1; t <= 40; ++t) {  // > 16: forced updates happen
+      plan.make(t, ids, grads);
+      a.step(st.p.data(), st.m.data(), st.v.data(), ids.data(), grads.data(), ids.size(), t, lr_of(t, true));
+    }
+    a.flush(st.p.data(), st.m.data(), st.v.data());
+    return st;
+  };
+  const State base = run(1, 0);  // one thread, scalar
+  for (int simd = 0; simd <= 2; ++simd)
+    for (int threads = 1; threads <= 2; ++threads) {
+      INFO("threads " << threads << ", simd level " << simd);
+      const State other = run(threads, simd);
+      CHECK(same_bits(base.p, other.p));
+      CHECK(same_bits(base.m, other.m));
+      CHECK(same_bits(base.v, other.v));
+    }
+  HostAdam::set_simd_level(2);
+  omp_set_num_threads(omp_get_num_procs());
+}
+
+TEST_CASE("host Adam rejects bad ids and steps, and follows densification", "[train][optim]") {
+  const uint32_t width = 2;
+  State s(5, width, 1);
+  HostAdam a(config(width, DeferredMode::exact), 5);
+  const float g[6] = {1, 2, 3, 4, 5, 6};
+  const uint32_t dup[3] = {1, 3, 1}, out[1] = {5}, one[1] = {1};
+  CHECK_THROWS_AS(a.step(s.p.data(), s.m.data(), s.v.data(), dup, g, 3, 1, 1e-2f), Error);
+  CHECK_THROWS_AS(a.step(s.p.data(), s.m.data(), s.v.data(), out, g, 1, 1, 1e-2f), Error);
+  CHECK(a.counters()[1] == 0);  // a rejected call leaves no marks
+  CHECK(a.counters()[3] == 0);
+  CHECK_THROWS_AS(a.step(s.p.data(), s.m.data(), s.v.data(), one, g, 1, 0, 1e-2f), Error);
+  a.step(s.p.data(), s.m.data(), s.v.data(), one, g, 1, 1, 1e-2f);
+  a.step(s.p.data(), s.m.data(), s.v.data(), one, g, 1, 2, 1e-2f);
+  CHECK_THROWS_AS(a.step(s.p.data(), s.m.data(), s.v.data(), one, g, 1, 4, 1e-2f), Error);  // gap, pending
+  CHECK(a.counters()[0] == 2);
+  // Reorder/clone/drop: new row 0 = old 1, new 1 = old 0, new 2 = fresh, new 3 = old 0 (clone).
+  const uint32_t src[4] = {1, 0, UINT32_MAX, 0};
+  a.permute(src, 4);
+  REQUIRE(a.rows() == 4);
+  CHECK(a.counters()[0] == 0);
+  CHECK(a.counters()[1] == 2);
+  CHECK(a.counters()[2] == 0);
+  CHECK(a.counters()[3] == 2);
+  a.resize(6);
+  CHECK(a.counters()[5] == 0);
+  std::vector<float> p(6 * width, 1.f), m(6 * width, 0.f), v(6 * width, 0.f);
+  a.flush(p.data(), m.data(), v.data());
+  CHECK_FALSE(a.pending());
+  a.step(p.data(), m.data(), v.data(), one, g, 1, 100, 1e-2f);  // after a flush the step may jump
+  CHECK(a.last_step() == 100);
+  HostAdamConfig bad = config(0, DeferredMode::exact);
+  CHECK_THROWS_AS(HostAdam(bad, 1), Error);
+  bad = config(2, DeferredMode::exact);
+  bad.eps = 0.f;
+  CHECK_THROWS_AS(HostAdam(bad, 1), Error);
+}
+
+// Hidden: ./test_train "[.bench]". Width 49 (opacity + SH3), 8% of 1M rows touched per step (a fixed
+// random subset each step), rows/s counted over all rows (the work dense does), and the bytes each mode
+// actually moves.
+TEST_CASE("host Adam throughput", "[.bench]") {
+  const size_t rows = 1000000;
+  const uint32_t width = 49;
+  const size_t touched = rows * 8 / 100;
+  const int warm = 20, steps = 20;
+  std::vector<float> p(rows * width, 0.1f), m(rows * width, 0.f), v(rows * width, 0.f);
+  std::mt19937 rng(1);
+  std::vector<std::vector<uint32_t>> id_sets(8);
+  for (auto& set : id_sets) {
+    std::vector<uint32_t> all(rows);
+    for (size_t i = 0; i < rows; ++i) all[i] = uint32_t(i);
+    std::shuffle(all.begin(), all.end(), rng);
+    set.assign(all.begin(), all.begin() + long(touched));
+    std::sort(set.begin(), set.end());
+  }
+  std::vector<float> grads(touched * width);
+  std::normal_distribution<float> n01(0.f, 1e-2f);
+  for (float& g : grads) g = n01(rng);
+  std::printf("[hadam bench] %d threads, simd level 2, rows %zu, width %u, touched %zu per step\n",
+              omp_get_max_threads(), rows, width, touched);
+  for (DeferredMode mode : {DeferredMode::dense, DeferredMode::exact, DeferredMode::approx}) {
+    HostAdam a(config(width, mode), rows);
+    std::fill(m.begin(), m.end(), 0.f);
+    std::fill(v.begin(), v.end(), 0.f);
+    double secs = 0.0;
+    size_t updated_rows = 0;
+    for (int t = 1; t <= warm + steps; ++t) {
+      const auto& ids = id_sets[size_t(t) % id_sets.size()];
+      size_t forced = 0;
+      if (t > warm && mode != DeferredMode::dense)
+        for (size_t i = 0; i < rows; ++i) forced += a.counters()[i] == HostAdam::max_skips;
+      const auto t0 = std::chrono::steady_clock::now();
+      a.step(p.data(), m.data(), v.data(), ids.data(), grads.data(), ids.size(), t, 1e-3f);
+      const auto t1 = std::chrono::steady_clock::now();
+      if (t > warm) {
+        secs += std::chrono::duration<double>(t1 - t0).count();
+        updated_rows += mode == DeferredMode::dense ? rows : touched + forced;  // upper bound on forced
+      }
+    }
+    const double per_step = secs / steps;
+    // Bytes touched: every updated row reads and writes p, m, v (24 B/float), touched rows read their
+    // gradient (4 B/float), plus the counter pass (2 B/row).
+    const double bytes = double(updated_rows) / steps * width * 24.0 + double(touched) * width * 4.0 +
+                         double(rows) * 2.0;
+    const char* name = mode == DeferredMode::dense ? "dense" : mode == DeferredMode::exact ? "exact" : "approx";
+    std::printf("[hadam bench] %-6s %8.2f ms/step  %7.1f M rows/s (all rows)  updated %5.1f%%  %6.2f GB/s\n",
+                name, per_step * 1e3, double(rows) / per_step * 1e-6,
+                100.0 * double(updated_rows) / steps / double(rows), bytes / per_step * 1e-9);
+  }
+}
