@@ -44,7 +44,8 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_densify.cpp)
 gss_add_tests(test_train train gsscale
   train/test_dataset.cpp
-  train/test_deferred_adam.cpp)
+  train/test_deferred_adam.cpp
+  train/test_trainer.cpp)
 gss_add_tests(test_synth synth gsscale_synth
   synth/test_synth.cpp)
 gss_add_tests(test_golden golden gsscale

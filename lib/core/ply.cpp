@@ -361,8 +361,8 @@ GaussianSet read_ply(const std::string& path) {
   } else {
     const bool swap = (header.format == Format::BinaryBig) == host_is_little_endian();
     const size_t stride = vertex->stride;
-    // Read in blocks: bounded extra memory, few syscalls.
-    const size_t block_rows = std::max<size_t>(1, (1 << 20) / stride);
+    // Read in blocks of at most 1 MiB (and no more rows than there are): bounded extra memory, few syscalls.
+    const size_t block_rows = std::max<size_t>(1, std::min<size_t>(static_cast<size_t>(count), (1 << 20) / stride));
     std::vector<unsigned char> block(block_rows * stride);
     for (size_t start = 0; start < count; start += block_rows) {
       const size_t rows = std::min<size_t>(block_rows, static_cast<size_t>(count) - start);

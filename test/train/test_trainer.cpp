@@ -1,0 +1,125 @@
+// The trainer end to end on a small real capture (statuette at 1/8 resolution): the loss falls,
+// runs are bit-identical, and a resumed run continues exactly where the interrupted one stopped.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "core/error.h"
+#include "support/device.h"
+#include "support/test_data.h"
+#include "train/trainer.h"
+
+using namespace gss;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A short schedule that densifies, resets opacity and raises the SH degree within a few dozen steps.
+TrainConfig small_config(const std::string& data, const std::string& out) {
+  TrainConfig c;
+  c.data_dir = data;
+  c.out_dir = out;
+  c.downscale = 8;
+  c.iterations = 40;
+  c.sh_degree = 1;
+  c.sh_degree_interval = 10;
+  c.densify.refine_start = 5;
+  c.densify.refine_every = 10;
+  c.densify.reset_every = 25;
+  c.densify.refine_stop = 35;
+  c.image_cache_bytes = 64 << 20;
+  return c;
+}
+
+// ../shared is read-only and downscaling writes images_8 next to the images: work on a copy.
+std::string writable_copy(const std::string& src, const std::string& name) {
+  const fs::path dst = test::scratch_dir(name);
+  fs::copy(src, dst, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+  return dst.string();
+}
+
+bool same_bits(const GaussianSet& a, const GaussianSet& b) {
+  return a.means == b.means && a.quats == b.quats && a.log_scales == b.log_scales &&
+         a.opacity_logits == b.opacity_logits && a.sh_coeffs == b.sh_coeffs;
+}
+
+}  // namespace
+
+TEST_CASE("training the statuette raises held-out PSNR", "[train][e2e]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_psnr");
+  TrainConfig config = small_config(data, data + "/out");
+  // Densifying this early costs PSNR for a few dozen steps (clones double up), so it is off here; the
+  // resume test below densifies.
+  config.densify.refine_start = 1000;
+  config.densify.reset_every = 1000;
+  Trainer trainer(test::context(), config);
+  const EvalResult before = trainer.evaluate();
+  for (int i = 0; i < 40; ++i) REQUIRE(std::isfinite(trainer.step().loss));
+  const EvalResult after = trainer.evaluate();
+  INFO("test PSNR before " << before.psnr << " dB, after 40 steps " << after.psnr << " dB");
+  REQUIRE(after.views.size() == 3);
+  CHECK(after.psnr > before.psnr + 2.0);
+  CHECK(after.ssim > before.ssim);
+}
+
+TEST_CASE("two training runs with the same seed give identical bits; a resumed run matches", "[train][e2e]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_resume");
+  GaussianSet straight;
+  {
+    Trainer a(test::context(), small_config(data, data + "/a"));
+    const uint32_t initial = a.gaussian_count();
+    bool grew = false;
+    while (a.step_count() < 40) {
+      const StepStats s = a.step();
+      grew = grew || s.densify.cloned + s.densify.split > 0;
+    }
+    CHECK(grew);
+    CHECK(a.gaussian_count() != initial);
+    straight = a.gaussians();
+  }
+  {
+    Trainer b(test::context(), small_config(data, data + "/b"));
+    while (b.step_count() < 40) b.step();
+    CHECK(same_bits(b.gaussians(), straight));
+  }
+  {
+    Trainer c(test::context(), small_config(data, data + "/c"));
+    while (c.step_count() < 17) c.step();  // mid-way between densifications
+    c.save_checkpoint();
+  }
+  Trainer resumed(test::context(), small_config(data, data + "/c"), true);
+  REQUIRE(resumed.resumed());
+  CHECK(resumed.step_count() == 17);
+  while (resumed.step_count() < 40) resumed.step();
+  CHECK(same_bits(resumed.gaussians(), straight));
+}
+
+TEST_CASE("a checkpoint from another format version or dataset is refused", "[train]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_badckpt");
+  {
+    Trainer t(test::context(), small_config(data, data + "/out"));
+    t.step();
+    t.save_checkpoint();
+  }
+  const fs::path state = fs::path(data) / "out" / "checkpoint" / "state.json";
+  std::string text;
+  {
+    std::ifstream in(state);
+    text.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  std::string bumped = text;
+  bumped.replace(bumped.find("\"version\": 1"), 12, "\"version\": 99");
+  std::ofstream(state) << bumped;
+  CHECK_THROWS_WITH(Trainer(test::context(), small_config(data, data + "/out"), true),
+                    Catch::Contains("state.json") && Catch::Contains("version 99"));
+  std::string other = text;
+  other.replace(other.find("\"dataset\": \""), 12, "\"dataset\": \"other ");
+  std::ofstream(state) << other;
+  CHECK_THROWS_WITH(Trainer(test::context(), small_config(data, data + "/out"), true),
+                    Catch::Contains("another dataset"));
+}
