@@ -1,4 +1,5 @@
-// Tile binning (host: lib/render/bin.cpp): count the 16x16 tiles each Gaussian's radius box touches,
+// Tile binning (host: lib/render/bin.cpp): count the 16x16 tiles each Gaussian's radius box touches
+// (optionally only those where it can reach alpha >= 1/255, see tile_reaches_alpha_min),
 // emit one (tile id << 32 | depth bits) key per (tile, Gaussian) at the Gaussian's scanned offset, and,
 // after the keys are sorted, find each tile's [start, end) range of intersections.
 
@@ -43,18 +44,60 @@ void tile_rect(float2 mean, int2 radius, int tiles_x, int tiles_y, int2* lo, int
                (int)fmin(fmax(exact_ceil_tile(mean.y, ry), 0.f), ty));
 }
 
+// Tight culling (cull_tiles != 0): a tile of the radius box is kept only if some pixel centre in it can
+// reach alpha >= 1/255, i.e. o e^-sigma >= 1/255 with sigma minimised over the tile's pixel centres. The
+// rasterizer skips every (pixel, Gaussian) pair below 1/255, so dropping such tiles changes no pixel and
+// no gradient; it only saves the pairs. sigma is convex, so its minimum over the rectangle is 0 when the
+// mean is inside, else on one of the four edges, where it is a 1D quadratic minimised in closed form.
+// The margin absorbs float rounding in the per-pixel sigma (its terms are O(10) where alpha matters).
+#define GSS_CULL_SIGMA_MARGIN 0.01f
+
+float edge_min_sigma(float3 q, float d_fixed, float lo, float hi, int fixed_is_x) {
+  // sigma(dx, dy) = 0.5 (a dx^2 + c dy^2) + b dx dy with one coordinate fixed, the other in [lo, hi]
+  const float a = fixed_is_x ? q.x : q.z, c = fixed_is_x ? q.z : q.x;
+  const float t = clamp(-q.y * d_fixed / c, lo, hi);
+  return 0.5f * (a * d_fixed * d_fixed + c * t * t) + q.y * d_fixed * t;
+}
+
+bool tile_reaches_alpha_min(float2 mean, float3 conic, float opacity, int tx, int ty) {
+  const float sigma_max = log(255.f * opacity) + GSS_CULL_SIGMA_MARGIN;
+  if (!(sigma_max >= 0.f)) return false;  // o < 1/255 (or NaN): no pixel anywhere
+  // d = mean - pixel centre over the centres x0 + 0.5 .. x0 + 15.5
+  const float x0 = tx * GSS_TILE + 0.5f, x1 = x0 + (GSS_TILE - 1);
+  const float y0 = ty * GSS_TILE + 0.5f, y1 = y0 + (GSS_TILE - 1);
+  if (mean.x >= x0 && mean.x <= x1 && mean.y >= y0 && mean.y <= y1) return true;
+  const float dx_lo = mean.x - x1, dx_hi = mean.x - x0, dy_lo = mean.y - y1, dy_hi = mean.y - y0;
+  float m = edge_min_sigma(conic, dx_lo, dy_lo, dy_hi, 1);
+  m = fmin(m, edge_min_sigma(conic, dx_hi, dy_lo, dy_hi, 1));
+  m = fmin(m, edge_min_sigma(conic, dy_lo, dx_lo, dx_hi, 0));
+  m = fmin(m, edge_min_sigma(conic, dy_hi, dx_lo, dx_hi, 0));
+  return m <= sigma_max;
+}
+
 // bin_count_tiles: one work-item per Gaussian.
 __kernel void bin_count_tiles(__global const float2* means2d,  // [N]
                               __global const int2* radii,      // [N]
+                              __global const float* conics,    // [N, 3] (read when cull_tiles)
+                              __global const float* opacities, // [N] (read when cull_tiles)
                               const uint n,
                               const int tiles_x,
                               const int tiles_y,
+                              const int cull_tiles,
                               __global uint* tile_counts) {    // [N]
   const uint g = get_global_id(0);
   if (g >= n) return;
   int2 lo, hi;
-  tile_rect(means2d[g], radii[g], tiles_x, tiles_y, &lo, &hi);
-  tile_counts[g] = (uint)(max(hi.x - lo.x, 0) * max(hi.y - lo.y, 0));
+  const float2 mean = means2d[g];
+  tile_rect(mean, radii[g], tiles_x, tiles_y, &lo, &hi);
+  uint count = (uint)(max(hi.x - lo.x, 0) * max(hi.y - lo.y, 0));
+  if (cull_tiles && count > 0) {
+    const float3 conic = vload3(g, conics);
+    const float o = opacities[g];
+    count = 0;
+    for (int ty = lo.y; ty < hi.y; ++ty)
+      for (int tx = lo.x; tx < hi.x; ++tx) count += tile_reaches_alpha_min(mean, conic, o, tx, ty);
+  }
+  tile_counts[g] = count;
 }
 
 // bin_emit: one work-item per Gaussian; fills its slots offsets[g] .. offsets[g + 1] in row-major tile
@@ -62,9 +105,12 @@ __kernel void bin_count_tiles(__global const float2* means2d,  // [N]
 __kernel void bin_emit(__global const float2* means2d,  // [N]
                        __global const int2* radii,      // [N]
                        __global const float* depths,    // [N]
+                       __global const float* conics,    // [N, 3] (read when cull_tiles)
+                       __global const float* opacities, // [N] (read when cull_tiles)
                        const uint n,
                        const int tiles_x,
                        const int tiles_y,
+                       const int cull_tiles,
                        __global const uint* offsets,    // [N + 1] exclusive scan of the tile counts
                        __global ulong* keys,            // [M] tile id << 32 | depth bits
                        __global uint* slots,            // [M] j (the emission slot, sorted along)
@@ -72,14 +118,19 @@ __kernel void bin_emit(__global const float2* means2d,  // [N]
   const uint g = get_global_id(0);
   if (g >= n) return;
   int2 lo, hi;
-  tile_rect(means2d[g], radii[g], tiles_x, tiles_y, &lo, &hi);
+  const float2 mean = means2d[g];
+  tile_rect(mean, radii[g], tiles_x, tiles_y, &lo, &hi);
   const ulong depth_bits = (ulong)as_uint(depths[g]);
+  const float3 conic = cull_tiles ? vload3(g, conics) : (float3)(0.f);
+  const float o = cull_tiles ? opacities[g] : 0.f;
   uint j = offsets[g];
   for (int ty = lo.y; ty < hi.y; ++ty) {
-    for (int tx = lo.x; tx < hi.x; ++tx, ++j) {
+    for (int tx = lo.x; tx < hi.x; ++tx) {
+      if (cull_tiles && !tile_reaches_alpha_min(mean, conic, o, tx, ty)) continue;
       keys[j] = ((ulong)(uint)(ty * tiles_x + tx) << 32) | depth_bits;
       slots[j] = j;
       slot_gauss[j] = g;
+      ++j;
     }
   }
 }

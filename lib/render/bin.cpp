@@ -31,8 +31,13 @@ void launch(Context& ctx, cl_kernel k, const char* name, size_t n) {
 
 }  // namespace
 
-TileBins bin_gaussians(Context& ctx, const Buffer& means2d, const Buffer& radii, const Buffer& depths, uint32_t n,
-                       int width, int height, StageTimer* timer) {
+TileBins bin_gaussians(Context& ctx, const BinInputs& in, int width, int height, TileCulling culling,
+                       StageTimer* timer) {
+  const uint32_t n = in.n;
+  const Buffer &means2d = *in.means2d, &radii = *in.radii, &depths = *in.depths;
+  const cl_int cull = culling == TileCulling::alpha_reach ? 1 : 0;
+  if (cull && (!in.conics || !in.opacities)) throw Error("bin_gaussians: alpha_reach culling needs conics and opacities");
+  const cl_mem conics = cull ? in.conics->mem() : nullptr, opacities = cull ? in.opacities->mem() : nullptr;
   if (width <= 0 || height <= 0) throw InputError("bin_gaussians: image size " + std::to_string(width) + "x" +
                                                   std::to_string(height));
   stage_start(timer);
@@ -45,7 +50,7 @@ TileBins bin_gaussians(Context& ctx, const Buffer& means2d, const Buffer& radii,
   Buffer tile_counts(ctx, "bin", size_t(n) * sizeof(cl_uint));
   bins.offsets = Buffer(ctx, "bin", (size_t(n) + 1) * sizeof(cl_uint));
   cl_kernel count = ctx.kernel("bin.cl", "bin_count_tiles");
-  set_kernel_args(count, means2d.mem(), radii.mem(), n, tx, ty, tile_counts.mem());
+  set_kernel_args(count, means2d.mem(), radii.mem(), conics, opacities, n, tx, ty, cull, tile_counts.mem());
   launch(ctx, count, "bin_count_tiles", n);
   exclusive_scan(ctx, tile_counts, bins.offsets, n);
   bins.offsets.read(&bins.n_isects, sizeof(uint32_t), size_t(n) * sizeof(uint32_t));  // the one host wait
@@ -62,7 +67,7 @@ TileBins bin_gaussians(Context& ctx, const Buffer& means2d, const Buffer& radii,
   }
 
   cl_kernel emit = ctx.kernel("bin.cl", "bin_emit");
-  set_kernel_args(emit, means2d.mem(), radii.mem(), depths.mem(), n, tx, ty, bins.offsets.mem(),
+  set_kernel_args(emit, means2d.mem(), radii.mem(), depths.mem(), conics, opacities, n, tx, ty, cull, bins.offsets.mem(),
                   bins.sorted_keys.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem());
   launch(ctx, emit, "bin_emit", n);
   stage_stop(timer, ctx, "binning");

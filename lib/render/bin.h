@@ -23,10 +23,23 @@ struct TileBins {
   Buffer tile_ranges;    // [tiles_y * tiles_x, 2] uint, [start, end) into the sorted arrays
 };
 
-// radii == (0, 0) means culled (no intersections). Reads back one number (M) to size the buffers.
-// With a timer, the radix sort is charged to "sort" and the rest (count, scan, emit, ranges) to "binning".
-TileBins bin_gaussians(Context& ctx, const Buffer& means2d /* [N, 2] float */, const Buffer& radii /* [N, 2] int */,
-                       const Buffer& depths /* [N] float */, uint32_t n, int width, int height,
-                       StageTimer* timer = nullptr);
+// Which tiles of a Gaussian's radius box get an intersection. radius_box is gsplat's rule (what the golden
+// sets record); alpha_reach also drops the tiles where no pixel centre can reach alpha >= 1/255, which
+// the rasterizer would skip anyway: same image and gradients, fewer (tile, Gaussian) pairs.
+enum class TileCulling { radius_box, alpha_reach };
+
+struct BinInputs {
+  const Buffer* means2d = nullptr;    // [N, 2] float
+  const Buffer* radii = nullptr;      // [N, 2] int, (0, 0) = culled
+  const Buffer* depths = nullptr;     // [N] float
+  const Buffer* conics = nullptr;     // [N, 3] float (alpha_reach only)
+  const Buffer* opacities = nullptr;  // [N] float (alpha_reach only)
+  uint32_t n = 0;
+};
+
+// Reads back one number (M) to size the buffers. With a timer, the radix sort is charged to "sort" and
+// the rest (count, scan, emit, ranges) to "binning".
+TileBins bin_gaussians(Context& ctx, const BinInputs& in, int width, int height,
+                       TileCulling culling = TileCulling::alpha_reach, StageTimer* timer = nullptr);
 
 }  // namespace gss

@@ -126,6 +126,7 @@ class GoldenRun {
       settings_.background = {b[0], b[1], b[2]};
     }
     settings_.sh_degree = degree_;
+    settings_.tile_culling = TileCulling::radius_box;  // the sets record gsplat's intersection lists
   }
 
   std::vector<float> cotangent(const std::string& name, size_t camera, size_t per_camera) {

@@ -53,8 +53,9 @@ Frame render_forward(Context& ctx, const DeviceScene& scene, const Camera& cam, 
   stage_stop(timer, ctx, "projection");
 
   // Times "binning" and "sort" itself.
-  f.bins = bin_gaussians(ctx, f.projection.means2d, f.projection.radii, f.projection.depths, scene.n, cam.width,
-                         cam.height, timer);
+  const BinInputs bin_in{&f.projection.means2d, &f.projection.radii, &f.projection.depths, &f.projection.conics,
+                         &f.projection.opacities, scene.n};
+  f.bins = bin_gaussians(ctx, bin_in, cam.width, cam.height, settings.tile_culling, timer);
 
   stage_start(timer);
   const Splats splats{scene.n, &f.projection.means2d, &f.projection.conics, &f.colors, &f.projection.opacities};

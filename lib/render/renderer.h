@@ -38,6 +38,7 @@ struct RenderSettings {
   std::array<float, 3> background = {0.f, 0.f, 0.f};
   int sh_degree = -1;  // degree evaluated; -1 = all the scene has
   ProjectParams projection;
+  TileCulling tile_culling = TileCulling::alpha_reach;  // radius_box reproduces gsplat's intersection lists
 };
 
 struct Frame {  // everything the forward pass produced, kept for the backward pass

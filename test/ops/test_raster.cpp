@@ -19,14 +19,17 @@ struct Run {
 };
 
 Run run_device(const GaussianSet& gs, const Camera& cam, const std::vector<float>& v_render,
-               const std::vector<float>& v_alpha) {
+               const std::vector<float>& v_alpha, TileCulling culling = TileCulling::alpha_reach,
+               uint32_t* n_isects = nullptr) {
   Context& ctx = test::context();
   const DeviceScene scene = upload_scene(ctx, gs);
   RenderSettings settings;
   settings.background = kBackground;
+  settings.tile_culling = culling;
   const Frame f = render_forward(ctx, scene, cam, settings);
   const Buffer bvr = make_buffer(ctx, "test", v_render), bva = make_buffer(ctx, "test", v_alpha);
   const SceneGrads g = render_backward(ctx, scene, f, bvr, &bva);
+  if (n_isects) *n_isects = f.bins.n_isects;
   const size_t n = gs.size(), pixels = size_t(cam.width) * cam.height;
   return {download_render(f),
           f.image.alphas.download<float>(pixels),
@@ -76,4 +79,25 @@ TEST_CASE("two runs of forward + backward give identical bits", "[kernel]") {
   CHECK(a.v_log_scales == b.v_log_scales);
   CHECK(a.v_opacity_logits == b.v_opacity_logits);
   CHECK(a.v_sh == b.v_sh);
+}
+
+TEST_CASE("culling tiles no pixel can reach alpha 1/255 changes no bit, only the pair count", "[kernel]") {
+  const Camera cam = test::make_camera(160, 96);
+  GaussianSet gs = test::random_scene(1500, 2, 55, cam, -3.0f, -1.2f);  // large splats, many tiles each
+  for (size_t i = 0; i < gs.size(); i += 3) gs.opacity_logits[i] = -6.f;  // faint: few tiles reach 1/255
+  const size_t pixels = size_t(cam.width) * cam.height;
+  const std::vector<float> v_render = test::random_normal(3 * pixels, 8), v_alpha = test::random_normal(pixels, 9);
+  uint32_t box = 0, tight = 0;
+  const Run a = run_device(gs, cam, v_render, v_alpha, TileCulling::radius_box, &box);
+  const Run b = run_device(gs, cam, v_render, v_alpha, TileCulling::alpha_reach, &tight);
+  INFO("intersections: radius box " << box << ", alpha reach " << tight);
+  CHECK(tight < box * 0.8);
+  CHECK(a.render == b.render);
+  CHECK(a.alphas == b.alphas);
+  CHECK(a.v_means == b.v_means);
+  CHECK(a.v_quats == b.v_quats);
+  CHECK(a.v_log_scales == b.v_log_scales);
+  CHECK(a.v_opacity_logits == b.v_opacity_logits);
+  CHECK(a.v_sh == b.v_sh);
+  CHECK(a.v_means2d == b.v_means2d);
 }

@@ -226,7 +226,8 @@ void check_bins(gss::Context& ctx, const std::vector<float>& means, const std::v
   gss::Buffer d_means = gss::make_buffer(ctx, "test", means);
   gss::Buffer d_radii = gss::make_buffer(ctx, "test", radii);
   gss::Buffer d_depths = gss::make_buffer(ctx, "test", depths);
-  const gss::TileBins bins = gss::bin_gaussians(ctx, d_means, d_radii, d_depths, n, width, height);
+  const gss::BinInputs in{&d_means, &d_radii, &d_depths, nullptr, nullptr, n};
+  const gss::TileBins bins = gss::bin_gaussians(ctx, in, width, height, gss::TileCulling::radius_box);
   const HostBins want = host_bins(means, radii, depths, width, height);
   const size_t m = want.sorted_keys.size();
   REQUIRE(bins.tiles_x == (width + 15) / 16);
