@@ -1,7 +1,9 @@
 // gsscale-train: trains a COLMAP capture to a 3DGS model (Inria-layout PLY) on an OpenCL device.
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 
@@ -14,6 +16,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
+std::atomic<bool> g_stop{false};
+extern "C" void request_stop(int) { g_stop = true; }
+
 // One status line: a bar when stderr is a terminal (redrawn in place), otherwise a line every 5%.
 class Progress {
  public:
@@ -24,9 +29,10 @@ class Progress {
     next_pct_ = pct + 5;
     const int width = 30, filled = total_ > 0 ? int(double(width) * s.step / total_) : width;
     const double eta = it_per_s > 0 ? (total_ - s.step) / it_per_s : 0;
-    std::fprintf(stderr, "%s[%-*s] %d/%d loss %.4f  %u Gaussians  SH %d  %.1f it/s  ETA %d:%02d%s",
-                 tty_ ? "\r" : "", width, std::string(filled, '=').c_str(), s.step, total_, s.loss, s.gaussians,
-                 s.sh_degree, it_per_s, int(eta) / 60, int(eta) % 60, tty_ ? "" : "\n");
+    std::fprintf(stderr, "%s[%-*s] %d/%d  loss %.4f  PSNR %.2f  %u Gaussians  %.0f MB  %.1f it/s  ETA %d:%02d%s",
+                 tty_ ? "\r" : "", width, std::string(filled, '=').c_str(), s.step, total_, s.loss, s.psnr,
+                 s.gaussians, double(s.device_bytes) / (1 << 20), it_per_s, int(eta) / 60, int(eta) % 60,
+                 tty_ ? "" : "\n");
     std::fflush(stderr);
   }
   void done() {
@@ -92,7 +98,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   gss::app::add_device_option(app, device);
 
-  return gss::app::run(app, argc, argv, [&] {
+  int exit_code = 0;
+  const int rc = gss::app::run(app, argc, argv, [&] {
     if (offload != "none")
       throw gss::InputError("--offload " + offload + ": only 'none' is implemented so far (host offloading is in progress)");
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
@@ -106,26 +113,36 @@ int main(int argc, char** argv) {
                  trainer.scene_scale(), ctx.device().label.c_str(),
                  trainer.resumed() ? (", resumed at step " + std::to_string(trainer.step_count())).c_str() : "");
 
-    if (!eval_only) {
-      Progress progress(cfg.iterations);
-      const auto start = std::chrono::steady_clock::now();
-      const int first = trainer.step_count();
-      while (trainer.step_count() < cfg.iterations) {
-        const gss::StepStats s = trainer.step();
-        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        progress.update(s, (s.step - first) / std::max(elapsed, 1e-9));
-        if (cfg.save_every > 0 && s.step % cfg.save_every == 0 && s.step < cfg.iterations) {
-          trainer.save_ply((fs::path(cfg.out_dir) / "ply" / ("step_" + std::to_string(s.step) + ".ply")).string());
-          trainer.save_checkpoint();
-        }
-      }
-      progress.done();
-      trainer.save_ply((fs::path(cfg.out_dir) / "point_cloud.ply").string());
-      trainer.save_checkpoint();
+    if (eval_only) {
+      const gss::EvalResult r = trainer.evaluate();
+      trainer.write_metrics(r, 0.0);
+      std::printf("step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f over %zu views\n", r.step, r.gaussians,
+                  r.psnr, r.ssim, r.views.size());
+      return;
     }
-    const gss::EvalResult r = trainer.evaluate();
-    trainer.write_metrics(r);
-    std::printf("step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f over %zu views; wrote %s\n", r.step,
-                r.gaussians, r.psnr, r.ssim, r.views.size(), cfg.out_dir.c_str());
+    // Ctrl-C / SIGTERM: finish the current step, write a checkpoint, exit 130.
+    std::signal(SIGINT, request_stop);
+    std::signal(SIGTERM, request_stop);
+    Progress progress(cfg.iterations);
+    const auto start = std::chrono::steady_clock::now();
+    const int first = trainer.step_count();
+    gss::TrainCallbacks callbacks;
+    callbacks.stop = &g_stop;
+    callbacks.on_step = [&](const gss::StepStats& s) {
+      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      progress.update(s, (s.step - first) / std::max(elapsed, 1e-9));
+    };
+    callbacks.on_eval = [&](const gss::EvalResult& r) {
+      progress.done();
+      std::printf("step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f over %zu views; wrote %s\n", r.step,
+                  r.gaussians, r.psnr, r.ssim, r.views.size(), cfg.out_dir.c_str());
+    };
+    if (trainer.train(callbacks) == gss::TrainOutcome::interrupted) {
+      progress.done();
+      std::fprintf(stderr, "gsscale-train: interrupted at step %d; checkpoint written to %s/checkpoint "
+                   "(continue with --resume)\n", trainer.step_count(), cfg.out_dir.c_str());
+      exit_code = 130;
+    }
   });
+  return rc != 0 ? rc : exit_code;
 }

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <numeric>
+#include <sstream>
 
 #include "core/error.h"
 #include "core/ply.h"
@@ -165,8 +166,15 @@ StepStats Trainer::step() {
   stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
   ctx_.finish();
 
+  // PSNR of the view just trained on (from the image the loss saw; cheap next to the step).
+  {
+    std::vector<float> render = download_render(frame);
+    for (float& v : render) v = std::clamp(v, 0.f, 1.f);
+    stats.psnr = psnr(render, target->pixels);
+  }
   step_ = t;
   stats.step = t;
+  stats.device_bytes = ctx_.ledger().current(Residency::device);
   stats.loss = loss.loss;
   stats.l1 = loss.l1;
   stats.ssim = loss.ssim;
@@ -216,10 +224,19 @@ void Trainer::save_checkpoint() const {
                        CheckpointInfo{step_, scene_scale_, dataset_fingerprint(*dataset_)});
 }
 
-void Trainer::write_metrics(const EvalResult& r) const {
-  nlohmann::json j = {{"step", r.step}, {"gaussians", r.gaussians}, {"psnr", r.psnr}, {"ssim", r.ssim},
-                      {"test_views", r.views.size()}};
-  for (const ViewMetrics& v : r.views) j["views"].push_back({{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}});
+void Trainer::write_metrics(const EvalResult& r, double wall_seconds) const {
+  nlohmann::json j = {{"psnr", r.psnr},
+                      {"ssim", r.ssim},
+                      {"lpips", nullptr},
+                      {"num_gaussians", r.gaussians},
+                      {"steps", r.step},
+                      {"wall_s", wall_seconds},
+                      {"peak_device_bytes", ctx_.ledger().peak(Residency::device)},
+                      {"peak_mapped_host_bytes", ctx_.ledger().peak(Residency::mapped_host)},
+                      {"test_views", r.views.size()},
+                      {"per_image", nlohmann::json::array()}};
+  for (const ViewMetrics& v : r.views)
+    j["per_image"].push_back({{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}});
   const fs::path path = fs::path(config_.out_dir) / "metrics.json";
   const fs::path tmp = path.string() + ".tmp";
   {
@@ -229,6 +246,68 @@ void Trainer::write_metrics(const EvalResult& r) const {
     if (!out) throw Error("cannot write " + tmp.string() + " (disk full?)");
   }
   fs::rename(tmp, path);
+}
+
+void Trainer::open_train_log() {
+  // train.csv holds one row per step. A resumed run keeps the rows up to its checkpoint and continues,
+  // so the file reads as if the run had never stopped.
+  fs::create_directories(config_.out_dir);
+  const fs::path path = fs::path(config_.out_dir) / "train.csv";
+  std::vector<std::string> kept;
+  if (resumed_) {
+    std::ifstream in(path);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == 's') continue;  // header
+      const int row_step = std::atoi(line.c_str());
+      if (row_step > 0 && row_step <= step_) kept.push_back(line);
+      if (row_step == step_) {
+        std::istringstream fields(line);
+        std::string field;
+        for (int i = 0; i < 6 && std::getline(fields, field, ','); ++i) wall_before_ = std::atof(field.c_str());
+      }
+    }
+  }
+  train_log_ = std::make_unique<std::ofstream>(path, std::ios::trunc);
+  *train_log_ << "step,loss,psnr,gaussians,device_bytes,seconds\n";
+  for (const std::string& line : kept) *train_log_ << line << "\n";
+  if (!*train_log_) throw Error("cannot write " + path.string());
+}
+
+void Trainer::log_step(const StepStats& s, double wall_seconds) {
+  char row[160];
+  std::snprintf(row, sizeof row, "%d,%.6f,%.4f,%u,%llu,%.3f\n", s.step, s.loss, s.psnr, s.gaussians,
+                static_cast<unsigned long long>(s.device_bytes), wall_seconds);
+  *train_log_ << row;
+}
+
+TrainOutcome Trainer::train(const TrainCallbacks& cb) {
+  open_train_log();
+  const auto start = std::chrono::steady_clock::now();
+  auto wall = [&] { return wall_before_ + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  while (step_ < config_.iterations) {
+    const StepStats s = step();
+    log_step(s, wall());
+    if (cb.on_step) cb.on_step(s);
+    const bool periodic = config_.save_every > 0 && s.step % config_.save_every == 0 && s.step < config_.iterations;
+    if (periodic) {
+      train_log_->flush();
+      save_ply((fs::path(config_.out_dir) / "ply" / ("step_" + std::to_string(s.step) + ".ply")).string());
+      save_checkpoint();
+    }
+    if (cb.stop && cb.stop->load()) {
+      train_log_->flush();
+      if (!periodic) save_checkpoint();
+      return TrainOutcome::interrupted;
+    }
+  }
+  train_log_->flush();
+  save_ply((fs::path(config_.out_dir) / "point_cloud.ply").string());
+  save_checkpoint();
+  const EvalResult r = evaluate();
+  if (cb.on_eval) cb.on_eval(r);
+  write_metrics(r, wall());
+  return TrainOutcome::finished;
 }
 
 }  // namespace gss

@@ -3,7 +3,9 @@
 // live on the OpenCL device; the host only picks views, uploads target images and reads loss values.
 #pragma once
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <fstream>
 #include <functional>
 #include <memory>
 #include <string>
@@ -43,6 +45,8 @@ struct TrainConfig {
 struct StepStats {
   int step = 0;  // steps completed
   double loss = 0, l1 = 0, ssim = 0;
+  double psnr = 0;  // of the training view just rendered
+  uint64_t device_bytes = 0;  // ledger: device bytes held after the step
   uint32_t gaussians = 0;
   int sh_degree = 0;
   DensifyReport densify;
@@ -61,6 +65,15 @@ struct EvalResult {
   uint32_t gaussians = 0;
 };
 
+// What train() reports to its caller while it runs, and how the caller asks it to stop.
+struct TrainCallbacks {
+  std::function<void(const StepStats&)> on_step;
+  std::function<void(const EvalResult&)> on_eval;
+  const std::atomic<bool>* stop = nullptr;  // set (e.g. from a signal handler) to checkpoint and return
+};
+
+enum class TrainOutcome { finished, interrupted };
+
 class Trainer {
  public:
   // Opens the dataset and initialises from the SfM points, or continues from out_dir's checkpoint when
@@ -75,6 +88,11 @@ class Trainer {
   uint32_t gaussian_count() const { return scene_.size(); }
   bool resumed() const { return resumed_; }
 
+  // The whole run: steps up to config().iterations with the periodic outputs (ply/step_<N>.ply and the
+  // checkpoint every save_every steps, train.csv every step), then the final point_cloud.ply, checkpoint,
+  // evaluation and metrics.json. When *callbacks.stop becomes true it writes a checkpoint after the
+  // current step and returns interrupted.
+  TrainOutcome train(const TrainCallbacks& callbacks = {});
   // One training step: render a training view, loss, backward, Adam, densification.
   StepStats step();
   // PSNR/SSIM over the test views (renders clamped to [0, 1], as gsplat evaluates).
@@ -84,7 +102,7 @@ class Trainer {
   // Atomic writes: the PLY through a temp file; the checkpoint as a folder switched in whole.
   void save_ply(const std::string& path) const;
   void save_checkpoint() const;
-  void write_metrics(const EvalResult& result) const;
+  void write_metrics(const EvalResult& result, double wall_seconds) const;
 
  private:
   void init_from_sfm();
@@ -92,6 +110,8 @@ class Trainer {
   size_t pick_view(int step) const;
   std::array<float, 3> background_for(int step) const;
   float means_lr_at(int step) const;
+  void open_train_log();
+  void log_step(const StepStats& s, double wall_seconds);
 
   Context& ctx_;
   TrainConfig config_;
@@ -101,6 +121,8 @@ class Trainer {
   float scene_scale_ = 1.f;
   int step_ = 0;
   bool resumed_ = false;
+  double wall_before_ = 0;  // training seconds of the run before a resume
+  std::unique_ptr<std::ofstream> train_log_;
 };
 
 // Peak signal-to-noise ratio of two [H, W, C] images in [0, 1].
