@@ -74,6 +74,8 @@ int main(int argc, char** argv) {
   app.add_flag("--resume", resume, "continue from OUT/checkpoint when it exists");
   app.add_flag("--eval-only", eval_only, "evaluate OUT/checkpoint on the test views and write metrics.json");
   app.add_flag("--random-background", cfg.random_background, "a random background colour every step");
+  app.add_flag("--save-eval-images", cfg.save_eval_images,
+               "write OUT/eval/<view>.png for every test view: ground truth | render | error x4");
   app.add_flag("--white-background", white_background, "composite over white instead of black");
   app.add_option("--offload", offload, "where the model lives: none (device only)")->capture_default_str();
   app.add_option("--cache-mb", cache_mb, "memory cap of the decoded image cache in MiB")->capture_default_str();

@@ -12,49 +12,70 @@
 //        -> loss_grad_v (vertical pass, chain rule to the pixel, plus the L1 term).
 // The window is symmetric, so the adjoint of a zero-padded blur is the same zero-padded blur of the
 // upstream map: the backward reuses the forward's 1D passes.
+//
+// Every pass is elementwise over (pixel, channel) except for the blur taps, so each image row is
+// treated as a flat run of L = 3W floats: a horizontal tap k of channel c at pixel j is flat element
+// 3j + c + 3k (outside [0, L) exactly when pixel j + k is outside [0, W)). One work-item handles 16
+// consecutive floats of one row as a float16 (explicit SIMD for the CPU device; a GPU just runs fat
+// work-items); rows and tiles of the image edge take a per-lane path. Sums run in a fixed tap order.
 
 #define LOSS_RADIUS 5
 #define LOSS_C1 (0.01f * 0.01f)
 #define LOSS_C2 (0.03f * 0.03f)
 
-// Horizontal pass of the five SSIM statistics. One work-item per pixel (j = column, i = row), all
-// three channels; taps outside [0, W) count as zero.
+#define LOSS_V 16  // floats per work-item
+
+// 16 floats of a flat row from element f, zero outside [0, L).
+inline float16 row_load(const __global float* row, int f, int L) {
+  if (f >= 0 && f + LOSS_V <= L) return vload16(0, row + f);
+  float t[LOSS_V];
+  for (int l = 0; l < LOSS_V; ++l) t[l] = (f + l >= 0 && f + l < L) ? row[f + l] : 0.f;
+  return vload16(0, t);
+}
+
+// Stores the first min(16, L - f) floats.
+inline void row_store(float16 v, __global float* row, int f, int L) {
+  if (f + LOSS_V <= L) {
+    vstore16(v, 0, row + f);
+    return;
+  }
+  float t[LOSS_V];
+  vstore16(v, 0, t);
+  for (int l = 0; f + l < L; ++l) row[f + l] = t[l];
+}
+
+// Horizontal pass of the five SSIM statistics; taps outside [0, W) count as zero.
+// Work-item (chunk, row): flat elements [16 chunk, 16 chunk + 16) of row i.
 __kernel void loss_blur_h(const __global float* x,  // [H, W, 3] render
                           const __global float* y,  // [H, W, 3] target
                           __constant float* win,    // [11] normalized 1D Gaussian
                           const int width, const int height,
                           __global float* stats)  // [5, H, W, 3]: x, y, x^2, y^2, xy
 {
-  const int j = get_global_id(0), i = get_global_id(1);
-  if (j >= width || i >= height) return;
-  const size_t plane = (size_t)width * height;
-  const size_t row = (size_t)i * width;
-  float3 sx = 0.f, sy = 0.f, sxx = 0.f, syy = 0.f, sxy = 0.f;
-  // Fixed tap order keeps every pixel's sum the same bits from run to run.
-  for (int k = -LOSS_RADIUS; k <= LOSS_RADIUS; ++k) {
-    const int jj = j + k;
-    if (jj < 0 || jj >= width) continue;
+  const int L = 3 * width, f = get_global_id(0) * LOSS_V, i = get_global_id(1);
+  if (f >= L || i >= height) return;
+  const size_t plane = (size_t)L * height, row = (size_t)i * L;
+  float16 sx = 0.f, sy = 0.f, sxx = 0.f, syy = 0.f, sxy = 0.f;
+  for (int k = -LOSS_RADIUS; k <= LOSS_RADIUS; ++k) {  // fixed tap order
     const float w = win[k + LOSS_RADIUS];
-    const float3 a = vload3(row + jj, x), b = vload3(row + jj, y);
+    const float16 a = row_load(x + row, f + 3 * k, L), b = row_load(y + row, f + 3 * k, L);
     sx += w * a;
     sy += w * b;
     sxx += w * (a * a);
     syy += w * (b * b);
     sxy += w * (a * b);
   }
-  const size_t p = row + j;
-  vstore3(sx, p, stats);
-  vstore3(sy, p + plane, stats);
-  vstore3(sxx, p + 2 * plane, stats);
-  vstore3(syy, p + 3 * plane, stats);
-  vstore3(sxy, p + 4 * plane, stats);
+  row_store(sx, stats + row, f, L);
+  row_store(sy, stats + plane + row, f, L);
+  row_store(sxx, stats + 2 * plane + row, f, L);
+  row_store(syy, stats + 3 * plane + row, f, L);
+  row_store(sxy, stats + 4 * plane + row, f, L);
 }
 
 // Vertical pass of the five statistics, then per channel
 //   S = (2 mx my + C1)(2 sxy + C2) / ((mx^2 + my^2 + C1)(sxx + syy + C2)),
 // with sxx = E[x^2] - mx^2 etc. When want_grad, also the partials of `scale * S` w.r.t. the blurred
 // mean mx, E[x^2] and E[xy] (the target's statistics are constants), ready for the adjoint blur.
-// One work-item per pixel (j = column, i = row).
 __kernel void loss_ssim_map(const __global float* stats,  // [5, H, W, 3] from loss_blur_h
                             __constant float* win,        // [11]
                             const int width, const int height, const int want_grad,
@@ -62,47 +83,67 @@ __kernel void loss_ssim_map(const __global float* stats,  // [5, H, W, 3] from l
                             __global float* ssim_map,  // [H, W, 3]
                             __global float* partials)  // [3, H, W, 3]: dL/dmx, dL/dExx, dL/dExy
 {
-  const int j = get_global_id(0), i = get_global_id(1);
-  if (j >= width || i >= height) return;
-  const size_t plane = (size_t)width * height;
-  float3 mx = 0.f, my = 0.f, exx = 0.f, eyy = 0.f, exy = 0.f;
+  const int L = 3 * width, f = get_global_id(0) * LOSS_V, i = get_global_id(1);
+  if (f >= L || i >= height) return;
+  const size_t plane = (size_t)L * height;
+  float16 mx = 0.f, my = 0.f, exx = 0.f, eyy = 0.f, exy = 0.f;
   for (int k = -LOSS_RADIUS; k <= LOSS_RADIUS; ++k) {
     const int ii = i + k;
     if (ii < 0 || ii >= height) continue;
     const float w = win[k + LOSS_RADIUS];
-    const size_t q = (size_t)ii * width + j;
-    mx += w * vload3(q, stats);
-    my += w * vload3(q + plane, stats);
-    exx += w * vload3(q + 2 * plane, stats);
-    eyy += w * vload3(q + 3 * plane, stats);
-    exy += w * vload3(q + 4 * plane, stats);
+    const __global float* q = stats + (size_t)ii * L;
+    mx += w * row_load(q, f, L);
+    my += w * row_load(q + plane, f, L);
+    exx += w * row_load(q + 2 * plane, f, L);
+    eyy += w * row_load(q + 3 * plane, f, L);
+    exy += w * row_load(q + 4 * plane, f, L);
   }
-  const float3 sxx = exx - mx * mx, syy = eyy - my * my, sxy = exy - mx * my;
-  const float3 a1 = 2.f * mx * my + LOSS_C1, a2 = 2.f * sxy + LOSS_C2;
+  const float16 sxx = exx - mx * mx, syy = eyy - my * my, sxy = exy - mx * my;
+  const float16 a1 = 2.f * mx * my + LOSS_C1, a2 = 2.f * sxy + LOSS_C2;
   // b1 >= C1 always; b2 is a sum of variances, >= C2 up to rounding of E[x^2] - mx^2, so no guard is
   // needed for flat or saturated images.
-  const float3 b1 = mx * mx + my * my + LOSS_C1, b2 = sxx + syy + LOSS_C2;
-  const float3 inv = 1.f / (b1 * b2);
-  const float3 s = a1 * a2 * inv;
-  const size_t p = (size_t)i * width + j;
-  vstore3(s, p, ssim_map);
+  const float16 b1 = mx * mx + my * my + LOSS_C1, b2 = sxx + syy + LOSS_C2;
+  const float16 inv = 1.f / (b1 * b2);
+  const float16 s = a1 * a2 * inv;
+  const size_t row = (size_t)i * L;
+  row_store(s, ssim_map + row, f, L);
   if (!want_grad) return;
   // dS/dmx = 2 my (a2 - a1) / (b1 b2) + 2 mx S (1/b2 - 1/b1)   (a1, a2 and b2 all move with mx)
-  const float3 d_m = 2.f * my * (a2 - a1) * inv + 2.f * mx * s * (1.f / b2 - 1.f / b1);
-  const float3 d_xx = -s / b2;         // E[x^2] only enters b2
-  const float3 d_xy = 2.f * a1 * inv;  // E[xy] only enters a2
-  vstore3(scale * d_m, p, partials);
-  vstore3(scale * d_xx, p + plane, partials);
-  vstore3(scale * d_xy, p + 2 * plane, partials);
+  const float16 d_m = 2.f * my * (a2 - a1) * inv + 2.f * mx * s * (1.f / b2 - 1.f / b1);
+  const float16 d_xx = -s / b2;         // E[x^2] only enters b2
+  const float16 d_xy = 2.f * a1 * inv;  // E[xy] only enters a2
+  row_store(scale * d_m, partials + row, f, L);
+  row_store(scale * d_xx, partials + plane + row, f, L);
+  row_store(scale * d_xy, partials + 2 * plane + row, f, L);
 }
 
-// Per-row sums of the SSIM map and of |x - y|. One work-item per row, columns and channels in order,
-// compensated (Kahan) so a long row loses no more than a few ulps; the host adds rows in double.
+// Per-row sums of the SSIM map and of |x - y|. One work-item per row: 16 compensated (Kahan) lanes over
+// the row's flat elements in order, then the lanes in order, so a long row loses no more than a few
+// ulps; the host adds rows in double.
 inline void kahan_add(float v, float* sum, float* comp) {
   const float t = v - *comp;
   const float s = *sum + t;
   *comp = (s - *sum) - t;
   *sum = s;
+}
+
+inline void kahan_add16(float16 v, float16* sum, float16* comp) {
+  const float16 t = v - *comp;
+  const float16 s = *sum + t;
+  *comp = (s - *sum) - t;
+  *sum = s;
+}
+
+inline float kahan_lanes(float16 sum, float16 comp) {
+  float s[LOSS_V], c[LOSS_V];
+  vstore16(sum, 0, s);
+  vstore16(comp, 0, c);
+  float r = 0.f, rc = 0.f;
+  for (int l = 0; l < LOSS_V; ++l) {
+    kahan_add(s[l], &r, &rc);
+    kahan_add(-c[l], &r, &rc);
+  }
+  return r;
 }
 
 __kernel void loss_row_sums(const __global float* ssim_map,  // [H, W, 3]
@@ -113,45 +154,42 @@ __kernel void loss_row_sums(const __global float* ssim_map,  // [H, W, 3]
 {
   const int i = get_global_id(0);
   if (i >= height) return;
-  const size_t begin = (size_t)i * width * 3, end = begin + (size_t)width * 3;
-  float s = 0.f, sc = 0.f, l = 0.f, lc = 0.f;
-  for (size_t q = begin; q < end; ++q) {
-    kahan_add(ssim_map[q], &s, &sc);
-    kahan_add(fabs(x[q] - y[q]), &l, &lc);
+  const int L = 3 * width;
+  const size_t row = (size_t)i * L;
+  float16 s = 0.f, sc = 0.f, l = 0.f, lc = 0.f;
+  for (int f = 0; f < L; f += LOSS_V) {  // zeros past the row's end add nothing
+    kahan_add16(row_load(ssim_map + row, f, L), &s, &sc);
+    kahan_add16(fabs(row_load(x + row, f, L) - row_load(y + row, f, L)), &l, &lc);
   }
-  row_sums[2 * i] = s;
-  row_sums[2 * i + 1] = l;
+  row_sums[2 * i] = kahan_lanes(s, sc);
+  row_sums[2 * i + 1] = kahan_lanes(l, lc);
 }
 
-// Horizontal pass of the adjoint blur over the three partial planes. One work-item per pixel.
+// Horizontal pass of the adjoint blur over the three partial planes.
 __kernel void loss_grad_h(const __global float* partials,  // [3, H, W, 3] from loss_ssim_map
                           __constant float* win,           // [11]
                           const int width, const int height,
                           __global float* blurred)  // [3, H, W, 3]
 {
-  const int j = get_global_id(0), i = get_global_id(1);
-  if (j >= width || i >= height) return;
-  const size_t plane = (size_t)width * height;
-  const size_t row = (size_t)i * width;
-  float3 gm = 0.f, gxx = 0.f, gxy = 0.f;
+  const int L = 3 * width, f = get_global_id(0) * LOSS_V, i = get_global_id(1);
+  if (f >= L || i >= height) return;
+  const size_t plane = (size_t)L * height, row = (size_t)i * L;
+  float16 gm = 0.f, gxx = 0.f, gxy = 0.f;
   for (int k = -LOSS_RADIUS; k <= LOSS_RADIUS; ++k) {
-    const int jj = j + k;
-    if (jj < 0 || jj >= width) continue;
     const float w = win[k + LOSS_RADIUS];
-    const size_t q = row + jj;
-    gm += w * vload3(q, partials);
-    gxx += w * vload3(q + plane, partials);
-    gxy += w * vload3(q + 2 * plane, partials);
+    const __global float* q = partials + row;
+    gm += w * row_load(q, f + 3 * k, L);
+    gxx += w * row_load(q + plane, f + 3 * k, L);
+    gxy += w * row_load(q + 2 * plane, f + 3 * k, L);
   }
-  const size_t p = row + j;
-  vstore3(gm, p, blurred);
-  vstore3(gxx, p + plane, blurred);
-  vstore3(gxy, p + 2 * plane, blurred);
+  row_store(gm, blurred + row, f, L);
+  row_store(gxx, blurred + plane + row, f, L);
+  row_store(gxy, blurred + 2 * plane + row, f, L);
 }
 
 // Vertical pass of the adjoint blur, then the chain rule to the pixel:
 //   dL/dx = G*(dL/dmx) + 2 x G*(dL/dExx) + y G*(dL/dExy) + l1_scale * sign(x - y)
-// (mx = G*x, Exx = G*x^2, Exy = G*(x y)); sign(0) = 0 as torch's abs backward. One work-item per pixel.
+// (mx = G*x, Exx = G*x^2, Exy = G*(x y)); sign(0) = 0 as torch's abs backward.
 __kernel void loss_grad_v(const __global float* blurred,  // [3, H, W, 3] from loss_grad_h
                           const __global float* x,        // [H, W, 3]
                           const __global float* y,        // [H, W, 3]
@@ -160,23 +198,23 @@ __kernel void loss_grad_v(const __global float* blurred,  // [3, H, W, 3] from l
                           const float l1_scale,      // (1 - lambda) / (H W 3)
                           __global float* v_render)  // [H, W, 3]
 {
-  const int j = get_global_id(0), i = get_global_id(1);
-  if (j >= width || i >= height) return;
-  const size_t plane = (size_t)width * height;
-  float3 gm = 0.f, gxx = 0.f, gxy = 0.f;
+  const int L = 3 * width, f = get_global_id(0) * LOSS_V, i = get_global_id(1);
+  if (f >= L || i >= height) return;
+  const size_t plane = (size_t)L * height;
+  float16 gm = 0.f, gxx = 0.f, gxy = 0.f;
   for (int k = -LOSS_RADIUS; k <= LOSS_RADIUS; ++k) {
     const int ii = i + k;
     if (ii < 0 || ii >= height) continue;
     const float w = win[k + LOSS_RADIUS];
-    const size_t q = (size_t)ii * width + j;
-    gm += w * vload3(q, blurred);
-    gxx += w * vload3(q + plane, blurred);
-    gxy += w * vload3(q + 2 * plane, blurred);
+    const __global float* q = blurred + (size_t)ii * L;
+    gm += w * row_load(q, f, L);
+    gxx += w * row_load(q + plane, f, L);
+    gxy += w * row_load(q + 2 * plane, f, L);
   }
-  const size_t p = (size_t)i * width + j;
-  const float3 a = vload3(p, x), b = vload3(p, y);
-  const float3 d = a - b;
+  const size_t row = (size_t)i * L;
+  const float16 a = row_load(x + row, f, L), b = row_load(y + row, f, L);
+  const float16 d = a - b;
   // sign() of OpenCL is 0 at 0 as well, but spell it out: NaN-free and obviously matching torch.
-  const float3 sgn = select((float3)(0.f), (float3)(1.f), d > 0.f) - select((float3)(0.f), (float3)(1.f), d < 0.f);
-  vstore3(gm + 2.f * a * gxx + b * gxy + l1_scale * sgn, p, v_render);
+  const float16 sgn = select((float16)(0.f), (float16)(1.f), d > 0.f) - select((float16)(0.f), (float16)(1.f), d < 0.f);
+  row_store(gm + 2.f * a * gxx + b * gxy + l1_scale * sgn, v_render + row, f, L);
 }

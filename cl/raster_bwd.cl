@@ -1,16 +1,84 @@
-// Tile rasterizer, backward. One work-group per 16x16 tile, one work-item per pixel, walking the tile's
-// sorted Gaussians back to front from each pixel's last contributor and restoring T by division.
+// Tile rasterizer, backward. One work-group per 16x16 tile, walking the tile's sorted Gaussians back to
+// front from each pixel's last contributor and restoring T by division.
+// Each work-item owns GSS_PIX consecutive pixels of one tile row (a row segment), held as one floatv
+// vector (the host picks GSS_PIX from the device: 16 on a wide-SIMD CPU, 1 on a GPU, see raster.cpp), so
+// the work-group is (16 / GSS_PIX) x 16 work-items.
 // PoCL has no float atomics, and atomics would make the sums order-dependent, so gradients are reduced
-// deterministically in two steps: (1) per batch of BWD_BATCH Gaussians every pixel writes its
-// contribution to local memory and the work-group sums them over the tile's pixels in a fixed order,
-// giving one partial per intersection, stored at its emission slot; (2) raster_reduce sums each
-// Gaussian's partials, which are contiguous because slots are emitted Gaussian by Gaussian.
+// deterministically in three fixed-order steps: (1) per Gaussian, each work-item sums its GSS_PIX pixels'
+// contributions in registers (fixed pairwise tree) and writes one partial per gradient component to local
+// memory; (2) per batch of BWD_BATCH Gaussians the work-group sums those partials over its work-items in
+// a fixed order, giving one partial per intersection, stored at its emission slot; (3) raster_reduce sums
+// each Gaussian's partials, which are contiguous because slots are emitted Gaussian by Gaussian.
 // BWD_BATCH comes from the host (device local memory size).
 
 #define NPIX (GSS_TILE * GSS_TILE)
 #define NGRAD 10  // v_mean2d x, y; v_conic a, b, c; v_color r, g, b; v_opacity; |v_mean2d| per pixel
 
-__kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raster_bwd(
+#ifndef GSS_PIX
+#define GSS_PIX 1
+#endif
+#define NX (GSS_TILE / GSS_PIX)  // work-items per tile row
+#define NITEMS (NX * GSS_TILE)   // work-items per tile
+
+// floatv / intv: GSS_PIX pixels of a row. Comparisons give intv masks (-1 or, for GSS_PIX 1, 1); they are
+// only combined with &, |, select() and the ANY/ALL macros, which work for both.
+// Fixed pairwise tree over 16 floats.
+inline float hsum16(float16 v) {
+  const float8 s8 = v.lo + v.hi;
+  const float4 s4 = s8.lo + s8.hi;
+  const float2 s = s4.lo + s4.hi;
+  return s.x + s.y;
+}
+
+#if GSS_PIX == 1
+typedef float floatv;
+typedef int intv;
+#define VLOAD(p) ((p)[0])
+#define VSTORE(v, p) ((p)[0] = (v))
+#define ANY(m) ((m) != 0)
+#define LANES ((intv)(0))
+#define convert_floatv(x) ((float)(x))
+#define HSUM(v) (v)
+#elif GSS_PIX == 4
+typedef float4 floatv;
+typedef int4 intv;
+#define VLOAD(p) vload4(0, p)
+#define VSTORE(v, p) vstore4(v, 0, p)
+#define ANY(m) any(m)
+#define LANES ((intv)(0, 1, 2, 3))
+#define convert_floatv convert_float4
+inline float hsum4(float4 v) { const float2 s = v.lo + v.hi; return s.x + s.y; }
+#define HSUM hsum4
+#elif GSS_PIX == 8
+typedef float8 floatv;
+typedef int8 intv;
+#define VLOAD(p) vload8(0, p)
+#define VSTORE(v, p) vstore8(v, 0, p)
+#define ANY(m) any(m)
+#define LANES ((intv)(0, 1, 2, 3, 4, 5, 6, 7))
+#define convert_floatv convert_float8
+inline float hsum8(float8 v) { const float4 s4 = v.lo + v.hi; const float2 s = s4.lo + s4.hi; return s.x + s.y; }
+#define HSUM hsum8
+#elif GSS_PIX == 16
+typedef float16 floatv;
+typedef int16 intv;
+#define VLOAD(p) vload16(0, p)
+#define VSTORE(v, p) vstore16(v, 0, p)
+#define ANY(m) any(m)
+#define LANES ((intv)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
+#define convert_floatv convert_float16
+#define HSUM hsum16
+#else
+#error "GSS_PIX must be 1, 4, 8 or 16"
+#endif
+
+// sigma above which o e^-sigma < 1/255 for certain (1e-3 of margin covers exp/log rounding); NaN -> no cut.
+inline float sigma_cut(float opacity) {
+  const float cut = log(opacity * 255.f) + 1e-3f;
+  return isnan(cut) ? INFINITY : cut;
+}
+
+__kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
     const __global uint* tile_ranges,   // [tiles, 2]
     const __global uint* sorted_slots,  // [M]
     const __global uint* slot_gauss,    // [M]
@@ -25,38 +93,50 @@ __kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raste
     const __global float* v_alphas,     // [H, W] or null
     __global float* partials)           // [M, NGRAD] per emission slot
 {
-  __local float4 s_xyo[BWD_BATCH], s_conic[BWD_BATCH], s_color[BWD_BATCH];
+  __local float4 s_xyo[BWD_BATCH];  // mean2d x, y, opacity, sigma cut
+  __local float4 s_conic[BWD_BATCH], s_color[BWD_BATCH];
   __local uint s_slot[BWD_BATCH];
-  __local float s_contrib[BWD_BATCH * NGRAD * NPIX];  // [j][k][pixel]
-  __local int n_contributing;
+  __local float s_contrib[BWD_BATCH * NGRAD * NITEMS];  // [j][k][work-item]
   __local int tile_last;            // furthest sorted position any pixel of the tile composited
   __local int s_taken[BWD_BATCH];   // did any pixel composite batch Gaussian j
 
-  const int lx = get_local_id(0), ly = get_local_id(1), lid = ly * GSS_TILE + lx;
-  const int px = get_group_id(0) * GSS_TILE + lx, py = get_group_id(1) * GSS_TILE + ly;
+  const int lx = get_local_id(0), ly = get_local_id(1), lid = ly * NX + lx;
+  const int px0 = get_group_id(0) * GSS_TILE + lx * GSS_PIX, py = get_group_id(1) * GSS_TILE + ly;
   const int tile = get_group_id(1) * tiles_x + get_group_id(0);
-  const bool inside = px < width && py < height;
-  const int pix = inside ? py * width + px : 0;
-  const float fx = px + 0.5f, fy = py + 0.5f;
   const uint start = tile_ranges[2 * tile], end = tile_ranges[2 * tile + 1];
 
-  const float T_end = inside ? T_final[pix] : 1.f;
-  const int last = inside ? last_pos[pix] : -1;
-  const float3 v_out = inside ? vload3(pix, v_render) : (float3)(0.f);
-  const float v_alpha_out = inside && v_alphas ? v_alphas[pix] : 0.f;
+  float a_T[GSS_PIX], a_r[GSS_PIX], a_g[GSS_PIX], a_b[GSS_PIX], a_va[GSS_PIX];
+  int a_last[GSS_PIX];
+  int my_last = (int)start - 1;
+  for (int l = 0; l < GSS_PIX; ++l) {
+    const int px = px0 + l;
+    const bool inside = px < width && py < height;
+    const int pix = inside ? py * width + px : 0;
+    a_T[l] = inside ? T_final[pix] : 1.f;
+    a_last[l] = inside ? last_pos[pix] : -1;
+    a_r[l] = inside ? v_render[3 * pix] : 0.f;
+    a_g[l] = inside ? v_render[3 * pix + 1] : 0.f;
+    a_b[l] = inside ? v_render[3 * pix + 2] : 0.f;
+    a_va[l] = inside && v_alphas ? v_alphas[pix] : 0.f;
+    my_last = max(my_last, a_last[l]);
+  }
+  const floatv T_end = VLOAD(a_T), vr = VLOAD(a_r), vg = VLOAD(a_g), vb = VLOAD(a_b);
+  const intv last = VLOAD(a_last);
   // Terms of dL/dalpha_k that every Gaussian shares, scaled by T_final / (1 - alpha_k) below.
-  const float v_T_end = v_alpha_out - dot(background.xyz, v_out);
-  float T = T_end;
-  float3 behind = (float3)(0.f);  // sum of c alpha T over the Gaussians behind the current one
+  const floatv v_T_end = VLOAD(a_va) - (background.x * vr + background.y * vg + background.z * vb);
+  const floatv fx = convert_floatv(px0 + LANES) + 0.5f;
+  const float fy = py + 0.5f;
+  floatv T = T_end;
+  floatv br = 0.f, bg = 0.f, bb = 0.f;  // sum of c alpha T over the Gaussians behind the current one
 
   // Gaussians behind every pixel's last contributor get no gradient from this tile: once the tile
   // saturates (often a small fraction of its list) the rest only needs zero partials, no per-pixel work.
   if (lid == 0) tile_last = (int)start - 1;
   barrier(CLK_LOCAL_MEM_FENCE);
-  atomic_max(&tile_last, last);
+  atomic_max(&tile_last, my_last);
   barrier(CLK_LOCAL_MEM_FENCE);
   const uint walk_end = (uint)(tile_last + 1);
-  for (uint i = walk_end + lid; i < end; i += NPIX) {
+  for (uint i = walk_end + lid; i < end; i += NITEMS) {
     __global float* p = partials + (size_t)sorted_slots[i] * NGRAD;
     for (int k = 0; k < NGRAD; ++k) p[k] = 0.f;
   }
@@ -64,73 +144,76 @@ __kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raste
   for (uint batch_end = walk_end; batch_end > start;) {
     const uint batch_start = batch_end - min((uint)BWD_BATCH, batch_end - start);
     const int count = (int)(batch_end - batch_start);
-    if (lid == 0) n_contributing = 0;
-    if (lid < count) s_taken[lid] = 0;
-    if (lid < count) {  // j = 0 is the back-most Gaussian of the batch
-      const uint slot = sorted_slots[batch_end - 1 - lid];
+    for (int j = lid; j < count; j += NITEMS) {  // j = 0 is the back-most Gaussian of the batch
+      const uint slot = sorted_slots[batch_end - 1 - j];
       const uint g = slot_gauss[slot];
-      s_slot[lid] = slot;
-      s_xyo[lid] = (float4)(vload2(g, means2d), opacities[g], 0.f);
-      s_conic[lid] = (float4)(vload3(g, conics), 0.f);
-      s_color[lid] = (float4)(vload3(g, colors), 0.f);
+      const float o = opacities[g];
+      s_taken[j] = 0;
+      s_slot[j] = slot;
+      s_xyo[j] = (float4)(vload2(g, means2d), o, sigma_cut(o));
+      s_conic[j] = (float4)(vload3(g, conics), 0.f);
+      s_color[j] = (float4)(vload3(g, colors), 0.f);
     }
     barrier(CLK_LOCAL_MEM_FENCE);
-    int contributed = 0;
     for (int j = 0; j < count; ++j) {
       const int pos = (int)(batch_end - 1) - j;
-      if (pos > last) {  // behind this pixel's last contributor: nothing to compute
-        for (int k = 0; k < NGRAD; ++k) s_contrib[(j * NGRAD + k) * NPIX + lid] = 0.f;
-        continue;
+      __local float* out = s_contrib + j * NGRAD * NITEMS + lid;
+      bool wrote = false;
+      const intv active = (intv)(pos) <= last;  // not behind this pixel's last contributor
+      if (ANY(active)) {
+        const float4 xyo = s_xyo[j], q = s_conic[j];
+        const floatv dx = xyo.x - fx;
+        const float dy = xyo.y - fy;
+        const floatv sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
+        const intv maybe = active & (sigma >= 0.f) & (sigma <= xyo.w);
+        if (ANY(maybe)) {
+          const floatv vis = exp(-sigma);
+          const floatv raw = xyo.z * vis;
+          const floatv alpha = fmin(GSS_ALPHA_MAX, raw);
+          const intv take = maybe & (alpha >= GSS_ALPHA_MIN);
+          if (ANY(take)) {
+            const floatv ra = 1.f / (1.f - alpha);
+            T = select(T, T * ra, take);  // T in front of this Gaussian
+            const floatv fac = select((floatv)(0.f), alpha * T, take);
+            const float4 color = s_color[j];
+            const floatv v_a = (color.x * T - br * ra) * vr + (color.y * T - bg * ra) * vg +
+                               (color.z * T - bb * ra) * vb + T_end * ra * v_T_end;
+            br += color.x * fac;
+            bg += color.y * fac;
+            bb += color.z * fac;
+            // The clamp at 0.999 passes no gradient (torch.clamp_max).
+            const intv pass = take & (raw <= GSS_ALPHA_MAX);
+            const floatv v_sigma = select((floatv)(0.f), -raw * v_a, pass);
+            const floatv v_x = v_sigma * (q.x * dx + q.y * dy), v_y = v_sigma * (q.y * dx + q.z * dy);
+            out[0 * NITEMS] = HSUM(v_x);
+            out[1 * NITEMS] = HSUM(v_y);
+            out[2 * NITEMS] = HSUM(0.5f * v_sigma * dx * dx);
+            out[3 * NITEMS] = HSUM(v_sigma * dx * dy);
+            out[4 * NITEMS] = HSUM(0.5f * v_sigma * dy * dy);
+            out[5 * NITEMS] = HSUM(fac * vr);
+            out[6 * NITEMS] = HSUM(fac * vg);
+            out[7 * NITEMS] = HSUM(fac * vb);
+            out[8 * NITEMS] = HSUM(select((floatv)(0.f), vis * v_a, pass));
+            out[9 * NITEMS] = HSUM(sqrt(v_x * v_x + v_y * v_y));
+            s_taken[j] = 1;  // every writer stores the same value
+            wrote = true;
+          }
+        }
       }
-      const float4 xyo = s_xyo[j], q = s_conic[j];
-      const float dx = xyo.x - fx, dy = xyo.y - fy;
-      const float sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
-      const float vis = exp(-sigma);
-      const float raw = xyo.z * vis;
-      const float alpha = fmin(GSS_ALPHA_MAX, raw);
-      const bool take = pos <= last && sigma >= 0.f && alpha >= GSS_ALPHA_MIN;
-      float g[NGRAD] = {0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f};
-      if (take) {
-        const float ra = 1.f / (1.f - alpha);
-        T *= ra;  // T in front of this Gaussian
-        const float fac = alpha * T;
-        const float3 color = s_color[j].xyz;
-        float v_a = dot(color * T - behind * ra, v_out) + T_end * ra * v_T_end;
-        behind += color * fac;
-        // The clamp at 0.999 passes no gradient (torch.clamp_max).
-        const float v_sigma = raw > GSS_ALPHA_MAX ? 0.f : -raw * v_a;
-        const float v_x = v_sigma * (q.x * dx + q.y * dy), v_y = v_sigma * (q.y * dx + q.z * dy);
-        g[0] = v_x;
-        g[1] = v_y;
-        g[2] = 0.5f * v_sigma * dx * dx;
-        g[3] = v_sigma * dx * dy;
-        g[4] = 0.5f * v_sigma * dy * dy;
-        g[5] = fac * v_out.x;
-        g[6] = fac * v_out.y;
-        g[7] = fac * v_out.z;
-        g[8] = raw > GSS_ALPHA_MAX ? 0.f : vis * v_a;
-        g[9] = sqrt(v_x * v_x + v_y * v_y);
-        contributed = 1;
-        s_taken[j] = 1;  // every writer stores the same value
-      }
-      for (int k = 0; k < NGRAD; ++k) s_contrib[(j * NGRAD + k) * NPIX + lid] = g[k];
+      if (!wrote)
+        for (int k = 0; k < NGRAD; ++k) out[k * NITEMS] = 0.f;
     }
-    if (contributed) atomic_inc(&n_contributing);
     barrier(CLK_LOCAL_MEM_FENCE);
-    // Sum each (Gaussian, component) over the tile's pixels in pixel order: deterministic. A Gaussian
-    // no pixel composited sums to exactly +0, so it is skipped.
-    const bool any = n_contributing > 0;
-    for (int idx = lid; idx < count * NGRAD; idx += NPIX) {
+    // Sum each (Gaussian, component) over the tile's work-items in a fixed order: deterministic. A
+    // Gaussian no pixel composited sums to exactly +0, so it is skipped.
+    for (int idx = lid; idx < count * NGRAD; idx += NITEMS) {
       float sum = 0.f;
-      if (any && s_taken[idx / NGRAD]) {
+      if (s_taken[idx / NGRAD]) {
         // 16 interleaved partial sums, then a fixed pairwise tree: the same order every run, and SIMD.
-        const __local float* row = s_contrib + idx * NPIX;
+        const __local float* row = s_contrib + idx * NITEMS;
         float16 acc = vload16(0, row);
-        for (int p = 1; p < NPIX / 16; ++p) acc += vload16(p, row);
-        const float8 s8 = acc.lo + acc.hi;
-        const float4 s4 = s8.lo + s8.hi;
-        const float2 s2 = s4.lo + s4.hi;
-        sum = s2.x + s2.y;
+        for (int p = 1; p < NITEMS / 16; ++p) acc += vload16(p, row);
+        sum = hsum16(acc);
       }
       partials[(size_t)s_slot[idx / NGRAD] * NGRAD + idx % NGRAD] = sum;
     }

@@ -1,13 +1,79 @@
-// Tile rasterizer, forward (DESIGN.md §4, gsplat's rasterize_to_pixels): one work-group per 16x16 tile,
-// one work-item per pixel. The tile's depth-sorted Gaussians are staged through local memory in batches
-// of 256; each pixel composites front to back, sigma = 0.5 (a dx^2 + c dy^2) + b dx dy,
+// Tile rasterizer, forward (DESIGN.md §4, gsplat's rasterize_to_pixels): one work-group per 16x16 tile.
+// Each work-item owns GSS_PIX consecutive pixels of one tile row, held as one floatv vector (the host
+// picks GSS_PIX from the device: 16 on a wide-SIMD CPU, 1 on a GPU, see raster.cpp), so the work-group
+// is (16 / GSS_PIX) x 16 work-items. The tile's depth-sorted Gaussians are staged through local memory in
+// batches of 256; each pixel composites front to back, sigma = 0.5 (a dx^2 + c dy^2) + b dx dy,
 // alpha = min(0.999, o e^-sigma), skipping sigma < 0 or alpha < 1/255, and stops before the Gaussian
-// that would bring T to 1e-4 or below. The inner loop is branch-free (predicated) so the CPU compiler
-// can vectorize it across pixels. Stores T_final and the sorted position of the last contributor.
+// that would bring T to 1e-4 or below. A row segment skips a Gaussian without computing exp when no
+// pixel of it can reach alpha 1/255 (sigma above a per-Gaussian cut with margin: the same decisions).
+// Stores T_final and the sorted position of the last contributor.
 
 #define BATCH (GSS_TILE * GSS_TILE)
+#ifndef GSS_PIX
+#define GSS_PIX 1
+#endif
+#define NX (GSS_TILE / GSS_PIX)  // work-items per tile row
+#define NITEMS (NX * GSS_TILE)   // work-items per tile
 
-__kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raster_fwd(
+// floatv / intv: GSS_PIX pixels of a row. Comparisons give intv masks (-1 or, for GSS_PIX 1, 1); they are
+// only combined with &, |, select() and the ANY/ALL macros, which work for both.
+// Fixed pairwise tree over 16 floats.
+inline float hsum16(float16 v) {
+  const float8 s8 = v.lo + v.hi;
+  const float4 s4 = s8.lo + s8.hi;
+  const float2 s = s4.lo + s4.hi;
+  return s.x + s.y;
+}
+
+#if GSS_PIX == 1
+typedef float floatv;
+typedef int intv;
+#define VLOAD(p) ((p)[0])
+#define VSTORE(v, p) ((p)[0] = (v))
+#define ANY(m) ((m) != 0)
+#define LANES ((intv)(0))
+#define convert_floatv(x) ((float)(x))
+#define HSUM(v) (v)
+#elif GSS_PIX == 4
+typedef float4 floatv;
+typedef int4 intv;
+#define VLOAD(p) vload4(0, p)
+#define VSTORE(v, p) vstore4(v, 0, p)
+#define ANY(m) any(m)
+#define LANES ((intv)(0, 1, 2, 3))
+#define convert_floatv convert_float4
+inline float hsum4(float4 v) { const float2 s = v.lo + v.hi; return s.x + s.y; }
+#define HSUM hsum4
+#elif GSS_PIX == 8
+typedef float8 floatv;
+typedef int8 intv;
+#define VLOAD(p) vload8(0, p)
+#define VSTORE(v, p) vstore8(v, 0, p)
+#define ANY(m) any(m)
+#define LANES ((intv)(0, 1, 2, 3, 4, 5, 6, 7))
+#define convert_floatv convert_float8
+inline float hsum8(float8 v) { const float4 s4 = v.lo + v.hi; const float2 s = s4.lo + s4.hi; return s.x + s.y; }
+#define HSUM hsum8
+#elif GSS_PIX == 16
+typedef float16 floatv;
+typedef int16 intv;
+#define VLOAD(p) vload16(0, p)
+#define VSTORE(v, p) vstore16(v, 0, p)
+#define ANY(m) any(m)
+#define LANES ((intv)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
+#define convert_floatv convert_float16
+#define HSUM hsum16
+#else
+#error "GSS_PIX must be 1, 4, 8 or 16"
+#endif
+
+// sigma above which o e^-sigma < 1/255 for certain (1e-3 of margin covers exp/log rounding); NaN -> no cut.
+inline float sigma_cut(float opacity) {
+  const float cut = log(opacity * 255.f) + 1e-3f;
+  return isnan(cut) ? INFINITY : cut;
+}
+
+__kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
     const __global uint* tile_ranges,   // [tiles, 2] [start, end) into the sorted intersections
     const __global uint* sorted_slots,  // [M] emission slot per sorted intersection
     const __global uint* slot_gauss,    // [M] Gaussian per emission slot
@@ -21,59 +87,78 @@ __kernel __attribute__((reqd_work_group_size(GSS_TILE, GSS_TILE, 1))) void raste
     __global float* T_final,    // [H, W]
     __global int* last_pos)     // [H, W] sorted position of the last contributor, -1 if none
 {
-  __local float4 s_xyo[BATCH];    // mean2d x, y, opacity, unused
+  __local float4 s_xyo[BATCH];    // mean2d x, y, opacity, sigma cut
   __local float4 s_conic[BATCH];  // a, b, c, unused
   __local float4 s_color[BATCH];
   __local int n_done;
 
-  const int lx = get_local_id(0), ly = get_local_id(1), lid = ly * GSS_TILE + lx;
-  const int px = get_group_id(0) * GSS_TILE + lx, py = get_group_id(1) * GSS_TILE + ly;
+  const int lx = get_local_id(0), ly = get_local_id(1), lid = ly * NX + lx;
+  const int px0 = get_group_id(0) * GSS_TILE + lx * GSS_PIX, py = get_group_id(1) * GSS_TILE + ly;
   const int tile = get_group_id(1) * tiles_x + get_group_id(0);
-  const bool inside = px < width && py < height;
-  const float fx = px + 0.5f, fy = py + 0.5f;
+  const intv pxv = px0 + LANES;
+  const floatv fx = convert_floatv(pxv) + 0.5f;
+  const float fy = py + 0.5f;
   const uint start = tile_ranges[2 * tile], end = tile_ranges[2 * tile + 1];
 
-  float T = 1.f;
-  float3 c = (float3)(0.f);
-  int last = -1;
-  bool done = !inside;
+  floatv T = 1.f, cr = 0.f, cg = 0.f, cb = 0.f;
+  intv last = -1;
+  intv done = (pxv >= width) | ((intv)(py) >= height);  // outside the image
   for (uint batch = start; batch < end; batch += BATCH) {
     // The whole tile stops when every pixel is done (T saturated or outside the image).
     if (lid == 0) n_done = 0;
     barrier(CLK_LOCAL_MEM_FENCE);
-    if (done) atomic_inc(&n_done);
+    if (!ANY(done == 0)) atomic_inc(&n_done);
     barrier(CLK_LOCAL_MEM_FENCE);
-    if (n_done == BATCH) break;
-    const uint i = batch + lid;
-    if (i < end) {
-      const uint g = slot_gauss[sorted_slots[i]];
-      s_xyo[lid] = (float4)(vload2(g, means2d), opacities[g], 0.f);
-      s_conic[lid] = (float4)(vload3(g, conics), 0.f);
-      s_color[lid] = (float4)(vload3(g, colors), 0.f);
+    if (n_done == NITEMS) break;
+    const int count = min((uint)BATCH, end - batch);
+    for (int j = lid; j < count; j += NITEMS) {
+      const uint g = slot_gauss[sorted_slots[batch + j]];
+      const float o = opacities[g];
+      s_xyo[j] = (float4)(vload2(g, means2d), o, sigma_cut(o));
+      s_conic[j] = (float4)(vload3(g, conics), 0.f);
+      s_color[j] = (float4)(vload3(g, colors), 0.f);
     }
     barrier(CLK_LOCAL_MEM_FENCE);
-    const int count = min((uint)BATCH, end - batch);
-    for (int j = 0; j < count && !done; ++j) {
+    for (int j = 0; j < count && ANY(done == 0); ++j) {
       const float4 xyo = s_xyo[j], q = s_conic[j];
-      const float dx = xyo.x - fx, dy = xyo.y - fy;
-      const float sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
-      const float alpha = fmin(GSS_ALPHA_MAX, xyo.z * exp(-sigma));
-      const float next_T = T * (1.f - alpha);
-      const bool take = !done && sigma >= 0.f && alpha >= GSS_ALPHA_MIN;
-      const bool stop = take && next_T <= GSS_T_MIN;
-      done = done || stop;
-      if (take && !stop) {
-        c += s_color[j].xyz * (alpha * T);
-        T = next_T;
-        last = (int)(batch + j);
-      }
+      const floatv dx = xyo.x - fx;
+      const float dy = xyo.y - fy;
+      const floatv sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
+      const intv maybe = (done == 0) & (sigma >= 0.f) & (sigma <= xyo.w);
+      if (!ANY(maybe)) continue;
+      const floatv alpha = fmin(GSS_ALPHA_MAX, xyo.z * exp(-sigma));
+      const floatv next_T = T * (1.f - alpha);
+      const intv take = maybe & (alpha >= GSS_ALPHA_MIN);
+      const intv stop = take & (next_T <= GSS_T_MIN);
+      done = done | stop;
+      const intv use = take & (stop == 0);
+      const float4 color = s_color[j];
+      const floatv w = alpha * T;
+      cr = select(cr, cr + color.x * w, use);
+      cg = select(cg, cg + color.y * w, use);
+      cb = select(cb, cb + color.z * w, use);
+      T = select(T, next_T, use);
+      last = select(last, (intv)(batch + j), use);
     }
     barrier(CLK_LOCAL_MEM_FENCE);
   }
-  if (!inside) return;
-  const int pix = py * width + px;
-  vstore3(c + T * background.xyz, pix, render);
-  alphas[pix] = 1.f - T;
-  T_final[pix] = T;
-  last_pos[pix] = last;
+  float a_T[GSS_PIX], a_r[GSS_PIX], a_g[GSS_PIX], a_b[GSS_PIX];
+  int a_last[GSS_PIX];
+  VSTORE(T, a_T);
+  VSTORE(cr + T * background.x, a_r);
+  VSTORE(cg + T * background.y, a_g);
+  VSTORE(cb + T * background.z, a_b);
+  VSTORE(last, a_last);
+  if (py >= height) return;
+  for (int l = 0; l < GSS_PIX; ++l) {
+    const int px = px0 + l;
+    if (px >= width) break;
+    const int pix = py * width + px;
+    render[3 * pix] = a_r[l];
+    render[3 * pix + 1] = a_g[l];
+    render[3 * pix + 2] = a_b[l];
+    alphas[pix] = 1.f - a_T[l];
+    T_final[pix] = a_T[l];
+    last_pos[pix] = a_last[l];
+  }
 }

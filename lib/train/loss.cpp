@@ -43,7 +43,8 @@ LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, 
   Buffer partials(ctx, "loss", want_grad ? 3 * values * sizeof(float) : 0);
   Buffer row_sums(ctx, "loss", size_t(height) * 2 * sizeof(float));
 
-  const size_t global2[2] = {size_t(width), size_t(height)};
+  // One work-item per 16 consecutive floats of a flat [W * 3] row (LOSS_V in loss.cl).
+  const size_t global2[2] = {(size_t(width) * 3 + 15) / 16, size_t(height)};
   const cl_int w = width, h = height;
   // Every SSIM map entry enters the loss as -lambda / count (L = ... + lambda (1 - mean S)).
   const float ssim_scale = float(-double(ssim_lambda) / double(values));

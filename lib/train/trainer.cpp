@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "core/error.h"
+#include "core/image_io.h"
 #include "core/ply.h"
 #include "optim/adam.h"
 #include "render/renderer.h"
@@ -200,6 +201,7 @@ EvalResult Trainer::evaluate() {
     const Image target = dataset_->image(i);
     const Buffer a = make_buffer(ctx_, "eval", render), b = make_buffer(ctx_, "eval", target.pixels);
     ViewMetrics m{view.name, psnr(render, target.pixels), ssim(ctx_, a, b, view.camera.width, view.camera.height)};
+    if (config_.save_eval_images) write_comparison(view, target, render);
     r.psnr += m.psnr;
     r.ssim += m.ssim;
     r.views.push_back(m);
@@ -209,6 +211,29 @@ EvalResult Trainer::evaluate() {
     r.ssim /= double(test.size());
   }
   return r;
+}
+
+void Trainer::write_comparison(const Dataset::View& view, const Image& truth, const std::vector<float>& render) const {
+  // Side by side: ground truth | render | absolute error (x4, so small errors are visible).
+  const int w = view.camera.width, h = view.camera.height;
+  Image out;
+  out.width = 3 * w;
+  out.height = h;
+  out.channels = 3;
+  out.pixels.assign(size_t(out.width) * h * 3, 0.f);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const size_t src = (size_t(y) * w + x) * 3 + c;
+        const float t = truth.pixels[src], r = render[src];
+        out.pixels[(size_t(y) * out.width + x) * 3 + c] = t;
+        out.pixels[(size_t(y) * out.width + w + x) * 3 + c] = r;
+        out.pixels[(size_t(y) * out.width + 2 * w + x) * 3 + c] = std::min(1.f, 4.f * std::abs(t - r));
+      }
+  std::string name = fs::path(view.name).stem().string();
+  const fs::path path = fs::path(config_.out_dir) / "eval" / (name + ".png");
+  fs::create_directories(path.parent_path());
+  write_image(path.string(), out);
 }
 
 GaussianSet Trainer::gaussians() const { return download_gaussians(scene_); }

@@ -39,6 +39,7 @@ struct TrainConfig {
   float scales_lr = 5e-3f, quats_lr = 1e-3f, opacities_lr = 5e-2f;
   float sh0_lr = 2.5e-3f, shN_lr = 2.5e-3f / 20.f;
   float init_opacity = 0.1f;
+  bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
   DensifyConfig densify;
 };
 
@@ -110,6 +111,7 @@ class Trainer {
   size_t pick_view(int step) const;
   std::array<float, 3> background_for(int step) const;
   float means_lr_at(int step) const;
+  void write_comparison(const Dataset::View& view, const Image& truth, const std::vector<float>& render) const;
   void open_train_log();
   void log_step(const StepStats& s, double wall_seconds);
 
