@@ -77,7 +77,19 @@ int main(int argc, char** argv) {
   app.add_flag("--save-eval-images", cfg.save_eval_images,
                "write OUT/eval/<view>.png for every test view: ground truth | render | error x4");
   app.add_flag("--white-background", white_background, "composite over white instead of black");
-  app.add_option("--offload", offload, "where the model lives: none (device only)")->capture_default_str();
+  app.add_option("--offload", offload,
+                 "where the model lives: none (all on the device) or gsscale (geometry on the device, appearance "
+                 "and its Adam in host memory, only the visible Gaussians per step)")
+      ->check(CLI::IsMember({"none", "baseline", "gsscale"}))
+      ->capture_default_str();
+  bool no_forwarding = false, no_deferred = false;
+  std::string deferred = "exact";
+  app.add_flag("--no-forwarding", no_forwarding, "gsscale: apply the host Adam before the next step instead of overlapping it");
+  app.add_flag("--no-deferred", no_deferred, "gsscale: dense host Adam (every row every step)");
+  app.add_option("--deferred", deferred, "gsscale: deferred update restoration, exact (replays skipped moves) or "
+                                         "approx (the paper's closed form, ignores eps)")
+      ->check(CLI::IsMember({"exact", "approx"}))
+      ->capture_default_str();
   app.add_option("--cache-mb", cache_mb, "memory cap of the decoded image cache in MiB")->capture_default_str();
   app.add_option("--means-lr", cfg.means_lr, "means learning rate (times the scene scale)")->capture_default_str();
   app.add_option("--scales-lr", cfg.scales_lr, "log-scales learning rate")->capture_default_str();
@@ -102,8 +114,12 @@ int main(int argc, char** argv) {
 
   int exit_code = 0;
   const int rc = gss::app::run(app, argc, argv, [&] {
-    if (offload != "none")
-      throw gss::InputError("--offload " + offload + ": only 'none' is implemented so far (host offloading is in progress)");
+    if (offload == "baseline")
+      throw gss::InputError("--offload baseline (host culling, dense host Adam) is not implemented yet; use none or gsscale");
+    cfg.offload = offload == "gsscale" ? gss::TrainConfig::Offload::gsscale : gss::TrainConfig::Offload::none;
+    cfg.forwarding = !no_forwarding;
+    cfg.deferred = no_deferred ? gss::DeferredMode::dense
+                               : (deferred == "approx" ? gss::DeferredMode::approx : gss::DeferredMode::exact);
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
     cfg.image_cache_bytes = cache_mb << 20;
     gss::Context ctx(device);

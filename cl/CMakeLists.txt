@@ -11,6 +11,7 @@ set(GSS_CL_SOURCES
   loss.cl
   adam.cl
   densify.cl
+  gather.cl
   raster_limit.cl
 )
 set(GSS_CL_PATHS "")

@@ -80,6 +80,21 @@ inline Projected project_one(float3 mean, float4 quat, float3 log_scale, float16
   return o;
 }
 
+inline float2 projected_mean(Projected o, float4 intrin) {
+  const float rz = 1.f / o.p.z;
+  return (float2)(intrin.x * o.p.x * rz + intrin.z, intrin.y * o.p.y * rz + intrin.w);
+}
+
+// Per-axis radius ceil(3.33 sigma), or (0, 0) outside the near/far range or when the radius box misses
+// the image (gsplat's rule, strict inequalities).
+inline int2 visible_radii(Projected o, float4 intrin, int width, int height, float near_plane, float far_plane) {
+  const float2 m2d = projected_mean(o, intrin);
+  const float rx = ceil(3.33f * sqrt(o.cov2d.x)), ry = ceil(3.33f * sqrt(o.cov2d.z));
+  const bool visible = o.p.z > near_plane && o.p.z < far_plane && m2d.x + rx > 0.f && m2d.x - rx < width &&
+                       m2d.y + ry > 0.f && m2d.y - ry < height;
+  return visible ? (int2)((int)rx, (int)ry) : (int2)(0, 0);
+}
+
 __kernel void project_fwd(const __global float* means,           // [N, 3]
                           const __global float* quats,           // [N, 4] (w, x, y, z), unnormalized
                           const __global float* log_scales,      // [N, 3]
@@ -98,18 +113,29 @@ __kernel void project_fwd(const __global float* means,           // [N, 3]
   if (g >= n) return;
   const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
                                   width, height, eps2d);
-  const float rz = 1.f / o.p.z;
-  const float2 m2d = (float2)(intrin.x * o.p.x * rz + intrin.z, intrin.y * o.p.y * rz + intrin.w);
   const float inv_det = 1.f / o.det;
   const float3 conic = (float3)(o.cov2d.z * inv_det, -o.cov2d.y * inv_det, o.cov2d.x * inv_det);
-  const float rx = ceil(3.33f * sqrt(o.cov2d.x)), ry = ceil(3.33f * sqrt(o.cov2d.z));
-  const bool visible = o.p.z > near_plane && o.p.z < far_plane && m2d.x + rx > 0.f && m2d.x - rx < width &&
-                       m2d.y + ry > 0.f && m2d.y - ry < height;
-  vstore2(m2d, g, means2d);
+  vstore2(projected_mean(o, intrin), g, means2d);
   depths[g] = o.p.z;
   vstore3(conic, g, conics);
-  vstore2(visible ? (int2)((int)rx, (int)ry) : (int2)(0, 0), g, radii);
+  vstore2(visible_radii(o, intrin, width, height, near_plane, far_plane), g, radii);
   opacities[g] = 1.f / (1.f + exp(-opacity_logits[g]));
+}
+
+// Visibility only (device-side culling for the offloaded modes): flags[g] = 1 exactly where project_fwd
+// gives non-zero radii, from the geometry alone. One work-item per Gaussian.
+__kernel void project_visible(const __global float* means,       // [N, 3]
+                              const __global float* quats,       // [N, 4]
+                              const __global float* log_scales,  // [N, 3]
+                              const uint n, const float16 viewmat, const float4 intrin, const int width,
+                              const int height, const float eps2d, const float near_plane, const float far_plane,
+                              __global uint* flags)              // [N]
+{
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
+                                  width, height, eps2d);
+  flags[g] = visible_radii(o, intrin, width, height, near_plane, far_plane).x > 0 ? 1u : 0u;
 }
 
 // VJP of project_fwd. Cotangents come per Gaussian (culled Gaussians get zero gradients); results are

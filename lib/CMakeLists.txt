@@ -37,6 +37,7 @@ add_library(gsscale
   render/raster.cpp
   render/renderer.cpp
   render/golden.cpp
+  render/gather.cpp
   train/loss.cpp
   optim/adam.cpp
   optim/deferred_adam.cpp
@@ -46,6 +47,8 @@ add_library(gsscale
   train/densify.cpp
   train/checkpoint.cpp
   train/trainer.cpp
+  train/step_gsscale.cpp
+  train/host_appearance.cpp
   render/render_image.cpp
   ${GSS_EMBEDDED_CL}
 )

@@ -8,6 +8,7 @@ packages=(
   libopenimageio-dev openimageio-tools
   catch2 libembree-dev
   libcli11-dev nlohmann-json3-dev libfmt-dev
+  gnuplot-nox
 )
 
 missing=()

@@ -68,6 +68,7 @@ Trainer::Trainer(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), con
   train_views_ = dataset_->train_views();
   if (train_views_.empty()) throw InputError(config_.data_dir + ": no training views (all held out by --test-every)");
   if (!(resume && load_checkpoint())) init_from_sfm();
+  if (config_.offload == TrainConfig::Offload::gsscale) appearance_to_host();
 }
 
 Trainer::~Trainer() = default;
@@ -119,7 +120,9 @@ float Trainer::means_lr_at(int step) const {
   return float(config_.means_lr * scene_scale_ * std::pow(double(config_.means_lr_final_factor), t));
 }
 
-StepStats Trainer::step() {
+StepStats Trainer::step() { return host_ ? step_gsscale() : step_device(); }
+
+StepStats Trainer::step_device() {
   const auto t0 = std::chrono::steady_clock::now();
   StepStats stats;
   const int step = step_;  // 0-based index of the step being taken
@@ -180,12 +183,17 @@ StepStats Trainer::step() {
   stats.l1 = loss.l1;
   stats.ssim = loss.ssim;
   stats.gaussians = scene_.size();
+  stats.visible = scene_.size();
   stats.sh_degree = settings.sh_degree;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return stats;
 }
 
 EvalResult Trainer::evaluate() {
+  return with_full_model([this] { return evaluate_resident(); });
+}
+
+EvalResult Trainer::evaluate_resident() {
   EvalResult r;
   r.step = step_;
   r.gaussians = scene_.size();
@@ -236,17 +244,21 @@ void Trainer::write_comparison(const Dataset::View& view, const Image& truth, co
   write_image(path.string(), out);
 }
 
-GaussianSet Trainer::gaussians() const { return download_gaussians(scene_); }
+GaussianSet Trainer::gaussians() {
+  return with_full_model([this] { return download_gaussians(scene_); });
+}
 
-void Trainer::save_ply(const std::string& path) const {
+void Trainer::save_ply(const std::string& path) {
   fs::create_directories(fs::path(path).parent_path());
   write_ply(path, gaussians());
 }
 
-void Trainer::save_checkpoint() const {
+void Trainer::save_checkpoint() {
   fs::create_directories(config_.out_dir);
-  gss::save_checkpoint((fs::path(config_.out_dir) / "checkpoint").string(), scene_,
-                       CheckpointInfo{step_, scene_scale_, dataset_fingerprint(*dataset_)});
+  with_full_model([this] {
+    gss::save_checkpoint((fs::path(config_.out_dir) / "checkpoint").string(), scene_,
+                         CheckpointInfo{step_, scene_scale_, dataset_fingerprint(*dataset_)});
+  });
 }
 
 void Trainer::write_metrics(const EvalResult& r, double wall_seconds) const {

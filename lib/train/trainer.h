@@ -12,7 +12,9 @@
 #include <vector>
 
 #include "train/dataset.h"
+#include "optim/deferred_adam.h"
 #include "train/densify.h"
+#include "train/host_appearance.h"
 #include "train/model.h"
 
 namespace gss {
@@ -41,6 +43,11 @@ struct TrainConfig {
   float init_opacity = 0.1f;
   bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
   DensifyConfig densify;
+  // Where the model lives (DESIGN.md §2): none = everything on the device; gsscale = geometry on the device,
+  // appearance and its Adam in host memory, only the visible rows per step.
+  enum class Offload { none, gsscale } offload = Offload::none;
+  bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
+  DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
 };
 
 struct StepStats {
@@ -49,6 +56,7 @@ struct StepStats {
   double psnr = 0;  // of the training view just rendered
   uint64_t device_bytes = 0;  // ledger: device bytes held after the step
   uint32_t gaussians = 0;
+  uint32_t visible = 0;  // Gaussians the view sees (offload modes; all of them otherwise)
   int sh_degree = 0;
   DensifyReport densify;
   double seconds = 0;  // wall time of this step
@@ -99,14 +107,31 @@ class Trainer {
   // PSNR/SSIM over the test views (renders clamped to [0, 1], as gsplat evaluates).
   EvalResult evaluate();
   // The model as host arrays, for PLY output.
-  GaussianSet gaussians() const;
+  GaussianSet gaussians();
   // Atomic writes: the PLY through a temp file; the checkpoint as a folder switched in whole.
-  void save_ply(const std::string& path) const;
-  void save_checkpoint() const;
+  void save_ply(const std::string& path);
+  void save_checkpoint();
   void write_metrics(const EvalResult& result, double wall_seconds) const;
 
  private:
   void init_from_sfm();
+  StepStats step_device();
+  EvalResult evaluate_resident();
+  StepStats step_gsscale();  // step_gsscale.cpp: the offloaded scheduler
+  bool densify_may_change(int step) const;
+  void appearance_to_host();
+  void appearance_to_device();
+  // Runs f with the whole model on the device (offload modes bring the appearance over and back).
+  template <typename F>
+  auto with_full_model(F&& f) {
+    if (!host_) return f();
+    appearance_to_device();
+    struct Back {
+      Trainer* t;
+      ~Back() { t->appearance_to_host(); }
+    } back{this};
+    return f();
+  }
   bool load_checkpoint();
   size_t pick_view(int step) const;
   std::array<float, 3> background_for(int step) const;
@@ -120,6 +145,7 @@ class Trainer {
   std::unique_ptr<Dataset> dataset_;
   std::vector<size_t> train_views_;
   TrainableScene scene_;
+  std::unique_ptr<HostAppearance> host_;  // gsscale mode: the appearance half of the model
   float scene_scale_ = 1.f;
   int step_ = 0;
   bool resumed_ = false;

@@ -2,6 +2,7 @@
 // runs are bit-identical, and a resumed run continues exactly where the interrupted one stopped.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -122,4 +123,24 @@ TEST_CASE("a checkpoint from another format version or dataset is refused", "[tr
   std::ofstream(state) << other;
   CHECK_THROWS_WITH(Trainer(test::context(), small_config(data, data + "/out"), true),
                     Catch::Contains("another dataset"));
+}
+
+// Visible-subset rendering, the deferred exact host Adam with parameter forwarding, and densification with
+// the appearance brought back to the device must all leave the math unchanged: the same bits.
+TEST_CASE("gsscale offloading trains the same model as the device-resident mode", "[train][e2e][offload]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_offload");
+  auto run = [&](TrainConfig::Offload mode, bool forwarding, DeferredMode deferred, const char* out) {
+    TrainConfig c = small_config(data, data + out);
+    c.offload = mode;
+    c.forwarding = forwarding;
+    c.deferred = deferred;
+    Trainer t(test::context(), c);
+    uint32_t min_visible = t.gaussian_count();
+    while (t.step_count() < 40) min_visible = std::min(min_visible, t.step().visible);
+    if (mode == TrainConfig::Offload::gsscale) CHECK(min_visible < t.gaussian_count());  // subsets travel
+    return t.gaussians();
+  };
+  const GaussianSet resident = run(TrainConfig::Offload::none, true, DeferredMode::exact, "/none");
+  CHECK(same_bits(run(TrainConfig::Offload::gsscale, true, DeferredMode::exact, "/gsscale"), resident));
 }

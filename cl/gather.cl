@@ -1,0 +1,41 @@
+// Row gathers and scatters between the full model and the visible subset (the offloaded modes: only the
+// Gaussians a view sees travel to and live on the device during a step).
+
+// compact_ids: one work-item per Gaussian; the visible ones write their id at their scanned position,
+// so ids come out ascending (the subset keeps the model's order, hence the same depth-sort ties).
+__kernel void compact_ids(const __global uint* flags,    // [N] 0/1
+                          const __global uint* offsets,  // [N + 1] exclusive scan of flags
+                          const uint n,
+                          __global uint* ids)            // [M]
+{
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  if (flags[g]) ids[offsets[g]] = g;
+}
+
+// gather_rows: one work-item per output row: dst[j, :] = src[ids[j], :].
+__kernel void gather_rows(const __global uint* src,  // [N, width] (any 32-bit type: copied as bits)
+                          const __global uint* ids,   // [M]
+                          const uint m, const uint width,
+                          __global uint* dst)        // [M, width]
+{
+  const uint j = get_global_id(0);
+  if (j >= m) return;
+  const __global uint* s = src + (size_t)ids[j] * width;
+  __global uint* d = dst + (size_t)j * width;
+  for (uint k = 0; k < width; ++k) d[k] = s[k];
+}
+
+// scatter_rows: one work-item per input row: dst[ids[j], :] = src[j, :] (dst zeroed beforehand; ids
+// distinct, so no two work-items write the same row).
+__kernel void scatter_rows(const __global uint* src,  // [M, width] (any 32-bit type: copied as bits)
+                           const __global uint* ids,   // [M]
+                           const uint m, const uint width,
+                           __global uint* dst)        // [N, width]
+{
+  const uint j = get_global_id(0);
+  if (j >= m) return;
+  const __global uint* s = src + (size_t)j * width;
+  __global uint* d = dst + (size_t)ids[j] * width;
+  for (uint k = 0; k < width; ++k) d[k] = s[k];
+}

@@ -1,0 +1,31 @@
+// Host side of cl/gather.cl and device culling: which Gaussians a view sees, and moving their rows
+// between full-model buffers and compact subset buffers.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "core/camera.h"
+#include "render/project.h"
+#include "runtime/buffer.h"
+#include "runtime/context.h"
+
+namespace gss {
+
+struct VisibleSet {
+  uint32_t count = 0;
+  Buffer ids;                  // [M] uint on the device, ascending
+  std::vector<uint32_t> host;  // the same ids on the host
+};
+
+// The Gaussians with non-zero radii in `cam` (exactly those project_fwd would keep), from geometry only.
+VisibleSet cull_visible(Context& ctx, const GaussianBuffers& geometry, const Camera& cam,
+                        const ProjectParams& params = {});
+
+// dst[j, :] = src[ids[j], :] for rows of `width` 32-bit values (floats or ints, copied as bits); dst is
+// allocated [M, width] under `owner`.
+Buffer gather_rows(Context& ctx, const Buffer& src, const VisibleSet& set, uint32_t width, const char* owner);
+// dst[ids[j], :] = src[j, :] for a dst of `rows` rows, zero elsewhere; allocated under `owner`.
+Buffer scatter_rows(Context& ctx, const Buffer& src, const VisibleSet& set, uint32_t width, size_t rows,
+                    const char* owner);
+
+}  // namespace gss

@@ -1,0 +1,95 @@
+#include "train/host_appearance.h"
+
+#include <cstring>
+
+namespace gss {
+
+HostArray::HostArray(Context& ctx, const char* owner, size_t count)
+    : buffer_(ctx, owner, count * sizeof(float), Residency::mapped_host), count_(count) {
+  if (count == 0) return;
+  ptr_ = static_cast<float*>(buffer_.map());
+  std::memset(ptr_, 0, count * sizeof(float));
+}
+
+HostArray::~HostArray() {
+  if (ptr_) {
+    try {
+      buffer_.unmap(ptr_);
+    } catch (...) {
+      // Destructors never throw; the buffer is released either way.
+    }
+  }
+}
+
+namespace {
+
+HostAdamConfig sh_config(int K, DeferredMode mode, const AppearanceLrs& lrs) {
+  HostAdamConfig c;
+  c.width = uint32_t(3 * K);
+  c.mode = mode;
+  // DC at the step's lr (sh0), the higher bands at shN: the device kernel's two-rate SH tensor.
+  c.column_lr_scale.assign(c.width, double(lrs.shN) / double(lrs.sh0));
+  for (int k = 0; k < 3; ++k) c.column_lr_scale[k] = 1.0;
+  return c;
+}
+
+HostAdamConfig opacity_config(DeferredMode mode) {
+  HostAdamConfig c;
+  c.width = 1;
+  c.mode = mode;
+  return c;
+}
+
+}  // namespace
+
+HostAppearance::HostAppearance(Context& ctx, size_t n, int K_, DeferredMode mode, const AppearanceLrs& lrs_)
+    : rows(n),
+      K(K_),
+      lrs(lrs_),
+      opacity(ctx, "host appearance", n),
+      opacity_m(ctx, "host adam", n),
+      opacity_v(ctx, "host adam", n),
+      sh(ctx, "host appearance", n * 3 * K_),
+      sh_m(ctx, "host adam", n * 3 * K_),
+      sh_v(ctx, "host adam", n * 3 * K_),
+      opacity_adam(opacity_config(mode), n),
+      sh_adam(sh_config(K_, mode, lrs_), n) {}
+
+void HostAppearance::apply_pending() {
+  if (pending.step == 0) return;
+  const size_t m = pending.ids.size();
+  opacity_adam.step(opacity.data(), opacity_m.data(), opacity_v.data(), pending.ids.data(), pending.v_opacity.data(),
+                    m, pending.step, lrs.opacity);
+  sh_adam.step(sh.data(), sh_m.data(), sh_v.data(), pending.ids.data(), pending.v_sh.data(), m, pending.step,
+               lrs.sh0);
+  pending.step = 0;
+}
+
+void HostAppearance::sync() {
+  apply_pending();
+  opacity_adam.flush(opacity.data(), opacity_m.data(), opacity_v.data());
+  sh_adam.flush(sh.data(), sh_m.data(), sh_v.data());
+}
+
+void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out) const {
+  const size_t w = size_t(3) * K;
+  if (pending.step == 0) {
+    for (size_t i = 0; i < ids.size(); ++i) {
+      opacity_out[i] = opacity.data()[ids[i]];
+      std::memcpy(sh_out + i * w, sh.data() + size_t(ids[i]) * w, w * sizeof(float));
+    }
+    return;
+  }
+  // Where each requested row's gradient sits in the pending step (both id lists are ascending).
+  std::vector<int64_t> grad_index(ids.size(), -1);
+  for (size_t i = 0, j = 0; i < ids.size(); ++i) {
+    while (j < pending.ids.size() && pending.ids[j] < ids[i]) ++j;
+    if (j < pending.ids.size() && pending.ids[j] == ids[i]) grad_index[i] = int64_t(j);
+  }
+  opacity_adam.forward_rows(opacity.data(), opacity_m.data(), opacity_v.data(), ids.data(), ids.size(),
+                            grad_index.data(), pending.v_opacity.data(), pending.step, lrs.opacity, opacity_out);
+  sh_adam.forward_rows(sh.data(), sh_m.data(), sh_v.data(), ids.data(), ids.size(), grad_index.data(),
+                       pending.v_sh.data(), pending.step, lrs.sh0, sh_out);
+}
+
+}  // namespace gss

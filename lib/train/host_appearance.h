@@ -1,0 +1,64 @@
+// The appearance half of the model in gsscale offload mode (GS-Scale's selective offloading, DESIGN.md
+// §1-2): opacity logits and SH coefficients of every Gaussian with their Adam moments, in mapped host
+// memory (CL_MEM_ALLOC_HOST_PTR, so uploads of the visible rows come from pinned pages), updated by the
+// host Adam with deferred updates. The geometry half stays on the device in the TrainableScene.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "optim/deferred_adam.h"
+#include "runtime/buffer.h"
+#include "runtime/context.h"
+
+namespace gss {
+
+// A float array in a mapped host buffer, mapped for its whole life (the device never reads it directly:
+// the visible rows are gathered on the host and uploaded).
+class HostArray {
+ public:
+  HostArray(Context& ctx, const char* owner, size_t count);
+  ~HostArray();
+  HostArray(const HostArray&) = delete;
+  HostArray& operator=(const HostArray&) = delete;
+  float* data() { return ptr_; }
+  const float* data() const { return ptr_; }
+  size_t size() const { return count_; }
+
+ private:
+  Buffer buffer_;
+  float* ptr_ = nullptr;
+  size_t count_ = 0;
+};
+
+struct AppearanceLrs {
+  float opacity, sh0, shN;
+};
+
+struct HostAppearance {
+  HostAppearance(Context& ctx, size_t rows, int K, DeferredMode mode, const AppearanceLrs& lrs);
+
+  size_t rows;
+  int K;  // SH coefficients per Gaussian; a SH row holds 3K floats
+  AppearanceLrs lrs;
+  HostArray opacity, opacity_m, opacity_v;  // [N]
+  HostArray sh, sh_m, sh_v;                 // [N, K, 3]
+  HostAdam opacity_adam, sh_adam;
+
+  // The gradients of the last step, applied by the host Adam while the device runs the next step.
+  struct Pending {
+    int step = 0;  // 0 = nothing pending
+    std::vector<uint32_t> ids;
+    std::vector<float> v_opacity, v_sh;  // [M], [M, 3K]
+  } pending;
+
+  // Applies the pending step's Adam (if any) now.
+  void apply_pending();
+  // apply_pending, then brings every deferred row up to date (before densify, evaluation and saving).
+  void sync();
+  // Writes the rows `ids` as they will be after the pending step (parameter forwarding, GS-Scale §4.3.3)
+  // into opacity_out [M] and sh_out [M, 3K]. With nothing pending this is a plain gather.
+  void forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out) const;
+};
+
+}  // namespace gss

@@ -1,0 +1,159 @@
+// One training step in gsscale offload mode (GS-Scale, DESIGN.md §3), top to bottom. Geometry (means,
+// log-scales, quaternions) and its Adam moments stay on the device, so culling runs there; appearance
+// (opacity logits, SH) and its moments live in mapped host memory. Per step only the visible rows travel:
+// their appearance, forwarded through the pending host Adam, goes up; their gradients come back and are
+// applied by the host Adam while the device works on the next step.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "core/error.h"
+#include "optim/adam.h"
+#include "render/gather.h"
+#include "render/renderer.h"
+#include "train/loss.h"
+#include "train/trainer.h"
+
+namespace gss {
+
+StepStats Trainer::step_gsscale() {
+  const auto t0 = std::chrono::steady_clock::now();
+  StepStats stats;
+  const int step = step_, t = step + 1;
+  const size_t view_index = pick_view(step);
+  const Dataset::View& view = dataset_->view(view_index);
+  const Camera& cam = view.camera;
+  RenderSettings settings;
+  settings.background = background_for(step);
+  settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
+  const uint32_t n = scene_.size();
+  const uint32_t K3 = 3 * uint32_t(scene_.params.K());
+
+  // 1. Cull on the device from the resident geometry; only the visible ids come to the host.
+  const VisibleSet visible = cull_visible(ctx_, scene_.params.geometry(), cam, settings.projection);
+  const uint32_t m = visible.count;
+
+  // 2. The visible appearance, as the pending host Adam will leave it (parameter forwarding), goes up.
+  std::vector<float> opacity(m), sh(size_t(m) * K3);
+  host_->forward_rows(visible.host, opacity.data(), sh.data());
+  DeviceScene subset;
+  subset.n = m;
+  subset.sh_degree = scene_.params.sh_degree;
+  subset.means = gather_rows(ctx_, scene_.params.means, visible, 3, "visible geometry");
+  subset.quats = gather_rows(ctx_, scene_.params.quats, visible, 4, "visible geometry");
+  subset.log_scales = gather_rows(ctx_, scene_.params.log_scales, visible, 3, "visible geometry");
+  subset.opacity_logits = make_buffer(ctx_, "visible appearance", opacity);
+  subset.sh_coeffs = make_buffer(ctx_, "visible appearance", sh);
+
+  // 3. The host Adam of the previous step runs now, overlapping the device work below.
+  std::thread host_adam;
+  if (config_.forwarding) host_adam = std::thread([this] { host_->apply_pending(); });
+
+  // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model).
+  const Frame frame = render_forward(ctx_, subset, cam, settings);
+  const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
+  const Buffer target_buffer = make_buffer(ctx_, "target image", target->pixels);
+  const LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, cam.width, cam.height,
+                                     config_.ssim_lambda);
+  const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
+
+  // 5. Geometry: gradients scattered to the full model, device Adam, densification statistics.
+  {
+    const Buffer v_means = scatter_rows(ctx_, grads.geometry.v_means, visible, 3, n, "geometry gradients");
+    const Buffer v_quats = scatter_rows(ctx_, grads.geometry.v_quats, visible, 4, n, "geometry gradients");
+    const Buffer v_scales = scatter_rows(ctx_, grads.geometry.v_log_scales, visible, 3, n, "geometry gradients");
+    adam_step(ctx_, scene_.params.means, scene_.means_adam.exp_avg, scene_.means_adam.exp_avg_sq, v_means,
+              3 * size_t(n), AdamParams{means_lr_at(step)}, t);
+    adam_step(ctx_, scene_.params.quats, scene_.quats_adam.exp_avg, scene_.quats_adam.exp_avg_sq, v_quats,
+              4 * size_t(n), AdamParams{config_.quats_lr}, t);
+    adam_step(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
+              v_scales, 3 * size_t(n), AdamParams{config_.scales_lr}, t);
+    const Buffer v_means2d = scatter_rows(ctx_, grads.raster.v_means2d, visible, 2, n, "densify stats");
+    const Buffer radii = scatter_rows(ctx_, frame.projection.radii, visible, 2, n, "densify stats");
+    accumulate_grad_stats(ctx_, scene_, v_means2d, radii, cam.width, cam.height);
+  }
+
+  // 6. The appearance gradients come back; the next step applies them (or now, without forwarding).
+  std::vector<float> v_opacity = grads.geometry.v_opacity_logits.download<float>(m);
+  std::vector<float> v_sh = grads.v_sh_coeffs.download<float>(size_t(m) * K3);
+  if (host_adam.joinable()) host_adam.join();
+  host_->apply_pending();  // no-op after the thread; without forwarding the previous step lands here
+  host_->pending.step = t;
+  host_->pending.ids = visible.host;
+  host_->pending.v_opacity = std::move(v_opacity);
+  host_->pending.v_sh = std::move(v_sh);
+  if (!config_.forwarding) host_->apply_pending();
+
+  if (!std::isfinite(loss.loss))
+    throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
+                " on view " + view.name);
+
+  // 7. Densification and opacity resets need the whole model: the appearance visits the device.
+  if (densify_may_change(t)) {
+    appearance_to_device();
+    stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
+    appearance_to_host();
+  }
+  ctx_.finish();
+
+  {
+    std::vector<float> render = download_render(frame);
+    for (float& v : render) v = std::clamp(v, 0.f, 1.f);
+    stats.psnr = psnr(render, target->pixels);
+  }
+  step_ = t;
+  stats.step = t;
+  stats.loss = loss.loss;
+  stats.l1 = loss.l1;
+  stats.ssim = loss.ssim;
+  stats.gaussians = scene_.size();
+  stats.visible = m;
+  stats.sh_degree = settings.sh_degree;
+  stats.device_bytes = ctx_.ledger().current(Residency::device);
+  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return stats;
+}
+
+bool Trainer::densify_may_change(int t) const {
+  const DensifyConfig& d = config_.densify;
+  if (t >= d.refine_stop) return false;
+  const bool refine = t > d.refine_start && d.refine_every > 0 && t % d.refine_every == 0;
+  const bool reset = d.reset_every > 0 && t % d.reset_every == 0;
+  return refine || reset;
+}
+
+void Trainer::appearance_to_host() {
+  // Moves opacity, SH and their moments off the device into fresh host arrays (all rows up to date).
+  const size_t n = scene_.size(), K = scene_.params.K();
+  host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
+                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr});
+  scene_.params.opacity_logits.read(host_->opacity.data(), n * sizeof(float));
+  scene_.opacity_adam.exp_avg.read(host_->opacity_m.data(), n * sizeof(float));
+  scene_.opacity_adam.exp_avg_sq.read(host_->opacity_v.data(), n * sizeof(float));
+  scene_.params.sh_coeffs.read(host_->sh.data(), n * 3 * K * sizeof(float));
+  scene_.sh_adam.exp_avg.read(host_->sh_m.data(), n * 3 * K * sizeof(float));
+  scene_.sh_adam.exp_avg_sq.read(host_->sh_v.data(), n * 3 * K * sizeof(float));
+  scene_.params.opacity_logits = Buffer();
+  scene_.opacity_adam = AdamState{};
+  scene_.params.sh_coeffs = Buffer();
+  scene_.sh_adam = AdamState{};
+}
+
+void Trainer::appearance_to_device() {
+  // The whole model on the device, for densification, evaluation and saving.
+  host_->sync();
+  const size_t n = host_->rows, w = size_t(3) * host_->K;
+  auto up = [&](const HostArray& a, const char* owner, size_t count) {
+    Buffer b(ctx_, owner, count * sizeof(float));
+    b.write(a.data(), count * sizeof(float));
+    return b;
+  };
+  scene_.params.opacity_logits = up(host_->opacity, "gaussians", n);
+  scene_.opacity_adam = AdamState{up(host_->opacity_m, "adam", n), up(host_->opacity_v, "adam", n)};
+  scene_.params.sh_coeffs = up(host_->sh, "gaussians", n * w);
+  scene_.sh_adam = AdamState{up(host_->sh_m, "adam", n * w), up(host_->sh_v, "adam", n * w)};
+  host_.reset();
+}
+
+}  // namespace gss
