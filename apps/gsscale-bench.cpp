@@ -1,17 +1,24 @@
 // gsscale-bench: per-stage timings of the render pipeline and the same-run ceiling they are compared with.
 //   gsscale-bench raster [--ply FILE] [--gaussians N] [--width W --height H] [--json FILE]
 //   gsscale-bench limit [--k K] [--json FILE]
+//   gsscale-bench offload [--gaussians N] [--steps S] [--width W --height H] [--device-budget B] --json FILE
 // Every figure is a median over repeats after a warm-up. The machine this runs on is shared, so the raster
 // subcommand also runs the ceiling loop in the same process: only ratios measured together mean much.
 #include <nlohmann/json.hpp>
 
+#include <omp.h>
+#include <stdlib.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <random>
+#include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "app_common.h"
@@ -19,7 +26,11 @@
 #include "core/orbit.h"
 #include "core/ply.h"
 #include "core/procedural.h"
+#include "bench_offload_scene.h"
 #include "render/renderer.h"
+#include "render/stage_timer.h"
+#include "runtime/ledger.h"
+#include "train/trainer.h"
 
 namespace {
 
@@ -184,6 +195,238 @@ void run_limit_command(const std::string& device, int k, int repeats, const std:
   write_json(json, j);
 }
 
+// ---- offload: the residency modes of issue 4 on a generated aerial-city capture ----
+
+struct OffloadOptions {
+  size_t gaussians = 1000000;
+  int steps = 20, warmup = 5, stage_steps = 5;
+  int width = 320, height = 240;
+  int grid = 8;
+  double altitude = 75, tilt = 30;
+  int sh_degree = 3;
+  std::string modes = "none,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-no-split";
+  std::string device_budget;  // e.g. "2G": set on the ledger once the Trainer is constructed
+  std::string scene_dir;      // default: a fresh temp folder, removed at the end
+  bool keep_scene = false;
+  std::string json;
+};
+
+// STREAM triad a[i] = b[i] + s * c[i] over doubles (3 x 128 MiB, far beyond the caches), OpenMP static;
+// bytes counted as STREAM does: 3 * 8 per element (no write-allocate). Best of `reps`.
+double triad_gbps(size_t n = size_t(16) << 20, int reps = 10) {
+  std::vector<double> a(n), b(n), c(n);
+  const long long nn = (long long)n;
+#pragma omp parallel for schedule(static)
+  for (long long i = 0; i < nn; ++i) a[i] = 0, b[i] = 1.0 + double(i % 7), c[i] = 2.0;
+  double best = 0;
+  const double s = 3.0;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = Clock::now();
+#pragma omp parallel for schedule(static)
+    for (long long i = 0; i < nn; ++i) a[i] = b[i] + s * c[i];
+    const double sec = ms_since(t0) * 1e-3;
+    best = std::max(best, 3.0 * 8.0 * double(n) / sec * 1e-9);
+  }
+  volatile double sink = a[n / 2];
+  (void)sink;
+  return best;
+}
+
+std::string read_first_line(const char* path, const char* key = nullptr) {
+  std::ifstream f(path);
+  std::string line;
+  while (std::getline(f, line))
+    if (!key || line.rfind(key, 0) == 0) return key ? line.substr(line.find(':') + 2) : line;
+  return "";
+}
+
+nlohmann::json run_offload_mode(const std::string& device, const std::string& scene, const OffloadOptions& o,
+                                const std::string& mode) {
+  gss::TrainConfig cfg;
+  cfg.data_dir = scene;
+  cfg.out_dir = scene + "/out-" + mode;
+  cfg.iterations = o.warmup + o.steps + o.stage_steps;
+  cfg.test_every = 0;
+  cfg.sh_degree = o.sh_degree;
+  cfg.sh_degree_interval = 1;  // full SH degree from step 3 on: the steady state of a long run
+  cfg.densify.refine_start = 1 << 30;
+  cfg.densify.refine_stop = 0;  // densification and opacity resets off
+  cfg.densify.reset_every = 1 << 30;
+  cfg.offload = mode == "none" ? gss::TrainConfig::Offload::none : gss::TrainConfig::Offload::gsscale;
+  cfg.forwarding = mode != "gsscale-no-forwarding";
+  cfg.deferred = mode == "gsscale-no-deferred" ? gss::DeferredMode::dense : gss::DeferredMode::exact;
+  gss::HostAdamTraffic traffic;
+  cfg.host_adam_traffic = &traffic;
+
+  nlohmann::json row;
+  row["mode"] = mode;
+  if (mode == "gsscale-no-split") row["note"] = "image splitting not implemented; same as gsscale";
+  row["triad_gbps"] = triad_gbps();
+
+  gss::Context ctx(device);
+  const auto t_init = Clock::now();
+  gss::Trainer trainer(ctx, cfg);
+  row["init_s"] = ms_since(t_init) * 1e-3;
+  row["num_gaussians"] = trainer.gaussian_count();
+  row["peak_device_bytes_init"] = ctx.ledger().peak(gss::Residency::device);
+  if (!o.device_budget.empty()) {
+    const uint64_t budget = gss::parse_bytes(o.device_budget);
+    ctx.ledger().set_device_budget(budget);
+    row["device_budget_bytes"] = budget;
+  }
+  try {
+    for (int i = 0; i < o.warmup; ++i) trainer.step();
+    ctx.ledger().reset_peaks();
+    traffic.clear();
+    std::vector<double> step_ms;
+    double visible = 0, loss_first = 0, loss_last = 0;
+    for (int i = 0; i < o.steps; ++i) {
+      const gss::StepStats s = trainer.step();
+      step_ms.push_back(s.seconds * 1e3);
+      visible += double(s.visible) / double(std::max<uint32_t>(s.gaussians, 1));
+      (i == 0 ? loss_first : loss_last) = s.loss;
+    }
+    const gss::HostAdamTraffic measured = traffic;
+    row["peak_device_bytes"] = ctx.ledger().peak(gss::Residency::device);
+    row["peak_mapped_host_bytes"] = ctx.ledger().peak(gss::Residency::mapped_host);
+    nlohmann::json holders = nlohmann::json::array();
+    for (const auto& h : ctx.ledger().peak_holders(gss::Residency::device)) {
+      if (holders.size() >= 8) break;
+      holders.push_back({{"owner", h.owner}, {"bytes", h.bytes}});
+    }
+    row["peak_device_holders"] = holders;
+    row["ms_per_step"] = median(step_ms);
+    row["ms_per_step_all"] = step_ms;
+    row["visible_fraction"] = o.steps > 0 ? visible / o.steps : 0.0;
+    row["loss_first"] = loss_first;
+    row["loss_last"] = loss_last;
+    if (measured.calls > 0) {
+      row["host_adam_gbps"] = double(measured.bytes) / measured.seconds * 1e-9;
+      row["host_adam_ms_per_step"] = measured.seconds * 1e3 / measured.calls;
+      row["host_adam_bytes_per_step"] = measured.bytes / uint64_t(measured.calls);
+      row["host_adam_rows_per_step"] = {{"touched", measured.touched_rows / uint64_t(measured.calls)},
+                                        {"forced", measured.forced_rows / uint64_t(measured.calls)},
+                                        {"moved", measured.moved_rows / uint64_t(measured.calls)}};
+    } else {
+      row["host_adam_gbps"] = nullptr;  // no host Adam in this mode
+    }
+
+    // Per-stage times in separate steps: every stage waits for the device, so these steps are slower.
+    gss::StageTimer timer;
+    std::map<std::string, std::vector<double>> stage_ms;
+    std::vector<double> timed_ms;
+    traffic.clear();
+    for (int i = 0; i < o.stage_steps; ++i) {
+      timer.clear();
+      trainer.set_stage_timer(&timer);
+      const gss::StepStats s = trainer.step();
+      trainer.set_stage_timer(nullptr);
+      timed_ms.push_back(s.seconds * 1e3);
+      for (const auto& [name, ms] : timer.ms()) stage_ms[name].push_back(ms);
+    }
+    nlohmann::json stages = nlohmann::json::object();
+    for (const char* name : {"cull", "gather", "render", "loss", "backward", "adam", "host"}) stages[name] = 0.0;
+    for (const auto& [name, v] : stage_ms) stages[name] = median(v);
+    if (traffic.calls > 0) stages["host_adam"] = traffic.seconds * 1e3 / traffic.calls;
+    row["stages"] = stages;
+    row["ms_per_step_stage_timed"] = median(timed_ms);
+  } catch (const gss::OutOfDeviceMemory& e) {
+    row["error"] = e.what();
+    row["peak_device_bytes"] = ctx.ledger().peak(gss::Residency::device);
+  }
+  std::printf("  %-22s", mode.c_str());
+  if (row.contains("error")) {
+    std::printf(" FAILED: %s\n", row["error"].get<std::string>().c_str());
+  } else {
+    std::printf(" %8.1f ms/step  peak device %s  visible %.3f", row["ms_per_step"].get<double>(),
+                gss::format_bytes(row["peak_device_bytes"].get<uint64_t>()).c_str(),
+                row["visible_fraction"].get<double>());
+    if (!row["host_adam_gbps"].is_null())
+      std::printf("  host Adam %.2f GB/s (%.1f ms)", row["host_adam_gbps"].get<double>(),
+                  row["host_adam_ms_per_step"].get<double>());
+    std::printf("  triad %.2f GB/s\n", row["triad_gbps"].get<double>());
+    std::printf("    stages:");
+    for (const auto& [name, ms] : row["stages"].items()) std::printf(" %s %.1f", name.c_str(), ms.get<double>());
+    std::printf("\n");
+  }
+  std::fflush(stdout);
+  return row;
+}
+
+void run_offload(const std::string& device, const OffloadOptions& o) {
+  namespace fs = std::filesystem;
+  if (o.steps < 1 || o.warmup < 0 || o.stage_steps < 0) throw gss::InputError("bad --steps/--warmup/--stage-steps");
+  std::vector<std::string> modes;
+  {
+    std::stringstream ss(o.modes);
+    std::string m;
+    const std::vector<std::string> known = {"none", "gsscale", "gsscale-no-forwarding", "gsscale-no-deferred",
+                                            "gsscale-no-split"};
+    while (std::getline(ss, m, ',')) {
+      if (std::find(known.begin(), known.end(), m) == known.end()) throw gss::InputError("unknown mode '" + m + "'");
+      modes.push_back(m);
+    }
+  }
+  std::string scene = o.scene_dir;
+  bool remove = false;
+  if (scene.empty()) {
+    std::string tmpl = (fs::temp_directory_path() / "gss-offload-XXXXXX").string();
+    if (!mkdtemp(tmpl.data())) throw gss::Error("cannot create a temp folder for the scene");
+    scene = tmpl;
+    remove = !o.keep_scene;
+  }
+  nlohmann::json j;
+  gss::bench::CitySceneInfo info;
+  if (!fs::exists(fs::path(scene) / "sparse" / "0")) {
+    gss::bench::CitySceneOptions so;
+    so.points = o.gaussians;
+    so.width = o.width, so.height = o.height;
+    so.grid = o.grid;
+    so.altitude = o.altitude;
+    so.tilt_deg = o.tilt;
+    info = gss::bench::write_city_scene(scene, so);
+    std::printf("scene: %zu points, %d views %dx%d, written in %.1f s to %s; points projecting into a view: "
+                "%.3f (min %.3f, max %.3f)\n",
+                info.points, info.views, o.width, o.height, info.seconds, scene.c_str(),
+                info.mean_projected_fraction, info.min_projected_fraction, info.max_projected_fraction);
+    j["scene"] = {{"kind", "aerial city: ground + box buildings, oblique camera grid"},
+                  {"points", info.points},
+                  {"views", info.views},
+                  {"width", o.width},
+                  {"height", o.height},
+                  {"altitude", o.altitude},
+                  {"tilt_deg", o.tilt},
+                  {"generate_s", info.seconds},
+                  {"projected_fraction_mean", info.mean_projected_fraction},
+                  {"projected_fraction_min", info.min_projected_fraction},
+                  {"projected_fraction_max", info.max_projected_fraction}};
+  }
+  std::fflush(stdout);
+  const std::string load_before = read_first_line("/proc/loadavg");
+  nlohmann::json runs = nlohmann::json::array();
+  std::string label;
+  for (const std::string& mode : modes) runs.push_back(run_offload_mode(device, scene, o, mode));
+  {
+    gss::Context ctx(device);
+    label = ctx.device().label;
+  }
+  j["runs"] = runs;
+  j["steps"] = {{"warmup", o.warmup}, {"measured", o.steps}, {"stage_timed", o.stage_steps}};
+  j["sh_degree"] = o.sh_degree;
+  j["machine"] = {{"device", label},
+                  {"cpu", read_first_line("/proc/cpuinfo", "model name")},
+                  {"hardware_threads", std::thread::hardware_concurrency()},
+                  {"omp_max_threads", omp_get_max_threads()},
+                  {"loadavg_before", load_before},
+                  {"loadavg_after", read_first_line("/proc/loadavg")}};
+  j["host_adam_bytes"] =
+      "per HostAdam tensor (opacity w=1, SH w=3K): moved rows * w * 4 B * 3 arrays * 2 (read+write) + touched rows "
+      "* w * 4 (gradients) + touched * 4 (ids) + rows * 2 (skip counters); moved = touched + forced (deferred) or "
+      "all rows (dense); seconds inside HostAdam::step only";
+  write_json(o.json, j);
+  if (remove) fs::remove_all(scene);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -210,7 +453,27 @@ int main(int argc, char** argv) {
   limit->add_option("--repeats", limit_repeats, "timed repeats after one warm-up")->capture_default_str();
   limit->add_option("--json", limit_json, "write the figures here");
 
+  OffloadOptions oo;
+  CLI::App* offload = app.add_subcommand("offload", "train a generated aerial-city capture in each residency mode");
+  offload->add_option("--gaussians", oo.gaussians, "SfM points = Gaussians")->capture_default_str();
+  offload->add_option("--steps", oo.steps, "measured steps per mode (median reported)")->capture_default_str();
+  offload->add_option("--warmup", oo.warmup, "warm-up steps per mode")->capture_default_str();
+  offload->add_option("--stage-steps", oo.stage_steps, "extra steps with per-stage device waits")
+      ->capture_default_str();
+  offload->add_option("--width", oo.width, "image width")->capture_default_str();
+  offload->add_option("--height", oo.height, "image height")->capture_default_str();
+  offload->add_option("--grid", oo.grid, "cameras per side of the aerial grid")->capture_default_str();
+  offload->add_option("--altitude", oo.altitude, "camera height over the ground")->capture_default_str();
+  offload->add_option("--tilt", oo.tilt, "camera tilt from nadir, degrees")->capture_default_str();
+  offload->add_option("--sh-degree", oo.sh_degree, "SH degree")->capture_default_str();
+  offload->add_option("--modes", oo.modes, "comma-separated modes")->capture_default_str();
+  offload->add_option("--device-budget", oo.device_budget, "ledger device budget (e.g. 2G), set after init");
+  offload->add_option("--scene", oo.scene_dir, "scene folder: reused if it holds sparse/0, else written there");
+  offload->add_flag("--keep-scene", oo.keep_scene, "keep the temp scene folder");
+  offload->add_option("--json", oo.json, "write the figures here");
+
   return gss::app::run(app, argc, argv, [&] {
+    if (offload->parsed()) run_offload(device, oo);
     if (raster->parsed()) run_raster(device, ro);
     if (limit->parsed()) run_limit_command(device, k, limit_repeats, limit_json);
   });

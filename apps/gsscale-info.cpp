@@ -10,7 +10,7 @@ int main(int argc, char** argv) {
   std::string device;
   gss::app::add_device_option(app, device);
   return gss::app::run(app, argc, argv, [&] {
-    const auto devices = gss::list_devices();
+    const auto devices = gss::list_device_info();
     if (devices.empty()) {
       std::printf("no OpenCL devices\n");
     }

@@ -77,6 +77,10 @@ int main(int argc, char** argv) {
   app.add_flag("--save-eval-images", cfg.save_eval_images,
                "write OUT/eval/<view>.png for every test view: ground truth | render | error x4");
   app.add_flag("--white-background", white_background, "composite over white instead of black");
+  std::vector<float> background;
+  app.add_option("--background", background, "background colour R,G,B in 0..1 (default 0,0,0)")
+      ->delimiter(',')
+      ->expected(3);
   app.add_option("--offload", offload,
                  "where the model lives: none (all on the device) or gsscale (geometry on the device, appearance "
                  "and its Adam in host memory, only the visible Gaussians per step)")
@@ -121,6 +125,7 @@ int main(int argc, char** argv) {
     cfg.deferred = no_deferred ? gss::DeferredMode::dense
                                : (deferred == "approx" ? gss::DeferredMode::approx : gss::DeferredMode::exact);
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
+    if (!background.empty()) cfg.background = {background[0], background[1], background[2]};
     cfg.image_cache_bytes = cache_mb << 20;
     gss::Context ctx(device);
     gss::Trainer trainer(ctx, cfg, resume || eval_only);

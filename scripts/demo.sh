@@ -23,11 +23,14 @@ export GSS_CACHE_DIR="${GSS_CACHE_DIR:-$build/kernel-cache}"
 
 say "2/5 generating the synthetic object capture ($size, 48 views)"
 mkdir -p "$out"
-"$build/apps/gsscale-synth" object --out "$out/capture" --views 48 --size "$size" --seed 1 --force
+# Without the sky effect the background is flat grey (0.5) and the trainer composites over the same grey:
+# a background at infinity seen from all around cannot be painted by Gaussians without floaters.
+"$build/apps/gsscale-synth" object --out "$out/capture" --views 48 --size "$size" --seed 1 --effects=-sky --force
 
 say "3/5 training $steps steps (every 8th view held out)"
 rm -rf "$out/checkpoint" "$out/eval" "$out/ply"
-"$build/apps/gsscale-train" --data "$out/capture" --out "$out" --iterations "$steps" --save-eval-images
+"$build/apps/gsscale-train" --data "$out/capture" --out "$out" --iterations "$steps" --save-eval-images \
+  --background 0.5,0.5,0.5 --refine-stop-iter $((steps * 6 / 10))
 
 say "4/5 side-by-side image and training plot"
 first_eval="$(ls "$out/eval"/*.png | head -n 1)"

@@ -4,15 +4,17 @@
 #include <stdexcept>
 #include <string>
 
+#include "gsscale/export.h"
+
 namespace gss {
 
-class Error : public std::runtime_error {
+class GSS_API Error : public std::runtime_error {
  public:
   explicit Error(const std::string& what) : std::runtime_error(what) {}
 };
 
 // Malformed user input (a file, a flag, a value): the message names the source and the problem.
-class InputError : public Error {
+class GSS_API InputError : public Error {
  public:
   explicit InputError(const std::string& what) : Error(what) {}
 };

@@ -3,6 +3,8 @@
 #include <string>
 #include <vector>
 
+#include "gsscale/export.h"
+
 namespace gss {
 
 struct Image {
@@ -11,11 +13,11 @@ struct Image {
 };
 
 // Reads any format OIIO knows, converted to float. Throws gss::InputError naming the file.
-Image read_image(const std::string& path);
+GSS_API Image read_image(const std::string& path);
 
 // Writes by extension (PNG is 8-bit). Values are clamped to [0, 1] and rounded for integer formats.
 // Writes "<dir>/.<name>.tmp.<ext>" first and renames it into place, so readers never see half a file.
 // Throws gss::Error naming the path on failure.
-void write_image(const std::string& path, const Image& image);
+GSS_API void write_image(const std::string& path, const Image& image);
 
 }  // namespace gss

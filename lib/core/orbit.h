@@ -9,6 +9,7 @@
 
 #include "core/camera.h"
 #include "core/gaussians.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
@@ -18,12 +19,12 @@ struct Bounds {
 
 // Per-axis 1st..99th percentile of the means, so a few stray Gaussians do not blow up the box.
 // Throws gss::Error on an empty set.
-Bounds scene_bounds(const GaussianSet& gaussians);
+GSS_API Bounds scene_bounds(const GaussianSet& gaussians);
 
 // A pinhole camera at eye looking at target (COLMAP axes: +X right, +Y down, +Z forward); `up` is the
 // world direction that appears toward the top of the image. fx = fy from fov_y, principal point at the
 // image centre. Throws gss::Error if eye == target.
-Camera look_at(const float eye[3], const float target[3], const float up[3], int width, int height,
+GSS_API Camera look_at(const float eye[3], const float target[3], const float up[3], int width, int height,
                float fov_y_deg);
 
 // `count` cameras evenly spaced in azimuth around the bounds' centre, all at the same distance, chosen
@@ -31,7 +32,7 @@ Camera look_at(const float eye[3], const float target[3], const float up[3], int
 // scene's up direction (the orbit axis; need not be unit length): the default -Y suits COLMAP-style
 // captures, +Z suits Blender-made scenes. Camera 0 sits on the -Z side of the centre, or on the -Y side
 // when `up` is (nearly) along Z. Throws gss::Error on a zero `up`.
-std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, int height, float fov_y_deg = 60,
+GSS_API std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, int height, float fov_y_deg = 60,
                                   float elevation_deg = 20, const std::array<float, 3>& up = {0.0f, -1.0f, 0.0f});
 
 }  // namespace gss

@@ -5,14 +5,15 @@
 #include <string>
 
 #include "core/gaussians.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
 // Throws gss::InputError naming the file and the problem (not a PLY, missing/unknown property, wrong
 // element count, truncated body, SH rest count that is not 3((d+1)^2-1) for d in 0..3, NaN/inf values).
-GaussianSet read_ply(const std::string& path);
+GSS_API GaussianSet read_ply(const std::string& path);
 
 // Writes the Inria layout (normals written as zeros) atomically: temp file, then rename.
-void write_ply(const std::string& path, const GaussianSet& gaussians);
+GSS_API void write_ply(const std::string& path, const GaussianSet& gaussians);
 
 }  // namespace gss

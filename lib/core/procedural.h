@@ -5,15 +5,16 @@
 #include <cstdint>
 
 #include "core/gaussians.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
 // A torus around the +Y axis through the origin (major radius 1, minor 0.35), Gaussians near the tube
 // surface, a colour wheel around the ring and small random higher-order SH so view dependence shows.
 // Throws gss::InputError if sh_degree is outside 0..3.
-GaussianSet make_torus_scene(size_t count, int sh_degree, uint32_t seed);
+GSS_API GaussianSet make_torus_scene(size_t count, int sh_degree, uint32_t seed);
 
 // Gaussians uniform in the cube [-1, 1]^3 with random colours; the benchmark scene.
-GaussianSet make_random_scene(size_t count, int sh_degree, uint32_t seed);
+GSS_API GaussianSet make_random_scene(size_t count, int sh_degree, uint32_t seed);
 
 }  // namespace gss

@@ -5,10 +5,11 @@
 #include "core/image_io.h"
 #include "render/renderer.h"
 #include "runtime/context.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
 // Renders `cam` and returns the RGB image [H, W, 3] (linear, unclamped; write_image clamps).
-Image render_image(Context& ctx, const DeviceScene& scene, const Camera& cam, const RenderSettings& settings);
+GSS_API Image render_image(Context& ctx, const DeviceScene& scene, const Camera& cam, const RenderSettings& settings);
 
 }  // namespace gss

@@ -14,6 +14,7 @@
 #include "render/stage_timer.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
@@ -32,7 +33,7 @@ struct DeviceScene {  // the free parameters, device-resident
 
 // Uploads a scene; throws gss::InputError when a value is NaN or infinite (naming the Gaussian and field)
 // or the arrays disagree in size.
-DeviceScene upload_scene(Context& ctx, const GaussianSet& gaussians);
+GSS_API DeviceScene upload_scene(Context& ctx, const GaussianSet& gaussians);
 
 struct RenderSettings {
   std::array<float, 3> background = {0.f, 0.f, 0.f};

@@ -9,12 +9,13 @@
 
 #include "runtime/cl_handle.h"
 #include "runtime/ledger.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
 class Context;
 
-class Buffer {
+class GSS_API Buffer {
  public:
   Buffer() = default;
   // A zero-byte buffer holds no cl_mem (kernels see a null pointer) but is still valid.

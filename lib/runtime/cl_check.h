@@ -6,10 +6,11 @@
 #include <string>
 
 #include "core/error.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
-class ClError : public Error {
+class GSS_API ClError : public Error {
  public:
   ClError(const std::string& what, cl_int code) : Error(what), code_(code) {}
   cl_int code() const { return code_; }
@@ -19,9 +20,9 @@ class ClError : public Error {
 };
 
 // "CL_OUT_OF_RESOURCES" for -5, "CL_UNKNOWN_ERROR(-1234)" for codes the table does not know.
-std::string cl_error_name(cl_int code);
+GSS_API std::string cl_error_name(cl_int code);
 
-[[noreturn]] void throw_cl_error(cl_int code, const char* call, const char* file, int line);
+[[noreturn]] GSS_API void throw_cl_error(cl_int code, const char* call, const char* file, int line);
 
 }  // namespace gss
 

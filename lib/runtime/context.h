@@ -14,10 +14,11 @@
 #include "runtime/device.h"
 #include "runtime/ledger.h"
 #include "runtime/program_cache.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
-class Context {
+class GSS_API Context {
  public:
   // device_spec: "" (default rule, then GSS_DEVICE), an index or a substring of "platform: device".
   explicit Context(const std::string& device_spec = "");

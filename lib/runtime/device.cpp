@@ -59,7 +59,7 @@ std::string device_list_text(const std::vector<DeviceInfo>& devices) {
 
 }  // namespace
 
-std::vector<DeviceInfo> list_devices() {
+std::vector<DeviceInfo> list_device_info() {
   cl_uint n_platforms = 0;
   // The ICD loader returns CL_PLATFORM_NOT_FOUND_KHR when no driver is installed: that is "no devices".
   if (clGetPlatformIDs(0, nullptr, &n_platforms) != CL_SUCCESS || n_platforms == 0) return {};
@@ -104,7 +104,7 @@ std::vector<DeviceInfo> list_devices() {
 }
 
 DeviceChoice choose_device(const std::string& spec_in) {
-  const std::vector<DeviceInfo> devices = list_devices();
+  const std::vector<DeviceInfo> devices = list_device_info();
   if (devices.empty())
     throw Error(
         "no OpenCL device found: install an OpenCL driver, e.g. `apt-get install pocl-opencl-icd` for the "

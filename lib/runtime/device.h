@@ -1,5 +1,5 @@
 // OpenCL device discovery and choice. gsscale picks the first GPU if there is one, else the first CPU
-// device; GSS_DEVICE or an app's --device flag (an index into list_devices(), or a case-insensitive
+// device; GSS_DEVICE or an app's --device flag (an index into list_device_info(), or a case-insensitive
 // substring of "platform: device") overrides that.
 #pragma once
 #include <CL/cl.h>
@@ -13,7 +13,7 @@ namespace gss {
 struct DeviceInfo {
   cl_platform_id platform = nullptr;
   cl_device_id id = nullptr;
-  int index = 0;                 // position in list_devices()
+  int index = 0;                 // position in list_device_info() (and gss::list_devices())
   std::string platform_name;
   std::string name;
   std::string label;             // "platform: device"
@@ -35,7 +35,7 @@ struct DeviceInfo {
 };
 
 // Every device of every platform, in platform then device order. Empty when no OpenCL driver is installed.
-std::vector<DeviceInfo> list_devices();
+std::vector<DeviceInfo> list_device_info();
 
 struct DeviceChoice {
   DeviceInfo device;

@@ -10,19 +10,20 @@
 #include <vector>
 
 #include "core/error.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
 enum class Residency { device, mapped_host };
-const char* residency_name(Residency r);
+GSS_API const char* residency_name(Residency r);
 
 // A device allocation that would exceed the ledger's budget.
-class OutOfDeviceMemory : public Error {
+class GSS_API OutOfDeviceMemory : public Error {
  public:
   explicit OutOfDeviceMemory(const std::string& what) : Error(what) {}
 };
 
-class Ledger {
+class GSS_API Ledger {
  public:
   struct Holder {
     std::string owner;
@@ -59,8 +60,8 @@ class Ledger {
 };
 
 // "1.50 MiB" style.
-std::string format_bytes(uint64_t bytes);
+GSS_API std::string format_bytes(uint64_t bytes);
 // Parses "2G", "512M", "1.5GiB", "1000000" (binary multiples); throws gss::InputError on bad text.
-uint64_t parse_bytes(const std::string& text);
+GSS_API uint64_t parse_bytes(const std::string& text);
 
 }  // namespace gss

@@ -26,6 +26,7 @@
 
 #include "core/camera.h"
 #include "core/image_io.h"
+#include "gsscale/export.h"
 
 namespace gss {
 
@@ -49,7 +50,7 @@ struct PointCloud {
   size_t size() const { return xyz.size(); }
 };
 
-class Dataset {
+class GSS_API Dataset {
  public:
   struct View {
     std::string name;        // the image name in the model (may contain sub-folders)

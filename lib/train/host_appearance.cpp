@@ -1,5 +1,6 @@
 #include "train/host_appearance.h"
 
+#include <chrono>
 #include <cstring>
 
 namespace gss {
@@ -58,10 +59,30 @@ HostAppearance::HostAppearance(Context& ctx, size_t n, int K_, DeferredMode mode
 void HostAppearance::apply_pending() {
   if (pending.step == 0) return;
   const size_t m = pending.ids.size();
+  uint64_t forced = 0;
+  if (traffic && sh_adam.mode() != DeferredMode::dense && sh_adam.last_step() > 0) {
+    // Both tensors see the same ids every step, so their counters agree: rows at 15 skips that this step
+    // does not touch are forced.
+    const uint8_t* c = sh_adam.counters();
+    for (size_t i = 0; i < rows; ++i) forced += (c[i] & 0x0F) >= HostAdam::max_skips;
+    for (size_t j = 0; j < m; ++j) forced -= (c[pending.ids[j]] & 0x0F) >= HostAdam::max_skips;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
   opacity_adam.step(opacity.data(), opacity_m.data(), opacity_v.data(), pending.ids.data(), pending.v_opacity.data(),
                     m, pending.step, lrs.opacity);
   sh_adam.step(sh.data(), sh_m.data(), sh_v.data(), pending.ids.data(), pending.v_sh.data(), m, pending.step,
                lrs.sh0);
+  if (traffic) {
+    traffic->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const bool dense = sh_adam.mode() == DeferredMode::dense;
+    const uint64_t moved = dense ? rows : m + forced;
+    for (const uint64_t w : {uint64_t(1), uint64_t(3) * uint64_t(K)})
+      traffic->bytes += moved * w * 4 * 3 * 2 + m * w * 4 + m * 4 + uint64_t(rows) * 2;
+    traffic->touched_rows += m;
+    traffic->forced_rows += forced;
+    traffic->moved_rows += moved;
+    ++traffic->calls;
+  }
   pending.step = 0;
 }
 

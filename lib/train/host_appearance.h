@@ -31,6 +31,20 @@ class HostArray {
   size_t count_ = 0;
 };
 
+// Optional accounting of what apply_pending costs (benchmarks): wall time and the bytes the host Adam
+// touches. Counted per HostAdam of width w over R rows with m touched and f forced (15 skips) rows:
+//   deferred: (m + f) * w * 4 B * 3 arrays (param, m, v) * 2 (read + write) + m * w * 4 (gradients)
+//             + m * 4 (ids) + R * 2 (skip counters, read + write);
+//   dense:    R * w * 4 * 3 * 2 + m * w * 4 + m * 4 + R * 2.
+// The forced rows are counted by a scan of the counters before the step, outside the timed interval.
+struct HostAdamTraffic {
+  double seconds = 0;  // inside HostAdam::step, both tensors
+  uint64_t bytes = 0;
+  uint64_t touched_rows = 0, forced_rows = 0, moved_rows = 0;  // summed over calls (moved = rows updated)
+  int calls = 0;
+  void clear() { *this = HostAdamTraffic{}; }
+};
+
 struct AppearanceLrs {
   float opacity, sh0, shN;
 };
@@ -44,6 +58,7 @@ struct HostAppearance {
   HostArray opacity, opacity_m, opacity_v;  // [N]
   HostArray sh, sh_m, sh_v;                 // [N, K, 3]
   HostAdam opacity_adam, sh_adam;
+  HostAdamTraffic* traffic = nullptr;  // optional, see HostAdamTraffic
 
   // The gradients of the last step, applied by the host Adam while the device runs the next step.
   struct Pending {

@@ -12,6 +12,7 @@
 #include "optim/adam.h"
 #include "render/gather.h"
 #include "render/renderer.h"
+#include "render/stage_timer.h"
 #include "train/loss.h"
 #include "train/trainer.h"
 
@@ -29,10 +30,13 @@ StepStats Trainer::step_gsscale() {
   settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
   const uint32_t n = scene_.size();
   const uint32_t K3 = 3 * uint32_t(scene_.params.K());
+  StageTimer* timer = config_.stage_timer;
+  stage_start(timer);
 
   // 1. Cull on the device from the resident geometry; only the visible ids come to the host.
   const VisibleSet visible = cull_visible(ctx_, scene_.params.geometry(), cam, settings.projection);
   const uint32_t m = visible.count;
+  stage_stop(timer, ctx_, "cull");
 
   // 2. The visible appearance, as the pending host Adam will leave it (parameter forwarding), goes up.
   std::vector<float> opacity(m), sh(size_t(m) * K3);
@@ -45,6 +49,7 @@ StepStats Trainer::step_gsscale() {
   subset.log_scales = gather_rows(ctx_, scene_.params.log_scales, visible, 3, "visible geometry");
   subset.opacity_logits = make_buffer(ctx_, "visible appearance", opacity);
   subset.sh_coeffs = make_buffer(ctx_, "visible appearance", sh);
+  stage_stop(timer, ctx_, "gather");
 
   // 3. The host Adam of the previous step runs now, overlapping the device work below.
   std::thread host_adam;
@@ -52,31 +57,38 @@ StepStats Trainer::step_gsscale() {
 
   // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model).
   const Frame frame = render_forward(ctx_, subset, cam, settings);
+  stage_stop(timer, ctx_, "render");
   const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
   const Buffer target_buffer = make_buffer(ctx_, "target image", target->pixels);
   const LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, cam.width, cam.height,
                                      config_.ssim_lambda);
+  stage_stop(timer, ctx_, "loss");
   const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
+  stage_stop(timer, ctx_, "backward");
 
   // 5. Geometry: gradients scattered to the full model, device Adam, densification statistics.
   {
     const Buffer v_means = scatter_rows(ctx_, grads.geometry.v_means, visible, 3, n, "geometry gradients");
     const Buffer v_quats = scatter_rows(ctx_, grads.geometry.v_quats, visible, 4, n, "geometry gradients");
     const Buffer v_scales = scatter_rows(ctx_, grads.geometry.v_log_scales, visible, 3, n, "geometry gradients");
+    stage_stop(timer, ctx_, "scatter");
     adam_step(ctx_, scene_.params.means, scene_.means_adam.exp_avg, scene_.means_adam.exp_avg_sq, v_means,
               3 * size_t(n), AdamParams{means_lr_at(step)}, t);
     adam_step(ctx_, scene_.params.quats, scene_.quats_adam.exp_avg, scene_.quats_adam.exp_avg_sq, v_quats,
               4 * size_t(n), AdamParams{config_.quats_lr}, t);
     adam_step(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
               v_scales, 3 * size_t(n), AdamParams{config_.scales_lr}, t);
+    stage_stop(timer, ctx_, "adam");
     const Buffer v_means2d = scatter_rows(ctx_, grads.raster.v_means2d, visible, 2, n, "densify stats");
     const Buffer radii = scatter_rows(ctx_, frame.projection.radii, visible, 2, n, "densify stats");
     accumulate_grad_stats(ctx_, scene_, v_means2d, radii, cam.width, cam.height);
+    stage_stop(timer, ctx_, "stats");
   }
 
   // 6. The appearance gradients come back; the next step applies them (or now, without forwarding).
   std::vector<float> v_opacity = grads.geometry.v_opacity_logits.download<float>(m);
   std::vector<float> v_sh = grads.v_sh_coeffs.download<float>(size_t(m) * K3);
+  stage_stop(timer, ctx_, "download");
   if (host_adam.joinable()) host_adam.join();
   host_->apply_pending();  // no-op after the thread; without forwarding the previous step lands here
   host_->pending.step = t;
@@ -84,6 +96,7 @@ StepStats Trainer::step_gsscale() {
   host_->pending.v_opacity = std::move(v_opacity);
   host_->pending.v_sh = std::move(v_sh);
   if (!config_.forwarding) host_->apply_pending();
+  stage_stop(timer, ctx_, "host");
 
   if (!std::isfinite(loss.loss))
     throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
@@ -96,12 +109,14 @@ StepStats Trainer::step_gsscale() {
     appearance_to_host();
   }
   ctx_.finish();
+  stage_stop(timer, ctx_, "densify");
 
   {
     std::vector<float> render = download_render(frame);
     for (float& v : render) v = std::clamp(v, 0.f, 1.f);
     stats.psnr = psnr(render, target->pixels);
   }
+  stage_stop(timer, ctx_, "other");
   step_ = t;
   stats.step = t;
   stats.loss = loss.loss;
@@ -128,6 +143,7 @@ void Trainer::appearance_to_host() {
   const size_t n = scene_.size(), K = scene_.params.K();
   host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
                                            AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr});
+  host_->traffic = config_.host_adam_traffic;
   scene_.params.opacity_logits.read(host_->opacity.data(), n * sizeof(float));
   scene_.opacity_adam.exp_avg.read(host_->opacity_m.data(), n * sizeof(float));
   scene_.opacity_adam.exp_avg_sq.read(host_->opacity_v.data(), n * sizeof(float));

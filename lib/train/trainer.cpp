@@ -15,6 +15,7 @@
 #include "core/ply.h"
 #include "optim/adam.h"
 #include "render/renderer.h"
+#include "render/stage_timer.h"
 #include "train/checkpoint.h"
 #include "train/init.h"
 #include "train/loss.h"
@@ -128,12 +129,15 @@ StepStats Trainer::step_device() {
   const int step = step_;  // 0-based index of the step being taken
   const Dataset::View& view = dataset_->view(pick_view(step));
   const Camera& cam = view.camera;
+  StageTimer* timer = config_.stage_timer;
+  stage_start(timer);
 
   // Forward: render the view with the SH degree reached so far.
   RenderSettings settings;
   settings.background = background_for(step);
   settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
   const Frame frame = render_forward(ctx_, scene_.params, cam, settings);
+  stage_stop(timer, ctx_, "render");
 
   // Loss against the captured image.
   const std::shared_ptr<const Image> target = dataset_->image_shared(pick_view(step));
@@ -143,10 +147,13 @@ StepStats Trainer::step_device() {
   if (!std::isfinite(loss.loss))
     throw Error("training diverged at step " + std::to_string(step + 1) + ": the loss is " +
                 std::to_string(loss.loss) + " on view " + view.name);
+  stage_stop(timer, ctx_, "loss");
 
   // Backward to every parameter; gradient statistics for densification.
   const SceneGrads grads = render_backward(ctx_, scene_.params, frame, loss.v_render);
+  stage_stop(timer, ctx_, "backward");
   accumulate_grad_stats(ctx_, scene_, grads.raster.v_means2d, frame.projection.radii, cam.width, cam.height);
+  stage_stop(timer, ctx_, "stats");
 
   // Adam on each parameter group (dense: every Gaussian every step, as torch.optim.Adam in gsplat).
   const uint32_t n = scene_.size();
@@ -165,10 +172,12 @@ StepStats Trainer::step_device() {
   sh.tail_lr = config_.shN_lr;
   adam_step(ctx_, scene_.params.sh_coeffs, scene_.sh_adam.exp_avg, scene_.sh_adam.exp_avg_sq, grads.v_sh_coeffs,
             size_t(n) * sh.period, sh, t);
+  stage_stop(timer, ctx_, "adam");
 
   // Densification and pruning (gsplat's default strategy), on the device.
   stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
   ctx_.finish();
+  stage_stop(timer, ctx_, "densify");
 
   // PSNR of the view just trained on (from the image the loss saw; cheap next to the step).
   {
@@ -176,6 +185,7 @@ StepStats Trainer::step_device() {
     for (float& v : render) v = std::clamp(v, 0.f, 1.f);
     stats.psnr = psnr(render, target->pixels);
   }
+  stage_stop(timer, ctx_, "other");
   step_ = t;
   stats.step = t;
   stats.device_bytes = ctx_.ledger().current(Residency::device);

@@ -16,8 +16,11 @@
 #include "train/densify.h"
 #include "train/host_appearance.h"
 #include "train/model.h"
+#include "gsscale/export.h"
 
 namespace gss {
+
+class StageTimer;
 
 struct TrainConfig {
   std::string data_dir;    // COLMAP capture (sparse/0 or sparse, images/)
@@ -48,6 +51,10 @@ struct TrainConfig {
   enum class Offload { none, gsscale } offload = Offload::none;
   bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
   DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
+  // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
+  // device, which serializes the pipeline) and the host Adam's time and bytes. Not owned; null = off.
+  StageTimer* stage_timer = nullptr;
+  HostAdamTraffic* host_adam_traffic = nullptr;
 };
 
 struct StepStats {
@@ -83,7 +90,7 @@ struct TrainCallbacks {
 
 enum class TrainOutcome { finished, interrupted };
 
-class Trainer {
+class GSS_API Trainer {
  public:
   // Opens the dataset and initialises from the SfM points, or continues from out_dir's checkpoint when
   // `resume` is set and one exists. Throws gss::InputError for bad input, naming the file.
@@ -96,6 +103,8 @@ class Trainer {
   float scene_scale() const { return scene_scale_; }
   uint32_t gaussian_count() const { return scene_.size(); }
   bool resumed() const { return resumed_; }
+  // Benchmarks: switch the per-stage timer (TrainConfig::stage_timer) on or off between steps.
+  void set_stage_timer(StageTimer* timer) { config_.stage_timer = timer; }
 
   // The whole run: steps up to config().iterations with the periodic outputs (ply/step_<N>.ply and the
   // checkpoint every save_every steps, train.csv every step), then the final point_cloud.ply, checkpoint,
@@ -154,6 +163,6 @@ class Trainer {
 };
 
 // Peak signal-to-noise ratio of two [H, W, C] images in [0, 1].
-double psnr(const std::vector<float>& a, const std::vector<float>& b);
+GSS_API double psnr(const std::vector<float>& a, const std::vector<float>& b);
 
 }  // namespace gss

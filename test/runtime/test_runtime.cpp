@@ -51,7 +51,7 @@ TEST_CASE("OpenCL errors carry the call and the error's name", "[runtime]") {
 }
 
 TEST_CASE("device choice: default rule, index, substring and clear errors", "[runtime]") {
-  const auto devices = list_devices();
+  const auto devices = list_device_info();
   REQUIRE(!devices.empty());
   const DeviceChoice d = choose_device();
   CHECK(!d.reason.empty());

@@ -144,3 +144,22 @@ TEST_CASE("gsscale offloading trains the same model as the device-resident mode"
   const GaussianSet resident = run(TrainConfig::Offload::none, true, DeferredMode::exact, "/none");
   CHECK(same_bits(run(TrainConfig::Offload::gsscale, true, DeferredMode::exact, "/gsscale"), resident));
 }
+
+TEST_CASE("50 steps on the undistorted book capture lower the loss", "[train][e2e]") {
+  GSS_REQUIRE_SHARED(src, "colmap/book/undistorted");
+  const std::string data = writable_copy(src, "gss_trainer_book");
+  TrainConfig c = small_config(data, data + "/out");
+  c.iterations = 50;
+  c.densify.refine_start = 1000;  // a smoke test of the plain optimisation: no densification, no reset
+  c.densify.reset_every = 1000;
+  Trainer trainer(test::context(), c);
+  double first = 0, last = 0;
+  for (int i = 0; i < 50; ++i) {
+    const StepStats s = trainer.step();
+    REQUIRE(std::isfinite(s.loss));
+    if (i < 10) first += s.loss / 10;
+    if (i >= 40) last += s.loss / 10;
+  }
+  INFO("mean loss of steps 1-10: " << first << ", of steps 41-50: " << last);
+  CHECK(last < 0.8 * first);
+}

@@ -1,0 +1,14 @@
+// The gsscale library: include this one header (or the gsscale/<part>.h ones it lists) and link
+// gsscale::gsscale (find_package(gsscale CONFIG REQUIRED)). Guide, threading rules and what is stable:
+// docs/api.md.
+#pragma once
+#include "gsscale/context.h"
+#include "gsscale/dataset.h"
+#include "gsscale/devices.h"
+#include "gsscale/errors.h"
+#include "gsscale/export.h"
+#include "gsscale/image.h"
+#include "gsscale/render.h"
+#include "gsscale/scene.h"
+#include "gsscale/trainer.h"
+#include "gsscale/version.h"
