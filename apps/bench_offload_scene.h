@@ -13,7 +13,7 @@ struct CitySceneOptions {
   int width = 320, height = 240;
   int grid = 8;            // grid x grid cameras
   double extent = 400;     // the city is [-extent/2, extent/2]^2 (scene units)
-  double altitude = 75;    // camera height above the ground
+  double altitude = 90;    // camera height above the ground
   double tilt_deg = 30;    // from nadir
   double hfov_deg = 60;
   uint32_t seed = 11;

@@ -202,12 +202,13 @@ struct OffloadOptions {
   int steps = 20, warmup = 5, stage_steps = 5;
   int width = 320, height = 240;
   int grid = 8;
-  double altitude = 75, tilt = 30;
+  double altitude = 90, tilt = 30;
   int sh_degree = 3;
   std::string modes = "none,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-no-split";
   std::string device_budget;  // e.g. "2G": set on the ledger once the Trainer is constructed
   std::string scene_dir;      // default: a fresh temp folder, removed at the end
   bool keep_scene = false;
+  bool prime = true;  // run gsscale once untimed first, so PoCL's per-size kernel builds are cached
   std::string json;
 };
 
@@ -254,7 +255,9 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
   cfg.densify.reset_every = 1 << 30;
   cfg.offload = mode == "none" ? gss::TrainConfig::Offload::none : gss::TrainConfig::Offload::gsscale;
   cfg.forwarding = mode != "gsscale-no-forwarding";
-  cfg.deferred = mode == "gsscale-no-deferred" ? gss::DeferredMode::dense : gss::DeferredMode::exact;
+  cfg.deferred = mode == "gsscale-no-deferred" ? gss::DeferredMode::dense
+                 : mode == "gsscale-approx"    ? gss::DeferredMode::approx
+                                               : gss::DeferredMode::exact;
   gss::HostAdamTraffic traffic;
   cfg.host_adam_traffic = &traffic;
 
@@ -307,6 +310,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
       row["host_adam_rows_per_step"] = {{"touched", measured.touched_rows / uint64_t(measured.calls)},
                                         {"forced", measured.forced_rows / uint64_t(measured.calls)},
                                         {"moved", measured.moved_rows / uint64_t(measured.calls)}};
+      row["host_adam_row_moves_per_step"] = measured.row_moves / uint64_t(measured.calls);
     } else {
       row["host_adam_gbps"] = nullptr;  // no host Adam in this mode
     }
@@ -361,7 +365,7 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
     std::stringstream ss(o.modes);
     std::string m;
     const std::vector<std::string> known = {"none", "gsscale", "gsscale-no-forwarding", "gsscale-no-deferred",
-                                            "gsscale-no-split"};
+                                            "gsscale-no-split", "gsscale-approx"};
     while (std::getline(ss, m, ',')) {
       if (std::find(known.begin(), known.end(), m) == known.end()) throw gss::InputError("unknown mode '" + m + "'");
       modes.push_back(m);
@@ -405,6 +409,15 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
   const std::string load_before = read_first_line("/proc/loadavg");
   nlohmann::json runs = nlohmann::json::array();
   std::string label;
+  if (o.prime && std::any_of(modes.begin(), modes.end(), [](const std::string& m) { return m != "none"; })) {
+    // PoCL specializes each kernel on its launch size; in gsscale the visible count changes every view, so
+    // a first run builds kernels in most steps. The same views come back in the same order in every run,
+    // so one untimed pass primes PoCL's kernel cache for all the gsscale rows.
+    std::printf("priming pass (gsscale, cold PoCL kernel cache for the visible-subset sizes):\n");
+    nlohmann::json prime = run_offload_mode(device, scene, o, "gsscale");
+    prime["mode"] = "gsscale (priming pass)";
+    j["prime"] = prime;
+  }
   for (const std::string& mode : modes) runs.push_back(run_offload_mode(device, scene, o, mode));
   {
     gss::Context ctx(device);
@@ -470,6 +483,7 @@ int main(int argc, char** argv) {
   offload->add_option("--device-budget", oo.device_budget, "ledger device budget (e.g. 2G), set after init");
   offload->add_option("--scene", oo.scene_dir, "scene folder: reused if it holds sparse/0, else written there");
   offload->add_flag("--keep-scene", oo.keep_scene, "keep the temp scene folder");
+  offload->add_flag("!--no-prime", oo.prime, "skip the untimed gsscale pass that warms PoCL's kernel cache");
   offload->add_option("--json", oo.json, "write the figures here");
 
   return gss::app::run(app, argc, argv, [&] {

@@ -1,6 +1,24 @@
 # libgsscale: core (math, scene types, I/O; no OpenCL) -> runtime (the only code touching cl_*) ->
-# render (host side of each kernel stage). Includes are rooted here: #include "core/ply.h".
-add_library(gss_core STATIC
+# render (host side of each kernel stage) -> optim, train; api (the public entry points with no other home).
+# Includes are rooted here: #include "core/ply.h". The public headers are include/gsscale/*.h (docs/api.md).
+#
+# Every object file is compiled once, position independent, with only the GSS_API declarations visible
+# (-fvisibility=hidden -fvisibility-inlines-hidden), into two OBJECT libraries: gss_core and gss_objects.
+# From them:
+#   static build (default)   gsscale          libgsscale.a, installed and exported as gsscale::gsscale
+#   -DBUILD_SHARED_LIBS=ON   gsscale_shared   libgsscale.so, installed and exported as gsscale::gsscale
+#                            gsscale          libgsscale_internal.a, not installed: the tests and apps use
+#                                             internals the shared library does not export
+# gss_core stays a target of its own for the code that needs no OpenCL (core tests, fuzzers, gsscale_synth).
+include(GenerateExportHeader)
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# Generated headers (gsscale/export.h, gsscale/version_config.h) live here and are installed with the rest.
+set(GSS_GENERATED_INCLUDE "${CMAKE_CURRENT_BINARY_DIR}/include")
+configure_file(${PROJECT_SOURCE_DIR}/cmake/version_config.h.in "${GSS_GENERATED_INCLUDE}/gsscale/version_config.h" @ONLY)
+
+add_library(gss_core OBJECT
   core/npy.cpp
   core/ply.cpp
   core/image_io.cpp
@@ -9,11 +27,12 @@ add_library(gss_core STATIC
   core/colmap.cpp
   core/colmap_write.cpp
 )
-target_include_directories(gss_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                           $<BUILD_INTERFACE:${GSS_GENERATED_INCLUDE}>)
 target_link_libraries(gss_core PRIVATE OpenImageIO::OpenImageIO gss_warnings)
-set_target_properties(gss_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-# The embedded kernel sources (see cl/CMakeLists.txt): regenerated whenever a .cl file changes.
+# The embedded kernel sources (see cl/CMakeLists.txt): regenerated whenever a .cl file changes. They are
+# compiled into the library, so nothing is read from the source tree at run time.
 set(GSS_EMBEDDED_CL "${CMAKE_CURRENT_BINARY_DIR}/embedded_cl.cpp")
 add_custom_command(
   OUTPUT "${GSS_EMBEDDED_CL}"
@@ -22,7 +41,7 @@ add_custom_command(
   COMMENT "Embedding OpenCL sources"
   VERBATIM)
 
-add_library(gsscale
+add_library(gss_objects OBJECT
   runtime/cl_check.cpp
   runtime/device.cpp
   runtime/ledger.cpp
@@ -50,12 +69,103 @@ add_library(gsscale
   train/step_gsscale.cpp
   train/host_appearance.cpp
   render/render_image.cpp
+  api/api.cpp
   ${GSS_EMBEDDED_CL}
 )
-add_library(gsscale::gsscale ALIAS gsscale)
-target_include_directories(gsscale PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(gsscale PUBLIC gss_core gss_opencl OpenMP::OpenMP_CXX Threads::Threads
-                              PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)
+target_include_directories(gss_objects PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                              $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                              $<BUILD_INTERFACE:${GSS_GENERATED_INCLUDE}>)
+target_link_libraries(gss_objects PUBLIC gss_opencl OpenMP::OpenMP_CXX Threads::Threads
+                                  PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)
+
+# GSS_API (gsscale/export.h): default visibility for the public classes and functions, whether building
+# the library or using it (ELF needs no import/export distinction; GSS_BUILDING_LIBRARY is set for
+# completeness).
+set_target_properties(gss_core gss_objects PROPERTIES
+  POSITION_INDEPENDENT_CODE ON
+  CXX_VISIBILITY_PRESET hidden
+  VISIBILITY_INLINES_HIDDEN ON
+  DEFINE_SYMBOL GSS_BUILDING_LIBRARY)
+target_compile_definitions(gss_core PRIVATE GSS_BUILDING_LIBRARY)
+target_compile_definitions(gss_objects PRIVATE GSS_BUILDING_LIBRARY)
+generate_export_header(gss_objects
+  BASE_NAME gsscale
+  EXPORT_MACRO_NAME GSS_API
+  NO_EXPORT_MACRO_NAME GSS_NO_EXPORT
+  DEPRECATED_MACRO_NAME GSS_DEPRECATED
+  INCLUDE_GUARD_NAME GSS_EXPORT_H
+  EXPORT_FILE_NAME "${GSS_GENERATED_INCLUDE}/gsscale/export.h")
+
+# gss_setup_library(TARGET): usage requirements shared by the libraries made from the objects.
+function(gss_setup_library target)
+  target_include_directories(${target} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+    $<BUILD_INTERFACE:${GSS_GENERATED_INCLUDE}>
+    # Installed: <gsscale/gsscale.h> from include/, and the internal headers the public ones include
+    # ("core/ply.h", ...) from include/gsscale/.
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/gsscale>)
+  target_compile_features(${target} PUBLIC cxx_std_17)
+  # nlohmann_json is header-only and used only inside: not part of the installed interface.
+  target_link_libraries(${target} PUBLIC gss_opencl OpenMP::OpenMP_CXX Threads::Threads
+                                  PRIVATE OpenImageIO::OpenImageIO $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+endfunction()
+
+set(GSS_LIBRARY_OBJECTS $<TARGET_OBJECTS:gss_core> $<TARGET_OBJECTS:gss_objects>)
+if(BUILD_SHARED_LIBS)
+  add_library(gsscale_shared SHARED ${GSS_LIBRARY_OBJECTS})
+  set_target_properties(gsscale_shared PROPERTIES
+    OUTPUT_NAME gsscale
+    EXPORT_NAME gsscale
+    VERSION ${PROJECT_VERSION}
+    SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})  # 0.x: a minor release may break the ABI
+  gss_setup_library(gsscale_shared)
+  set(GSS_PACKAGE_TARGET gsscale_shared)
+
+  add_library(gsscale STATIC ${GSS_LIBRARY_OBJECTS})
+  set_target_properties(gsscale PROPERTIES OUTPUT_NAME gsscale_internal)
+  gss_setup_library(gsscale)
+else()
+  add_library(gsscale STATIC ${GSS_LIBRARY_OBJECTS})
+  gss_setup_library(gsscale)
+  set(GSS_PACKAGE_TARGET gsscale)
+endif()
+add_library(gsscale::gsscale ALIAS ${GSS_PACKAGE_TARGET})
+set(GSS_PACKAGE_TARGET ${GSS_PACKAGE_TARGET} PARENT_SCOPE)
+
+# The OpenCL version macros (CL_TARGET_OPENCL_VERSION=120, ...) travel with the package as gsscale::opencl.
+set_target_properties(gss_opencl PROPERTIES EXPORT_NAME opencl)
+
+# Installation: cmake --install <build> [--prefix <dir>] gives
+#   lib/libgsscale.{a,so}                      the library (kernels embedded)
+#   include/gsscale/gsscale.h, <part>.h        the public headers, export.h and version_config.h
+#   include/gsscale/{core,runtime,render,optim,train}/*.h   internal headers the public ones include
+#   lib/cmake/gsscale/                         gsscaleConfig.cmake, gsscaleConfigVersion.cmake, targets
+#   bin/gsscale-*                              the apps (root CMakeLists.txt)
+set(GSS_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/gsscale")
+install(TARGETS ${GSS_PACKAGE_TARGET} gss_opencl EXPORT gsscaleTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/gsscale DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(FILES "${GSS_GENERATED_INCLUDE}/gsscale/export.h" "${GSS_GENERATED_INCLUDE}/gsscale/version_config.h"
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gsscale)
+install(DIRECTORY core runtime render optim train DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gsscale
+        FILES_MATCHING PATTERN "*.h")
+install(EXPORT gsscaleTargets NAMESPACE gsscale:: FILE gsscaleTargets.cmake DESTINATION ${GSS_CMAKE_DIR})
+
+set(GSS_PACKAGE_SHARED ${BUILD_SHARED_LIBS})
+if(NOT GSS_PACKAGE_SHARED)
+  set(GSS_PACKAGE_SHARED OFF)
+endif()
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/gsscaleConfig.cmake.in
+  "${CMAKE_CURRENT_BINARY_DIR}/gsscaleConfig.cmake" INSTALL_DESTINATION ${GSS_CMAKE_DIR})
+# 0.x: only the same MAJOR.MINOR is compatible (find_package(gsscale 0.1) accepts 0.1.*, not 0.2).
+write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/gsscaleConfigVersion.cmake"
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/gsscaleConfig.cmake" "${CMAKE_CURRENT_BINARY_DIR}/gsscaleConfigVersion.cmake"
+        DESTINATION ${GSS_CMAKE_DIR})
 
 # The synthetic capture generator (Embree ray tracing), a library of its own so only gsscale-synth links Embree.
 add_subdirectory(synth)

@@ -61,3 +61,6 @@ endif()
 
 # Fuzz targets: libFuzzer executables with GSS_FUZZ=ON (clang), corpus replayers under ctest otherwise.
 add_subdirectory(fuzz)
+
+# The library as a package: installed headers compile alone; an outside project builds against the install.
+include(${CMAKE_CURRENT_SOURCE_DIR}/consumer/package_tests.cmake)

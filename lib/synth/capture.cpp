@@ -20,9 +20,10 @@ std::vector<Pose> object_rig(const Scene& s, int views, uint64_t seed, double fo
   std::vector<Pose> poses;
   const double golden = kPi * (3 - std::sqrt(5.0));
   for (int i = 0; i < views; ++i) {
-    // Elevation from 10 to 70 degrees above the turntable, evenly in sin(elevation).
+    // Elevation from 30 to 75 degrees above the turntable, evenly in sin(elevation). Lower views would see
+    // the background at infinity, which a Gaussian model can only fake with floaters near other cameras.
     const double f = (i + 0.5) / views;
-    const double el = std::asin(std::sin(10 * kPi / 180) + f * (std::sin(70 * kPi / 180) - std::sin(10 * kPi / 180)));
+    const double el = std::asin(std::sin(30 * kPi / 180) + f * (std::sin(75 * kPi / 180) - std::sin(30 * kPi / 180)));
     const double az = i * golden + r.uniform(-0.05, 0.05);
     const Vec3 eye = centre + Vec3{std::cos(el) * std::cos(az), -std::sin(el), std::cos(el) * std::sin(az)} * dist;
     poses.push_back(look_from(eye, centre, kUp));

@@ -59,13 +59,18 @@ HostAppearance::HostAppearance(Context& ctx, size_t n, int K_, DeferredMode mode
 void HostAppearance::apply_pending() {
   if (pending.step == 0) return;
   const size_t m = pending.ids.size();
-  uint64_t forced = 0;
+  uint64_t forced = 0, moves = sh_adam.mode() == DeferredMode::dense ? rows : m;
   if (traffic && sh_adam.mode() != DeferredMode::dense && sh_adam.last_step() > 0) {
     // Both tensors see the same ids every step, so their counters agree: rows at 15 skips that this step
-    // does not touch are forced.
+    // does not touch are forced (15 replayed moves + the current one); a touched row replays its skips.
     const uint8_t* c = sh_adam.counters();
     for (size_t i = 0; i < rows; ++i) forced += (c[i] & 0x0F) >= HostAdam::max_skips;
-    for (size_t j = 0; j < m; ++j) forced -= (c[pending.ids[j]] & 0x0F) >= HostAdam::max_skips;
+    for (size_t j = 0; j < m; ++j) {
+      const uint8_t k = c[pending.ids[j]] & 0x0F;
+      forced -= k >= HostAdam::max_skips;
+      moves += k;
+    }
+    moves += forced * (HostAdam::max_skips + 1);
   }
   const auto t0 = std::chrono::steady_clock::now();
   opacity_adam.step(opacity.data(), opacity_m.data(), opacity_v.data(), pending.ids.data(), pending.v_opacity.data(),
@@ -81,6 +86,7 @@ void HostAppearance::apply_pending() {
     traffic->touched_rows += m;
     traffic->forced_rows += forced;
     traffic->moved_rows += moved;
+    traffic->row_moves += moves;
     ++traffic->calls;
   }
   pending.step = 0;

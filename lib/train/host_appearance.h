@@ -41,6 +41,7 @@ struct HostAdamTraffic {
   double seconds = 0;  // inside HostAdam::step, both tensors
   uint64_t bytes = 0;
   uint64_t touched_rows = 0, forced_rows = 0, moved_rows = 0;  // summed over calls (moved = rows updated)
+  uint64_t row_moves = 0;  // Adam moves of a whole row, exact-mode replays included (arithmetic, not traffic)
   int calls = 0;
   void clear() { *this = HostAdamTraffic{}; }
 };

@@ -1,0 +1,53 @@
+# ctest package:consumer (cmake -P): installs the gsscale build BUILD_DIR to a fresh prefix under WORK_DIR,
+# copies the consumer project (CONSUMER_SOURCE) out of the source tree, configures it with only
+# CMAKE_PREFIX_PATH=<prefix> (no package registry, no path into the gsscale source or build tree), builds
+# and runs it. Arguments: BUILD_DIR WORK_DIR CONSUMER_SOURCE GENERATOR CXX_COMPILER [CONFIG].
+foreach(var BUILD_DIR WORK_DIR CONSUMER_SOURCE GENERATOR CXX_COMPILER)
+  if(NOT DEFINED ${var})
+    message(FATAL_ERROR "run_consumer.cmake: -D${var}=... is required")
+  endif()
+endforeach()
+if(NOT CONFIG)
+  set(CONFIG Release)
+endif()
+
+set(prefix "${WORK_DIR}/prefix")
+set(src "${WORK_DIR}/src")
+set(bin "${WORK_DIR}/build")
+file(REMOVE_RECURSE "${WORK_DIR}")
+file(MAKE_DIRECTORY "${WORK_DIR}")
+
+function(run what)
+  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "${what} failed (${rc}):\n${out}")
+  endif()
+  message(STATUS "${what}: ok")
+  set(last_output "${out}" PARENT_SCOPE)
+endfunction()
+
+run("install to ${prefix}" "${CMAKE_COMMAND}" --install "${BUILD_DIR}" --prefix "${prefix}" --config "${CONFIG}")
+foreach(f lib/cmake/gsscale/gsscaleConfig.cmake lib/cmake/gsscale/gsscaleConfigVersion.cmake
+          lib/cmake/gsscale/gsscaleTargets.cmake include/gsscale/gsscale.h include/gsscale/export.h
+          include/gsscale/version_config.h bin/gsscale-info)
+  if(NOT EXISTS "${prefix}/${f}")
+    message(FATAL_ERROR "the install lacks ${f}")
+  endif()
+endforeach()
+
+file(COPY "${CONSUMER_SOURCE}/CMakeLists.txt" "${CONSUMER_SOURCE}/main.cpp" DESTINATION "${src}")
+run("configure the consumer" "${CMAKE_COMMAND}" -S "${src}" -B "${bin}" -G "${GENERATOR}"
+    "-DCMAKE_CXX_COMPILER=${CXX_COMPILER}" "-DCMAKE_BUILD_TYPE=${CONFIG}" "-DCMAKE_PREFIX_PATH=${prefix}"
+    -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF -DCMAKE_FIND_USE_SYSTEM_PACKAGE_REGISTRY=OFF)
+message(STATUS "${last_output}")
+file(STRINGS "${bin}/CMakeCache.txt" found REGEX "^gsscale_DIR:")
+if(NOT found STREQUAL "gsscale_DIR:PATH=${prefix}/lib/cmake/gsscale")
+  message(FATAL_ERROR "the consumer found gsscale elsewhere: ${found}")
+endif()
+run("build the consumer" "${CMAKE_COMMAND}" --build "${bin}" --config "${CONFIG}")
+
+find_program(consumer gsscale_consumer PATHS "${bin}" "${bin}/${CONFIG}" NO_DEFAULT_PATH REQUIRED)
+execute_process(COMMAND "${consumer}" "${WORK_DIR}/torus.png" WORKING_DIRECTORY "${WORK_DIR}" RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "gsscale_consumer failed (${rc})")
+endif()
