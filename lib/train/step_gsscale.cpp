@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <thread>
 
 #include "core/error.h"
@@ -52,8 +53,23 @@ StepStats Trainer::step_gsscale() {
   stage_stop(timer, ctx_, "gather");
 
   // 3. The host Adam of the previous step runs now, overlapping the device work below.
-  std::thread host_adam;
-  if (config_.forwarding) host_adam = std::thread([this] { host_->apply_pending(); });
+  // Joined on every path out of this scope: an exception from the device work below (e.g. an out-of-
+  // memory refusal) must not leave a running thread behind (std::terminate).
+  struct JoinedThread {
+    std::thread thread;
+    ~JoinedThread() {
+      if (thread.joinable()) thread.join();
+    }
+  } host_adam;
+  std::exception_ptr host_error;
+  if (config_.forwarding)
+    host_adam.thread = std::thread([this, &host_error] {
+      try {
+        host_->apply_pending();
+      } catch (...) {
+        host_error = std::current_exception();  // rethrown on this thread after the join
+      }
+    });
 
   // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model).
   const Frame frame = render_forward(ctx_, subset, cam, settings);
@@ -89,7 +105,8 @@ StepStats Trainer::step_gsscale() {
   std::vector<float> v_opacity = grads.geometry.v_opacity_logits.download<float>(m);
   std::vector<float> v_sh = grads.v_sh_coeffs.download<float>(size_t(m) * K3);
   stage_stop(timer, ctx_, "download");
-  if (host_adam.joinable()) host_adam.join();
+  if (host_adam.thread.joinable()) host_adam.thread.join();
+  if (host_error) std::rethrow_exception(host_error);
   host_->apply_pending();  // no-op after the thread; without forwarding the previous step lands here
   host_->pending.step = t;
   host_->pending.ids = visible.host;

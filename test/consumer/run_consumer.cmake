@@ -1,7 +1,7 @@
 # ctest package:consumer (cmake -P): installs the gsscale build BUILD_DIR to a fresh prefix under WORK_DIR,
 # copies the consumer project (CONSUMER_SOURCE) out of the source tree, configures it with only
 # CMAKE_PREFIX_PATH=<prefix> (no package registry, no path into the gsscale source or build tree), builds
-# and runs it. Arguments: BUILD_DIR WORK_DIR CONSUMER_SOURCE GENERATOR CXX_COMPILER [CONFIG].
+# and runs it. Arguments: BUILD_DIR WORK_DIR CONSUMER_SOURCE GENERATOR CXX_COMPILER [CONFIG] [EXPECT_APPS].
 foreach(var BUILD_DIR WORK_DIR CONSUMER_SOURCE GENERATOR CXX_COMPILER)
   if(NOT DEFINED ${var})
     message(FATAL_ERROR "run_consumer.cmake: -D${var}=... is required")
@@ -29,7 +29,10 @@ endfunction()
 run("install to ${prefix}" "${CMAKE_COMMAND}" --install "${BUILD_DIR}" --prefix "${prefix}" --config "${CONFIG}")
 foreach(f lib/cmake/gsscale/gsscaleConfig.cmake lib/cmake/gsscale/gsscaleConfigVersion.cmake
           lib/cmake/gsscale/gsscaleTargets.cmake include/gsscale/gsscale.h include/gsscale/export.h
-          include/gsscale/version_config.h bin/gsscale-info)
+          include/gsscale/version_config.h bin/gsscale-info bin/gsscale-train)
+  if(f MATCHES "^bin/" AND NOT EXPECT_APPS)
+    continue()
+  endif()
   if(NOT EXISTS "${prefix}/${f}")
     message(FATAL_ERROR "the install lacks ${f}")
   endif()
