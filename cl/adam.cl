@@ -37,3 +37,29 @@ __kernel void adam_step(__global float* param,        // [n] updated in place
   const float lr = i % period < head ? step_size : tail_step_size;
   param[i] = param[i] - lr * (m / denom);
 }
+
+// The same update with compact gradients (offload modes): row r of the tensor ([rows, width]) takes its
+// gradient from row slot[r] of `grad`, or zero where slot[r] < 0 (not visible this step). Same float
+// operations as adam_step on the scattered gradient, so the same bits, without a full-size gradient.
+// Thread mapping: one work-item per scalar parameter.
+__kernel void adam_step_slots(__global float* param,        // [rows * width]
+                              __global float* exp_avg,      // [rows * width]
+                              __global float* exp_avg_sq,   // [rows * width]
+                              const __global float* grad,   // [M * width] compact
+                              const __global int* slot,     // [rows] row of grad, -1 = zero gradient
+                              const uint n, const uint width,
+                              const float beta1, const float one_minus_beta1,
+                              const float beta2, const float one_minus_beta2,
+                              const float step_size, const float bc2_sqrt, const float eps)
+{
+  const uint i = get_global_id(0);
+  if (i >= n) return;
+  const int s = slot[i / width];
+  const float g = s >= 0 ? grad[(size_t)s * width + i % width] : 0.f;
+  const float m = beta1 * exp_avg[i] + one_minus_beta1 * g;
+  const float v = beta2 * exp_avg_sq[i] + one_minus_beta2 * (g * g);
+  exp_avg[i] = m;
+  exp_avg_sq[i] = v;
+  const float denom = sqrt(v) / bc2_sqrt + eps;
+  param[i] = param[i] - step_size * (m / denom);
+}

@@ -75,6 +75,26 @@ __kernel void densify_accumulate(const __global float* v_means2d,  // [N, 2] dL/
   grad2d_count[g] += 1u;
 }
 
+// The same for a visible subset (offload modes): row j of the compact gradients belongs to Gaussian ids[j].
+// Thread mapping: one work-item per visible row; ids are distinct, so no two items touch one Gaussian.
+__kernel void densify_accumulate_subset(const __global float* v_means2d,  // [M, 2]
+                                        const __global int* radii,        // [M, 2]
+                                        const __global uint* ids,         // [M]
+                                        const uint m,
+                                        const float half_width, const float half_height,
+                                        __global float* grad2d_sum,       // [N] in/out
+                                        __global uint* grad2d_count)      // [N] in/out
+{
+  const uint j = get_global_id(0);
+  if (j >= m) return;
+  if (radii[2 * j] <= 0 || radii[2 * j + 1] <= 0) return;
+  const uint g = ids[j];
+  const float gx = v_means2d[2 * j] * half_width;
+  const float gy = v_means2d[2 * j + 1] * half_height;
+  grad2d_sum[g] += sqrt(gx * gx + gy * gy);
+  grad2d_count[g] += 1u;
+}
+
 // Thread mapping: one work-item per original Gaussian. Decides grow (clone if small, split if large, when
 // the mean gradient exceeds grow_grad2d) and then prune on the grown rows: opacity below prune_opacity or,
 // with prune_big, max scale above prune_scale. A clone copies its parent exactly and both split children

@@ -26,16 +26,14 @@ __kernel void gather_rows(const __global uint* src,  // [N, width] (any 32-bit t
   for (uint k = 0; k < width; ++k) d[k] = s[k];
 }
 
-// scatter_rows: one work-item per input row: dst[ids[j], :] = src[j, :] (dst zeroed beforehand; ids
-// distinct, so no two work-items write the same row).
-__kernel void scatter_rows(const __global uint* src,  // [M, width] (any 32-bit type: copied as bits)
-                           const __global uint* ids,   // [M]
-                           const uint m, const uint width,
-                           __global uint* dst)        // [N, width]
+// slot_map: one work-item per Gaussian: slot[g] = j where ids[j] = g, else -1 (the inverse of compact_ids,
+// from the same flags and scanned offsets).
+__kernel void slot_map(const __global uint* flags,    // [N] 0/1
+                       const __global uint* offsets,  // [N + 1] exclusive scan of flags
+                       const uint n,
+                       __global int* slot)            // [N]
 {
-  const uint j = get_global_id(0);
-  if (j >= m) return;
-  const __global uint* s = src + (size_t)j * width;
-  __global uint* d = dst + (size_t)ids[j] * width;
-  for (uint k = 0; k < width; ++k) d[k] = s[k];
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  slot[g] = flags[g] ? (int)offsets[g] : -1;
 }

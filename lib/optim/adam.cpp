@@ -54,4 +54,25 @@ void adam_step(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq,
   enqueue_kernel(ctx.compute_queue(), k, "adam_step", 1, &global, nullptr);
 }
 
+void adam_step_slots(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq, const Buffer& grad,
+                     const Buffer& slot, size_t rows, uint32_t width, const AdamParams& p, int step) {
+  const size_t count = rows * width;
+  if (step < 1) throw Error("adam_step_slots: step must be >= 1 (1-based), got " + std::to_string(step));
+  if (count > std::numeric_limits<uint32_t>::max())
+    throw Error("adam_step_slots: count " + std::to_string(count) + " exceeds the 32-bit index range");
+  check_size(param, "param", count);
+  check_size(exp_avg, "exp_avg", count);
+  check_size(exp_avg_sq, "exp_avg_sq", count);
+  if (slot.bytes() < rows * sizeof(int32_t)) throw Error("adam_step_slots: slot holds fewer than rows ints");
+  if (count == 0) return;
+  const double b1 = p.beta1, b2 = p.beta2;
+  const float step_size = float(double(p.lr) / (1.0 - std::pow(b1, step)));
+  const float bc2_sqrt = float(std::sqrt(1.0 - std::pow(b2, step)));
+  cl_kernel k = ctx.kernel("adam.cl", "adam_step_slots");
+  set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), slot.mem(), cl_uint(count),
+                  cl_uint(width), p.beta1, float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, bc2_sqrt, p.eps);
+  const size_t global = count;
+  enqueue_kernel(ctx.compute_queue(), k, "adam_step_slots", 1, &global, nullptr);
+}
+
 }  // namespace gss

@@ -36,4 +36,9 @@ AdamState make_adam_state(Context& ctx, size_t count, const std::string& owner);
 void adam_step(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq, const Buffer& grad, size_t count,
                const AdamParams& p, int step);
 
+// adam_step on a [rows, width] tensor whose gradient is compact: row r uses grad row slot[r], or zero
+// where slot[r] < 0 (slot: [rows] int). The same bits as adam_step on the scattered gradient.
+void adam_step_slots(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq, const Buffer& grad,
+                     const Buffer& slot, size_t rows, uint32_t width, const AdamParams& p, int step);
+
 }  // namespace gss

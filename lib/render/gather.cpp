@@ -21,6 +21,10 @@ VisibleSet cull_visible(Context& ctx, const GaussianBuffers& g, const Camera& ca
   cl_kernel c = ctx.kernel("gather.cl", "compact_ids");
   set_kernel_args(c, flags.mem(), offsets.mem(), cl_uint(g.n), set.ids.mem());
   enqueue_kernel(ctx.compute_queue(), c, "compact_ids", 1, &global, nullptr);
+  set.slots = Buffer(ctx, "visible ids", size_t(g.n) * sizeof(int32_t));
+  cl_kernel sm = ctx.kernel("gather.cl", "slot_map");
+  set_kernel_args(sm, flags.mem(), offsets.mem(), cl_uint(g.n), set.slots.mem());
+  enqueue_kernel(ctx.compute_queue(), sm, "slot_map", 1, &global, nullptr);
   set.host = set.ids.download<uint32_t>(set.count);
   return set;
 }
@@ -32,18 +36,6 @@ Buffer gather_rows(Context& ctx, const Buffer& src, const VisibleSet& set, uint3
   set_kernel_args(k, src.mem(), set.ids.mem(), cl_uint(set.count), cl_uint(width), dst.mem());
   const size_t global = set.count;
   enqueue_kernel(ctx.compute_queue(), k, "gather_rows", 1, &global, nullptr);
-  return dst;
-}
-
-Buffer scatter_rows(Context& ctx, const Buffer& src, const VisibleSet& set, uint32_t width, size_t rows,
-                    const char* owner) {
-  Buffer dst(ctx, owner, rows * width * sizeof(float));
-  dst.fill_zero();
-  if (set.count == 0) return dst;
-  cl_kernel k = ctx.kernel("gather.cl", "scatter_rows");
-  set_kernel_args(k, src.mem(), set.ids.mem(), cl_uint(set.count), cl_uint(width), dst.mem());
-  const size_t global = set.count;
-  enqueue_kernel(ctx.compute_queue(), k, "scatter_rows", 1, &global, nullptr);
   return dst;
 }
 

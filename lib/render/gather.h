@@ -15,6 +15,7 @@ struct VisibleSet {
   uint32_t count = 0;
   Buffer ids;                  // [M] uint on the device, ascending
   std::vector<uint32_t> host;  // the same ids on the host
+  Buffer slots;                // [N] int on the device: slots[ids[j]] = j, -1 for the others
 };
 
 // The Gaussians with non-zero radii in `cam` (exactly those project_fwd would keep), from geometry only.
@@ -24,8 +25,4 @@ VisibleSet cull_visible(Context& ctx, const GaussianBuffers& geometry, const Cam
 // dst[j, :] = src[ids[j], :] for rows of `width` 32-bit values (floats or ints, copied as bits); dst is
 // allocated [M, width] under `owner`.
 Buffer gather_rows(Context& ctx, const Buffer& src, const VisibleSet& set, uint32_t width, const char* owner);
-// dst[ids[j], :] = src[j, :] for a dst of `rows` rows, zero elsewhere; allocated under `owner`.
-Buffer scatter_rows(Context& ctx, const Buffer& src, const VisibleSet& set, uint32_t width, size_t rows,
-                    const char* owner);
-
 }  // namespace gss

@@ -146,6 +146,19 @@ void accumulate_grad_stats(Context& ctx, TrainableScene& s, const Buffer& v_mean
   enqueue_kernel(ctx.compute_queue(), k, "densify_accumulate", 1, &global, nullptr);
 }
 
+void accumulate_grad_stats_subset(Context& ctx, TrainableScene& s, const Buffer& v_means2d, const Buffer& radii,
+                                  const Buffer& ids, uint32_t m, int width, int height) {
+  if (m == 0) return;
+  check_rows(v_means2d, "v_means2d", m, 2 * sizeof(float));
+  check_rows(radii, "radii", m, 2 * sizeof(int32_t));
+  check_rows(ids, "ids", m, sizeof(uint32_t));
+  cl_kernel k = ctx.kernel("densify.cl", "densify_accumulate_subset");
+  set_kernel_args(k, v_means2d.mem(), radii.mem(), ids.mem(), cl_uint(m), 0.5f * float(width), 0.5f * float(height),
+                  s.grad2d_sum.mem(), s.grad2d_count.mem());
+  const size_t global = m;
+  enqueue_kernel(ctx.compute_queue(), k, "densify_accumulate_subset", 1, &global, nullptr);
+}
+
 DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scene_scale, const DensifyConfig& c,
                            uint32_t seed) {
   if (step < 1) throw Error("densify_step: step counts completed steps and starts at 1, got " + std::to_string(step));

@@ -45,6 +45,10 @@ struct DensifyConfig {
 void accumulate_grad_stats(Context& ctx, TrainableScene& scene, const Buffer& v_means2d, const Buffer& radii, int width,
                            int height);
 
+// The same from a visible subset: row j of v_means2d [M, 2] and radii [M, 2] belongs to Gaussian ids[j].
+void accumulate_grad_stats_subset(Context& ctx, TrainableScene& scene, const Buffer& v_means2d, const Buffer& radii,
+                                  const Buffer& ids, uint32_t m, int width, int height);
+
 struct DensifyReport {
   uint32_t cloned = 0, split = 0, pruned = 0;  // pruned counts rows of the grown set (children included)
   uint32_t before = 0, after = 0;              // Gaussian counts; after = before + cloned + split - pruned

@@ -82,24 +82,19 @@ StepStats Trainer::step_gsscale() {
   const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
   stage_stop(timer, ctx_, "backward");
 
-  // 5. Geometry: gradients scattered to the full model, device Adam, densification statistics.
-  {
-    const Buffer v_means = scatter_rows(ctx_, grads.geometry.v_means, visible, 3, n, "geometry gradients");
-    const Buffer v_quats = scatter_rows(ctx_, grads.geometry.v_quats, visible, 4, n, "geometry gradients");
-    const Buffer v_scales = scatter_rows(ctx_, grads.geometry.v_log_scales, visible, 3, n, "geometry gradients");
-    stage_stop(timer, ctx_, "scatter");
-    adam_step(ctx_, scene_.params.means, scene_.means_adam.exp_avg, scene_.means_adam.exp_avg_sq, v_means,
-              3 * size_t(n), AdamParams{means_lr_at(step)}, t);
-    adam_step(ctx_, scene_.params.quats, scene_.quats_adam.exp_avg, scene_.quats_adam.exp_avg_sq, v_quats,
-              4 * size_t(n), AdamParams{config_.quats_lr}, t);
-    adam_step(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
-              v_scales, 3 * size_t(n), AdamParams{config_.scales_lr}, t);
-    stage_stop(timer, ctx_, "adam");
-    const Buffer v_means2d = scatter_rows(ctx_, grads.raster.v_means2d, visible, 2, n, "densify stats");
-    const Buffer radii = scatter_rows(ctx_, frame.projection.radii, visible, 2, n, "densify stats");
-    accumulate_grad_stats(ctx_, scene_, v_means2d, radii, cam.width, cam.height);
-    stage_stop(timer, ctx_, "stats");
-  }
+  // 5. Geometry: device Adam over every Gaussian (zero gradient where unseen, as in the resident mode) reading
+  // the compact subset gradients through the slot map, so no full-size gradient is ever allocated; then the
+  // densification statistics of the visible rows.
+  adam_step_slots(ctx_, scene_.params.means, scene_.means_adam.exp_avg, scene_.means_adam.exp_avg_sq,
+                  grads.geometry.v_means, visible.slots, n, 3, AdamParams{means_lr_at(step)}, t);
+  adam_step_slots(ctx_, scene_.params.quats, scene_.quats_adam.exp_avg, scene_.quats_adam.exp_avg_sq,
+                  grads.geometry.v_quats, visible.slots, n, 4, AdamParams{config_.quats_lr}, t);
+  adam_step_slots(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
+                  grads.geometry.v_log_scales, visible.slots, n, 3, AdamParams{config_.scales_lr}, t);
+  stage_stop(timer, ctx_, "adam");
+  accumulate_grad_stats_subset(ctx_, scene_, grads.raster.v_means2d, frame.projection.radii, visible.ids, m,
+                               cam.width, cam.height);
+  stage_stop(timer, ctx_, "stats");
 
   // 6. The appearance gradients come back; the next step applies them (or now, without forwarding).
   std::vector<float> v_opacity = grads.geometry.v_opacity_logits.download<float>(m);
