@@ -82,8 +82,9 @@ int main(int argc, char** argv) {
       ->delimiter(',')
       ->expected(3);
   app.add_option("--offload", offload,
-                 "where the model lives: none (all on the device) or gsscale (geometry on the device, appearance "
-                 "and its Adam in host memory, only the visible Gaussians per step)")
+                 "where the model lives: none (all on the device), baseline (all in host memory: host culling and "
+                 "dense host Adam) or gsscale (geometry on the device, appearance and its Adam in host memory, only "
+                 "the visible Gaussians per step)")
       ->check(CLI::IsMember({"none", "baseline", "gsscale"}))
       ->capture_default_str();
   bool no_forwarding = false, no_deferred = false;
@@ -118,9 +119,9 @@ int main(int argc, char** argv) {
 
   int exit_code = 0;
   const int rc = gss::app::run(app, argc, argv, [&] {
-    if (offload == "baseline")
-      throw gss::InputError("--offload baseline (host culling, dense host Adam) is not implemented yet; use none or gsscale");
-    cfg.offload = offload == "gsscale" ? gss::TrainConfig::Offload::gsscale : gss::TrainConfig::Offload::none;
+    cfg.offload = offload == "gsscale"    ? gss::TrainConfig::Offload::gsscale
+                  : offload == "baseline" ? gss::TrainConfig::Offload::baseline
+                                          : gss::TrainConfig::Offload::none;
     cfg.forwarding = !no_forwarding;
     cfg.deferred = no_deferred ? gss::DeferredMode::dense
                                : (deferred == "approx" ? gss::DeferredMode::approx : gss::DeferredMode::exact);

@@ -67,6 +67,8 @@ add_library(gss_objects OBJECT
   train/checkpoint.cpp
   train/trainer.cpp
   train/step_gsscale.cpp
+  train/step_baseline.cpp
+  train/host_model.cpp
   train/host_appearance.cpp
   render/render_image.cpp
   api/api.cpp

@@ -70,6 +70,7 @@ Trainer::Trainer(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), con
   if (train_views_.empty()) throw InputError(config_.data_dir + ": no training views (all held out by --test-every)");
   if (!(resume && load_checkpoint())) init_from_sfm();
   if (config_.offload == TrainConfig::Offload::gsscale) appearance_to_host();
+  if (config_.offload == TrainConfig::Offload::baseline) model_to_host();
 }
 
 Trainer::~Trainer() = default;
@@ -121,7 +122,11 @@ float Trainer::means_lr_at(int step) const {
   return float(config_.means_lr * scene_scale_ * std::pow(double(config_.means_lr_final_factor), t));
 }
 
-StepStats Trainer::step() { return host_ ? step_gsscale() : step_device(); }
+StepStats Trainer::step() {
+  if (host_) return step_gsscale();
+  if (host_model_) return step_baseline();
+  return step_device();
+}
 
 StepStats Trainer::step_device() {
   const auto t0 = std::chrono::steady_clock::now();

@@ -15,6 +15,7 @@
 #include "optim/deferred_adam.h"
 #include "train/densify.h"
 #include "train/host_appearance.h"
+#include "train/host_model.h"
 #include "train/model.h"
 #include "gsscale/export.h"
 
@@ -48,7 +49,7 @@ struct TrainConfig {
   DensifyConfig densify;
   // Where the model lives (DESIGN.md §2): none = everything on the device; gsscale = geometry on the device,
   // appearance and its Adam in host memory, only the visible rows per step.
-  enum class Offload { none, gsscale } offload = Offload::none;
+  enum class Offload { none, baseline, gsscale } offload = Offload::none;
   bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
   DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
   // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
@@ -126,19 +127,28 @@ class GSS_API Trainer {
   void init_from_sfm();
   StepStats step_device();
   EvalResult evaluate_resident();
-  StepStats step_gsscale();  // step_gsscale.cpp: the offloaded scheduler
+  StepStats step_gsscale();   // step_gsscale.cpp: the GS-Scale scheduler
+  StepStats step_baseline();  // step_baseline.cpp: naive offloading, everything on the host
+  void model_to_host();
+  void model_to_device();
   bool densify_may_change(int step) const;
   void appearance_to_host();
   void appearance_to_device();
   // Runs f with the whole model on the device (offload modes bring the appearance over and back).
   template <typename F>
   auto with_full_model(F&& f) {
-    if (!host_) return f();
-    appearance_to_device();
+    if (!host_ && !host_model_) return f();
+    const bool whole = host_model_ != nullptr;
+    if (whole) model_to_device();
+    else appearance_to_device();
     struct Back {
       Trainer* t;
-      ~Back() { t->appearance_to_host(); }
-    } back{this};
+      bool whole;
+      ~Back() {
+        if (whole) t->model_to_host();
+        else t->appearance_to_host();
+      }
+    } back{this, whole};
     return f();
   }
   bool load_checkpoint();
@@ -155,6 +165,7 @@ class GSS_API Trainer {
   std::vector<size_t> train_views_;
   TrainableScene scene_;
   std::unique_ptr<HostAppearance> host_;  // gsscale mode: the appearance half of the model
+  std::unique_ptr<HostModel> host_model_;  // baseline mode: the whole model
   float scene_scale_ = 1.f;
   int step_ = 0;
   bool resumed_ = false;

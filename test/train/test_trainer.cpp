@@ -127,7 +127,8 @@ TEST_CASE("a checkpoint from another format version or dataset is refused", "[tr
 
 // Visible-subset rendering, the deferred exact host Adam with parameter forwarding, and densification with
 // the appearance brought back to the device must all leave the math unchanged: the same bits.
-TEST_CASE("gsscale offloading trains the same model as the device-resident mode", "[train][e2e][offload]") {
+TEST_CASE("gsscale and baseline offloading train the same model as the device-resident mode",
+          "[train][e2e][offload]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
   const std::string data = writable_copy(src, "gss_trainer_offload");
   auto run = [&](TrainConfig::Offload mode, bool forwarding, DeferredMode deferred, const char* out) {
@@ -138,11 +139,12 @@ TEST_CASE("gsscale offloading trains the same model as the device-resident mode"
     Trainer t(test::context(), c);
     uint32_t min_visible = t.gaussian_count();
     while (t.step_count() < 40) min_visible = std::min(min_visible, t.step().visible);
-    if (mode == TrainConfig::Offload::gsscale) CHECK(min_visible < t.gaussian_count());  // subsets travel
+    if (mode != TrainConfig::Offload::none) CHECK(min_visible < t.gaussian_count());  // subsets travel
     return t.gaussians();
   };
   const GaussianSet resident = run(TrainConfig::Offload::none, true, DeferredMode::exact, "/none");
   CHECK(same_bits(run(TrainConfig::Offload::gsscale, true, DeferredMode::exact, "/gsscale"), resident));
+  CHECK(same_bits(run(TrainConfig::Offload::baseline, true, DeferredMode::dense, "/baseline"), resident));
 }
 
 TEST_CASE("50 steps on the undistorted book capture lower the loss", "[train][e2e]") {

@@ -1,0 +1,160 @@
+// One training step in baseline offload mode (the paper's comparison, DESIGN.md §2), top to bottom: the
+// whole model lives in host memory; the host culls, gathers every parameter of the visible rows for the
+// device, and after the device's forward and backward runs a dense Adam over every Gaussian.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "core/error.h"
+#include "render/renderer.h"
+#include "train/host_model.h"
+#include "train/loss.h"
+#include "train/trainer.h"
+
+namespace gss {
+namespace {
+
+std::vector<float> gather(const HostModel::Group& g, const std::vector<uint32_t>& ids) {
+  std::vector<float> out(ids.size() * g.width);
+#pragma omp parallel for schedule(static)
+  for (long long j = 0; j < (long long)ids.size(); ++j)
+    std::copy_n(g.param.data() + size_t(ids[j]) * g.width, g.width, out.data() + size_t(j) * g.width);
+  return out;
+}
+
+void dense_adam(HostModel::Group& g, const std::vector<uint32_t>& ids, const Buffer& grad, int step, float lr) {
+  const std::vector<float> host = grad.download<float>(ids.size() * g.width);
+  g.adam.step(g.param.data(), g.m.data(), g.v.data(), ids.data(), host.data(), ids.size(), step, lr);
+}
+
+}  // namespace
+
+StepStats Trainer::step_baseline() {
+  const auto t0 = std::chrono::steady_clock::now();
+  StepStats stats;
+  const int step = step_, t = step + 1;
+  const size_t view_index = pick_view(step);
+  const Dataset::View& view = dataset_->view(view_index);
+  const Camera& cam = view.camera;
+  RenderSettings settings;
+  settings.background = background_for(step);
+  settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
+  HostModel& hm = *host_model_;
+
+  // 1. Host culling (OpenMP): a conservative superset of the Gaussians the view sees.
+  const std::vector<uint32_t> ids = host_cull(hm, cam, settings.projection.near_plane, settings.projection.far_plane);
+  const uint32_t m = uint32_t(ids.size());
+
+  // 2. Every parameter of those rows goes to the device.
+  DeviceScene subset;
+  subset.n = m;
+  subset.sh_degree = config_.sh_degree;
+  subset.means = make_buffer(ctx_, "visible model", gather(hm.means, ids));
+  subset.quats = make_buffer(ctx_, "visible model", gather(hm.quats, ids));
+  subset.log_scales = make_buffer(ctx_, "visible model", gather(hm.log_scales, ids));
+  subset.opacity_logits = make_buffer(ctx_, "visible model", gather(hm.opacity, ids));
+  subset.sh_coeffs = make_buffer(ctx_, "visible model", gather(hm.sh, ids));
+
+  // 3. Forward, loss and backward on the device.
+  const Frame frame = render_forward(ctx_, subset, cam, settings);
+  const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
+  const Buffer target_buffer = make_buffer(ctx_, "target image", target->pixels);
+  const LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, cam.width, cam.height,
+                                     config_.ssim_lambda);
+  if (!std::isfinite(loss.loss))
+    throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
+                " on view " + view.name);
+  const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
+
+  // 4. The gradients come back; dense host Adam over every Gaussian (zero gradient where unseen).
+  dense_adam(hm.means, ids, grads.geometry.v_means, t, means_lr_at(step));
+  dense_adam(hm.quats, ids, grads.geometry.v_quats, t, config_.quats_lr);
+  dense_adam(hm.log_scales, ids, grads.geometry.v_log_scales, t, config_.scales_lr);
+  dense_adam(hm.opacity, ids, grads.geometry.v_opacity_logits, t, config_.opacities_lr);
+  dense_adam(hm.sh, ids, grads.v_sh_coeffs, t, config_.sh0_lr);
+
+  // 5. Densification statistics on the host (the device kernel's float operations).
+  {
+    const std::vector<float> v2d = grads.raster.v_means2d.download<float>(2 * size_t(m));
+    const std::vector<int> radii = frame.projection.radii.download<int>(2 * size_t(m));
+    const float hw = 0.5f * float(cam.width), hh = 0.5f * float(cam.height);
+    for (size_t j = 0; j < m; ++j) {
+      if (radii[2 * j] <= 0 || radii[2 * j + 1] <= 0) continue;
+      const float gx = v2d[2 * j] * hw, gy = v2d[2 * j + 1] * hh;
+      hm.grad2d_sum[ids[j]] += std::sqrt(gx * gx + gy * gy);
+      hm.grad2d_count[ids[j]] += 1u;
+    }
+  }
+
+  // 6. Densification needs the whole model on the device.
+  if (densify_may_change(t)) {
+    model_to_device();
+    stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
+    model_to_host();
+  }
+  ctx_.finish();
+  {
+    std::vector<float> render = download_render(frame);
+    for (float& v : render) v = std::clamp(v, 0.f, 1.f);
+    stats.psnr = psnr(render, target->pixels);
+  }
+  step_ = t;
+  stats.step = t;
+  stats.loss = loss.loss;
+  stats.l1 = loss.l1;
+  stats.ssim = loss.ssim;
+  stats.gaussians = uint32_t(hm.rows);
+  stats.visible = m;
+  stats.sh_degree = settings.sh_degree;
+  stats.device_bytes = ctx_.ledger().current(Residency::device);
+  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return stats;
+}
+
+void Trainer::model_to_host() {
+  const size_t n = scene_.size();
+  const int K = scene_.params.K();
+  host_model_ = std::make_unique<HostModel>(ctx_, n, K, double(config_.shN_lr) / double(config_.sh0_lr));
+  HostModel& hm = *host_model_;
+  auto down = [&](HostModel::Group& g, Buffer& p, AdamState& a) {
+    p.read(g.param.data(), n * g.width * sizeof(float));
+    a.exp_avg.read(g.m.data(), n * g.width * sizeof(float));
+    a.exp_avg_sq.read(g.v.data(), n * g.width * sizeof(float));
+    p = Buffer();
+    a = AdamState{};
+  };
+  down(hm.means, scene_.params.means, scene_.means_adam);
+  down(hm.quats, scene_.params.quats, scene_.quats_adam);
+  down(hm.log_scales, scene_.params.log_scales, scene_.log_scales_adam);
+  down(hm.opacity, scene_.params.opacity_logits, scene_.opacity_adam);
+  down(hm.sh, scene_.params.sh_coeffs, scene_.sh_adam);
+  scene_.grad2d_sum.read(hm.grad2d_sum.data(), n * sizeof(float));
+  scene_.grad2d_count.read(hm.grad2d_count.data(), n * sizeof(uint32_t));
+  scene_.grad2d_sum = Buffer();
+  scene_.grad2d_count = Buffer();
+}
+
+void Trainer::model_to_device() {
+  HostModel& hm = *host_model_;
+  const size_t n = hm.rows;
+  auto up = [&](const float* data, size_t count, const char* owner) {
+    Buffer b(ctx_, owner, count * sizeof(float));
+    b.write(data, count * sizeof(float));
+    return b;
+  };
+  auto group = [&](HostModel::Group& g, Buffer& p, AdamState& a) {
+    p = up(g.param.data(), n * g.width, "gaussians");
+    a = AdamState{up(g.m.data(), n * g.width, "adam"), up(g.v.data(), n * g.width, "adam")};
+  };
+  group(hm.means, scene_.params.means, scene_.means_adam);
+  group(hm.quats, scene_.params.quats, scene_.quats_adam);
+  group(hm.log_scales, scene_.params.log_scales, scene_.log_scales_adam);
+  group(hm.opacity, scene_.params.opacity_logits, scene_.opacity_adam);
+  group(hm.sh, scene_.params.sh_coeffs, scene_.sh_adam);
+  scene_.grad2d_sum = up(hm.grad2d_sum.data(), n, "densify stats");
+  scene_.grad2d_count = Buffer(ctx_, "densify stats", n * sizeof(uint32_t));
+  scene_.grad2d_count.write(hm.grad2d_count.data(), n * sizeof(uint32_t));
+  host_model_.reset();
+}
+
+}  // namespace gss
