@@ -38,7 +38,6 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_sh.cpp
   ops/test_sort.cpp
   ops/test_raster.cpp
-  ops/test_hard_cases.cpp
   ops/test_loss.cpp
   ops/test_adam.cpp
   ops/test_densify.cpp)
@@ -48,6 +47,9 @@ gss_add_tests(test_train train gsscale
   train/test_trainer.cpp)
 gss_add_tests(test_synth synth gsscale_synth
   synth/test_synth.cpp)
+# Hard inputs that must stay finite and accurate (ctest -L stability).
+gss_add_tests(test_stability stability gsscale
+  ops/test_hard_cases.cpp)
 gss_add_tests(test_golden golden gsscale
   golden/test_golden.cpp)
 target_link_libraries(test_golden PRIVATE nlohmann_json::nlohmann_json)

@@ -140,3 +140,63 @@ TEST_CASE("NaN parameters are rejected with a clear error", "[kernel][stability]
   g.log_scales[7] = std::nanf("");
   REQUIRE_THROWS_WITH(upload_scene(test::context(), g), Catch::Contains("Gaussian 2") && Catch::Contains("NaN"));
 }
+
+TEST_CASE("a camera centre exactly at a Gaussian's mean (zero SH view direction) stays finite", "[kernel][stability]") {
+  const Camera cam = test::make_camera(48, 32);
+  GaussianSet g = test::random_scene(30, 3, 17, cam, -3.f, -2.f);
+  // make_camera's centre is -t = (-0.05, 0.02, -0.1)
+  g.means[0] = -0.05f;
+  g.means[1] = 0.02f;
+  g.means[2] = -0.1f;
+  require_finite(render_and_grad(g, cam));
+}
+
+TEST_CASE("Gaussians at depth 1e9 and straddling the near plane stay finite", "[kernel][stability]") {
+  const Camera cam = test::make_camera(48, 32);
+  GaussianSet g = test::random_scene(30, 1, 18, cam, -3.f, -2.f);
+  g.means[2] = 1e9f;        // far but inside the far plane
+  g.log_scales[0] = g.log_scales[1] = g.log_scales[2] = std::log(1e7f);
+  g.means[5] = -0.1f + 0.02f;  // depth 0.02, a scale reaching behind the camera
+  g.log_scales[3] = g.log_scales[4] = g.log_scales[5] = std::log(0.5f);
+  require_finite(render_and_grad(g, cam));
+}
+
+TEST_CASE("1500 layers in one pixel: T underflow and the backward's T restoration match float64", "[kernel][stability]") {
+  const Camera cam = test::make_camera(16, 16);
+  // 1500 faint (o = 0.006, alpha just above 1/255), wide Gaussians stacked in depth over the whole image:
+  // T falls to ~1e-4 only after hundreds of layers, so the backward divides T back up through all of them.
+  GaussianSet g;
+  g.sh_degree = 0;
+  g.resize(1500);
+  for (size_t i = 0; i < g.size(); ++i) {
+    const float z = 2.f + 0.001f * float(i);
+    g.means[3 * i] = -0.05f;
+    g.means[3 * i + 1] = 0.02f;
+    g.means[3 * i + 2] = z - 0.1f;
+    for (int k = 0; k < 3; ++k) g.log_scales[3 * i + k] = std::log(2.f);
+    g.quats[4 * i] = 1.f;
+    g.opacity_logits[i] = std::log(0.006f / 0.994f);
+    for (int c = 0; c < 3; ++c) g.sh_coeffs[3 * i + c] = 0.3f * float((i + c) % 5) - 0.6f;
+  }
+  Context& ctx = test::context();
+  const DeviceScene scene = upload_scene(ctx, g);
+  const Frame f = render_forward(ctx, scene, cam, RenderSettings{});
+  const size_t pixels = 256;
+  const std::vector<float> cot = test::random_normal(3 * pixels, 6);
+  const Buffer v = make_buffer(ctx, "test", cot);
+  const SceneGrads grads = render_backward(ctx, scene, f, v);
+  const double bg[3] = {0, 0, 0};
+  const ref::Scene rs = test::to_ref(g);
+  const ref::Render r = ref::render_fwd(rs, test::to_ref(cam), bg);
+  const ref::SceneGrads rg = ref::render_bwd(rs, test::to_ref(cam), bg, {}, test::to_double(cot),
+                                             std::vector<double>(pixels, 0.0));
+  const std::vector<float> render = download_render(f);
+  CHECK(test::max_rel_error(test::to_double(render), r.image.render, 1.0) < 1e-4);
+  INFO("max layers composited in a pixel: " << *std::max_element(r.image.n_contrib.begin(), r.image.n_contrib.end()));
+  CHECK(*std::max_element(r.image.n_contrib.begin(), r.image.n_contrib.end()) > 1000);
+  const auto v_opacity = test::to_double(grads.geometry.v_opacity_logits.download<float>(g.size()));
+  const auto v_sh = test::to_double(grads.v_sh_coeffs.download<float>(3 * g.size()));
+  CHECK(test::all_finite(grads.geometry.v_opacity_logits.download<float>(g.size())));
+  CHECK(test::rel_error(v_sh, rg.v_sh_coeffs) < 1e-3);
+  CHECK(test::rel_error(v_opacity, rg.v_opacity_logits) < 1e-2);
+}
