@@ -144,7 +144,7 @@ StepStats Trainer::step_gsscale() {
 
 bool Trainer::densify_may_change(int t) const {
   const DensifyConfig& d = config_.densify;
-  if (t >= d.refine_stop) return false;
+  if (t >= d.refine_stop || t >= config_.iterations) return false;  // never on the last step (step_device)
   const bool refine = t > d.refine_start && d.refine_every > 0 && t % d.refine_every == 0;
   const bool reset = d.reset_every > 0 && t % d.reset_every == 0;
   return refine || reset;

@@ -180,7 +180,11 @@ StepStats Trainer::step_device() {
   stage_stop(timer, ctx_, "adam");
 
   // Densification and pruning (gsplat's default strategy), on the device.
-  stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
+  // Not on the run's last step: its model is what gets evaluated and saved, and a refine or opacity reset
+  // right before that would be measured before it could settle (gsplat's 0-based schedule never refines
+  // on its last step either when the step count is a multiple of refine_every).
+  if (t < config_.iterations)
+    stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");
 
