@@ -36,9 +36,7 @@ StepStats Trainer::step_baseline() {
   const size_t view_index = pick_view(step);
   const Dataset::View& view = dataset_->view(view_index);
   const Camera& cam = view.camera;
-  RenderSettings settings;
-  settings.background = background_for(step);
-  settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
+  const RenderSettings settings = train_settings(step);
   HostModel& hm = *host_model_;
 
   // 1. Host culling (OpenMP): a conservative superset of the Gaussians the view sees.
@@ -93,21 +91,7 @@ StepStats Trainer::step_baseline() {
     model_to_host();
   }
   ctx_.finish();
-  {
-    std::vector<float> render = download_render(frame);
-    for (float& v : render) v = std::clamp(v, 0.f, 1.f);
-    stats.psnr = psnr(render, target->pixels);
-  }
-  step_ = t;
-  stats.step = t;
-  stats.loss = loss.loss;
-  stats.l1 = loss.l1;
-  stats.ssim = loss.ssim;
-  stats.gaussians = uint32_t(hm.rows);
-  stats.visible = m;
-  stats.sh_degree = settings.sh_degree;
-  stats.device_bytes = ctx_.ledger().current(Residency::device);
-  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  finish_step(stats, loss, frame, *target, m, t0);
   return stats;
 }
 

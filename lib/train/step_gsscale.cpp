@@ -26,9 +26,7 @@ StepStats Trainer::step_gsscale() {
   const size_t view_index = pick_view(step);
   const Dataset::View& view = dataset_->view(view_index);
   const Camera& cam = view.camera;
-  RenderSettings settings;
-  settings.background = background_for(step);
-  settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
+  const RenderSettings settings = train_settings(step);
   const uint32_t n = scene_.size();
   const uint32_t K3 = 3 * uint32_t(scene_.params.K());
   StageTimer* timer = config_.stage_timer;
@@ -123,22 +121,8 @@ StepStats Trainer::step_gsscale() {
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");
 
-  {
-    std::vector<float> render = download_render(frame);
-    for (float& v : render) v = std::clamp(v, 0.f, 1.f);
-    stats.psnr = psnr(render, target->pixels);
-  }
+  finish_step(stats, loss, frame, *target, m, t0);
   stage_stop(timer, ctx_, "other");
-  step_ = t;
-  stats.step = t;
-  stats.loss = loss.loss;
-  stats.l1 = loss.l1;
-  stats.ssim = loss.ssim;
-  stats.gaussians = scene_.size();
-  stats.visible = m;
-  stats.sh_degree = settings.sh_degree;
-  stats.device_bytes = ctx_.ledger().current(Residency::device);
-  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return stats;
 }
 

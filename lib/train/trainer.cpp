@@ -122,6 +122,31 @@ float Trainer::means_lr_at(int step) const {
   return float(config_.means_lr * scene_scale_ * std::pow(double(config_.means_lr_final_factor), t));
 }
 
+RenderSettings Trainer::train_settings(int step) const {
+  RenderSettings settings;
+  settings.background = background_for(step);
+  settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
+  return settings;
+}
+
+void Trainer::finish_step(StepStats& stats, const LossResult& loss, const Frame& frame, const Image& target,
+                          uint32_t visible, std::chrono::steady_clock::time_point start) {
+  // PSNR of the view just trained on (from the image the loss saw; cheap next to the step).
+  std::vector<float> render = download_render(frame);
+  for (float& v : render) v = std::clamp(v, 0.f, 1.f);
+  stats.psnr = psnr(render, target.pixels);
+  step_ += 1;
+  stats.step = step_;
+  stats.loss = loss.loss;
+  stats.l1 = loss.l1;
+  stats.ssim = loss.ssim;
+  stats.gaussians = gaussian_count();
+  stats.visible = visible;
+  stats.sh_degree = frame.settings.sh_degree;
+  stats.device_bytes = ctx_.ledger().current(Residency::device);
+  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 StepStats Trainer::step() {
   if (host_) return step_gsscale();
   if (host_model_) return step_baseline();
@@ -138,9 +163,7 @@ StepStats Trainer::step_device() {
   stage_start(timer);
 
   // Forward: render the view with the SH degree reached so far.
-  RenderSettings settings;
-  settings.background = background_for(step);
-  settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
+  const RenderSettings settings = train_settings(step);
   const Frame frame = render_forward(ctx_, scene_.params, cam, settings);
   stage_stop(timer, ctx_, "render");
 
@@ -188,23 +211,8 @@ StepStats Trainer::step_device() {
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");
 
-  // PSNR of the view just trained on (from the image the loss saw; cheap next to the step).
-  {
-    std::vector<float> render = download_render(frame);
-    for (float& v : render) v = std::clamp(v, 0.f, 1.f);
-    stats.psnr = psnr(render, target->pixels);
-  }
+  finish_step(stats, loss, frame, *target, scene_.size(), t0);
   stage_stop(timer, ctx_, "other");
-  step_ = t;
-  stats.step = t;
-  stats.device_bytes = ctx_.ledger().current(Residency::device);
-  stats.loss = loss.loss;
-  stats.l1 = loss.l1;
-  stats.ssim = loss.ssim;
-  stats.gaussians = scene_.size();
-  stats.visible = scene_.size();
-  stats.sh_degree = settings.sh_degree;
-  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return stats;
 }
 

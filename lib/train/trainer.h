@@ -4,6 +4,7 @@
 #pragma once
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <fstream>
 #include <functional>
@@ -16,6 +17,7 @@
 #include "train/densify.h"
 #include "train/host_appearance.h"
 #include "train/host_model.h"
+#include "train/loss.h"
 #include "train/model.h"
 #include "gsscale/export.h"
 
@@ -132,6 +134,10 @@ class GSS_API Trainer {
   void model_to_host();
   void model_to_device();
   bool densify_may_change(int step) const;
+  RenderSettings train_settings(int step) const;  // background and SH degree of a training step
+  // Fills the step's statistics (PSNR of the trained view, counts, time) and advances the step count.
+  void finish_step(StepStats& stats, const LossResult& loss, const Frame& frame, const Image& target,
+                   uint32_t visible, std::chrono::steady_clock::time_point start);
   void appearance_to_host();
   void appearance_to_device();
   // Runs f with the whole model on the device (offload modes bring the appearance over and back).
