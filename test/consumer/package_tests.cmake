@@ -30,9 +30,13 @@ add_test(NAME package:headers
                  -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_headers.cmake")
 set_tests_properties(package:headers PROPERTIES LABELS package TIMEOUT 600)
 
-add_test(NAME package:consumer
-         COMMAND ${CMAKE_COMMAND} "-DBUILD_DIR=${CMAKE_BINARY_DIR}" "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package-consumer"
-                 "-DCONSUMER_SOURCE=${CMAKE_CURRENT_SOURCE_DIR}/consumer" "-DGENERATOR=${CMAKE_GENERATOR}"
-                 "-DCXX_COMPILER=${CMAKE_CXX_COMPILER}" "-DCONFIG=$<CONFIG>" "-DEXPECT_APPS=${GSS_BUILD_APPS}"
-                 -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake")
-set_tests_properties(package:consumer PROPERTIES LABELS package TIMEOUT 300)
+# Not in a GSS_SANITIZE build: its installed static archive holds ASan/UBSan-instrumented code, which an
+# uninstrumented outside project cannot link (a property of the sanitizers, not of the package).
+if(NOT GSS_SANITIZE)
+  add_test(NAME package:consumer
+           COMMAND ${CMAKE_COMMAND} "-DBUILD_DIR=${CMAKE_BINARY_DIR}" "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package-consumer"
+                   "-DCONSUMER_SOURCE=${CMAKE_CURRENT_SOURCE_DIR}/consumer" "-DGENERATOR=${CMAKE_GENERATOR}"
+                   "-DCXX_COMPILER=${CMAKE_CXX_COMPILER}" "-DCONFIG=$<CONFIG>" "-DEXPECT_APPS=${GSS_BUILD_APPS}"
+                   -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake")
+  set_tests_properties(package:consumer PROPERTIES LABELS package TIMEOUT 300)
+endif()
