@@ -9,69 +9,7 @@
 // Stores T_final and the sorted position of the last contributor.
 
 #define BATCH (GSS_TILE * GSS_TILE)
-#ifndef GSS_PIX
-#define GSS_PIX 1
-#endif
-#define NX (GSS_TILE / GSS_PIX)  // work-items per tile row
-#define NITEMS (NX * GSS_TILE)   // work-items per tile
-
-// floatv / intv: GSS_PIX pixels of a row. Comparisons give intv masks (-1 or, for GSS_PIX 1, 1); they are
-// only combined with &, |, select() and the ANY/ALL macros, which work for both.
-// Fixed pairwise tree over 16 floats.
-inline float hsum16(float16 v) {
-  const float8 s8 = v.lo + v.hi;
-  const float4 s4 = s8.lo + s8.hi;
-  const float2 s = s4.lo + s4.hi;
-  return s.x + s.y;
-}
-
-#if GSS_PIX == 1
-typedef float floatv;
-typedef int intv;
-#define VLOAD(p) ((p)[0])
-#define VSTORE(v, p) ((p)[0] = (v))
-#define ANY(m) ((m) != 0)
-#define LANES ((intv)(0))
-#define convert_floatv(x) ((float)(x))
-#define HSUM(v) (v)
-#elif GSS_PIX == 4
-typedef float4 floatv;
-typedef int4 intv;
-#define VLOAD(p) vload4(0, p)
-#define VSTORE(v, p) vstore4(v, 0, p)
-#define ANY(m) any(m)
-#define LANES ((intv)(0, 1, 2, 3))
-#define convert_floatv convert_float4
-inline float hsum4(float4 v) { const float2 s = v.lo + v.hi; return s.x + s.y; }
-#define HSUM hsum4
-#elif GSS_PIX == 8
-typedef float8 floatv;
-typedef int8 intv;
-#define VLOAD(p) vload8(0, p)
-#define VSTORE(v, p) vstore8(v, 0, p)
-#define ANY(m) any(m)
-#define LANES ((intv)(0, 1, 2, 3, 4, 5, 6, 7))
-#define convert_floatv convert_float8
-inline float hsum8(float8 v) { const float4 s4 = v.lo + v.hi; const float2 s = s4.lo + s4.hi; return s.x + s.y; }
-#define HSUM hsum8
-#elif GSS_PIX == 16
-typedef float16 floatv;
-typedef int16 intv;
-#define VLOAD(p) vload16(0, p)
-#define VSTORE(v, p) vstore16(v, 0, p)
-#define ANY(m) any(m)
-#define LANES ((intv)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
-#define convert_floatv convert_float16
-#define HSUM hsum16
-#else
-#error "GSS_PIX must be 1, 4, 8 or 16"
-#endif
-
-// sigma above which o e^-sigma < 1/255 for certain (1e-3 of margin covers exp/log rounding); NaN -> no cut.
-inline float sigma_cut(float opacity) {
-  const float cut = log(opacity * 255.f) + 1e-3f;
-  return isnan(cut) ? INFINITY : cut;
-}
+// Pixel-row vector types, NX and sigma_cut: cl/common.cl (GSS_PIX section).
 
 __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
     const __global uint* tile_ranges,   // [tiles, 2] [start, end) into the sorted intersections
