@@ -159,6 +159,13 @@ void accumulate_grad_stats_subset(Context& ctx, TrainableScene& s, const Buffer&
   enqueue_kernel(ctx.compute_queue(), k, "densify_accumulate_subset", 1, &global, nullptr);
 }
 
+bool densify_due(int step, const DensifyConfig& c) {
+  if (step >= c.refine_stop) return false;
+  const bool refine = c.refine_every > 0 && step > c.refine_start && step % c.refine_every == 0;
+  const bool reset = c.reset_every > 0 && step % c.reset_every == 0;
+  return refine || reset;
+}
+
 DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scene_scale, const DensifyConfig& c,
                            uint32_t seed) {
   if (step < 1) throw Error("densify_step: step counts completed steps and starts at 1, got " + std::to_string(step));
@@ -168,7 +175,7 @@ DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scen
     throw Error("densify_step: " + std::to_string(s.size()) + " Gaussians exceed the 2^31 - 1 supported");
   DensifyReport report;
   report.before = report.after = s.size();
-  if (step >= c.refine_stop) return report;
+  if (!densify_due(step, c)) return report;
   const bool do_refine = c.refine_every > 0 && step > c.refine_start && step % c.refine_every == 0;
   const bool do_reset = c.reset_every > 0 && step % c.reset_every == 0;
   if (do_refine) refine(ctx, s, step, scene_scale, c, seed, report);

@@ -57,6 +57,10 @@ struct DensifyReport {
 // The whole post-backward strategy for `step` (see the top of this file); a no-op (buffers untouched)
 // outside the refine and reset steps. scene_scale > 0. Throws gss::Error for step < 1, a non-positive
 // scene scale, or more than 2^31 - 1 Gaussians.
+// Whether densify_step(step) refines or resets anything (the schedule above), so a caller whose model is
+// split between host and device can skip bringing it together on the other steps.
+bool densify_due(int step, const DensifyConfig& config);
+
 DensifyReport densify_step(Context& ctx, TrainableScene& scene, int step, float scene_scale,
                            const DensifyConfig& config, uint32_t seed);
 

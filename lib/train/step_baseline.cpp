@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 
-#include "core/error.h"
 #include "render/renderer.h"
 #include "train/host_model.h"
 #include "train/loss.h"
@@ -34,8 +33,7 @@ StepStats Trainer::step_baseline() {
   StepStats stats;
   const int step = step_, t = step + 1;
   const size_t view_index = pick_view(step);
-  const Dataset::View& view = dataset_->view(view_index);
-  const Camera& cam = view.camera;
+  const Camera& cam = dataset_->view(view_index).camera;
   const RenderSettings settings = train_settings(step);
   HostModel& hm = *host_model_;
 
@@ -56,12 +54,7 @@ StepStats Trainer::step_baseline() {
   // 3. Forward, loss and backward on the device.
   const Frame frame = render_forward(ctx_, subset, cam, settings);
   const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
-  const Buffer target_buffer = make_buffer(ctx_, "target image", target->pixels);
-  const LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, cam.width, cam.height,
-                                     config_.ssim_lambda);
-  if (!std::isfinite(loss.loss))
-    throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
-                " on view " + view.name);
+  const LossResult loss = training_loss(frame, view_index, *target, t);
   const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
 
   // 4. The gradients come back; dense host Adam over every Gaussian (zero gradient where unseen).

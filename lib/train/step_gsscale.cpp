@@ -5,11 +5,9 @@
 // applied by the host Adam while the device works on the next step.
 #include <algorithm>
 #include <chrono>
-#include <cmath>
 #include <exception>
 #include <thread>
 
-#include "core/error.h"
 #include "optim/adam.h"
 #include "render/gather.h"
 #include "render/renderer.h"
@@ -24,8 +22,7 @@ StepStats Trainer::step_gsscale() {
   StepStats stats;
   const int step = step_, t = step + 1;
   const size_t view_index = pick_view(step);
-  const Dataset::View& view = dataset_->view(view_index);
-  const Camera& cam = view.camera;
+  const Camera& cam = dataset_->view(view_index).camera;
   const RenderSettings settings = train_settings(step);
   const uint32_t n = scene_.size();
   const uint32_t K3 = 3 * uint32_t(scene_.params.K());
@@ -73,9 +70,7 @@ StepStats Trainer::step_gsscale() {
   const Frame frame = render_forward(ctx_, subset, cam, settings);
   stage_stop(timer, ctx_, "render");
   const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
-  const Buffer target_buffer = make_buffer(ctx_, "target image", target->pixels);
-  const LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, cam.width, cam.height,
-                                     config_.ssim_lambda);
+  const LossResult loss = training_loss(frame, view_index, *target, t);
   stage_stop(timer, ctx_, "loss");
   const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
   stage_stop(timer, ctx_, "backward");
@@ -108,10 +103,6 @@ StepStats Trainer::step_gsscale() {
   if (!config_.forwarding) host_->apply_pending();
   stage_stop(timer, ctx_, "host");
 
-  if (!std::isfinite(loss.loss))
-    throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
-                " on view " + view.name);
-
   // 7. Densification and opacity resets need the whole model: the appearance visits the device.
   if (densify_may_change(t)) {
     appearance_to_device();
@@ -124,14 +115,6 @@ StepStats Trainer::step_gsscale() {
   finish_step(stats, loss, frame, *target, m, t0);
   stage_stop(timer, ctx_, "other");
   return stats;
-}
-
-bool Trainer::densify_may_change(int t) const {
-  const DensifyConfig& d = config_.densify;
-  if (t >= d.refine_stop || t >= config_.iterations) return false;  // never on the last step (step_device)
-  const bool refine = t > d.refine_start && d.refine_every > 0 && t % d.refine_every == 0;
-  const bool reset = d.reset_every > 0 && t % d.reset_every == 0;
-  return refine || reset;
 }
 
 void Trainer::appearance_to_host() {

@@ -122,6 +122,13 @@ float Trainer::means_lr_at(int step) const {
   return float(config_.means_lr * scene_scale_ * std::pow(double(config_.means_lr_final_factor), t));
 }
 
+bool Trainer::densify_may_change(int t) const {
+  // Never on the run's last step: its model is evaluated and saved right after, and a refine or opacity
+  // reset would be measured before it could settle (gsplat's 0-based schedule never does it either when
+  // the step count is a multiple of refine_every).
+  return t < config_.iterations && densify_due(t, config_.densify);
+}
+
 RenderSettings Trainer::train_settings(int step) const {
   RenderSettings settings;
   settings.background = background_for(step);
@@ -147,6 +154,16 @@ void Trainer::finish_step(StepStats& stats, const LossResult& loss, const Frame&
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
+LossResult Trainer::training_loss(const Frame& frame, size_t view_index, const Image& target, int t) {
+  const Buffer target_buffer = make_buffer(ctx_, "target image", target.pixels);
+  LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, frame.camera.width, frame.camera.height,
+                               config_.ssim_lambda);
+  if (!std::isfinite(loss.loss))
+    throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
+                " on view " + dataset_->view(view_index).name);
+  return loss;
+}
+
 StepStats Trainer::step() {
   if (host_) return step_gsscale();
   if (host_model_) return step_baseline();
@@ -157,8 +174,8 @@ StepStats Trainer::step_device() {
   const auto t0 = std::chrono::steady_clock::now();
   StepStats stats;
   const int step = step_;  // 0-based index of the step being taken
-  const Dataset::View& view = dataset_->view(pick_view(step));
-  const Camera& cam = view.camera;
+  const size_t view_index = pick_view(step);
+  const Camera& cam = dataset_->view(view_index).camera;
   StageTimer* timer = config_.stage_timer;
   stage_start(timer);
 
@@ -168,13 +185,8 @@ StepStats Trainer::step_device() {
   stage_stop(timer, ctx_, "render");
 
   // Loss against the captured image.
-  const std::shared_ptr<const Image> target = dataset_->image_shared(pick_view(step));
-  const Buffer target_buffer = make_buffer(ctx_, "target image", target->pixels);
-  const LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, cam.width, cam.height,
-                                     config_.ssim_lambda);
-  if (!std::isfinite(loss.loss))
-    throw Error("training diverged at step " + std::to_string(step + 1) + ": the loss is " +
-                std::to_string(loss.loss) + " on view " + view.name);
+  const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
+  const LossResult loss = training_loss(frame, view_index, *target, step + 1);
   stage_stop(timer, ctx_, "loss");
 
   // Backward to every parameter; gradient statistics for densification.
@@ -203,10 +215,7 @@ StepStats Trainer::step_device() {
   stage_stop(timer, ctx_, "adam");
 
   // Densification and pruning (gsplat's default strategy), on the device.
-  // Not on the run's last step: its model is what gets evaluated and saved, and a refine or opacity reset
-  // right before that would be measured before it could settle (gsplat's 0-based schedule never refines
-  // on its last step either when the step count is a multiple of refine_every).
-  if (t < config_.iterations)
+  if (densify_may_change(t))
     stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");

@@ -135,6 +135,8 @@ class GSS_API Trainer {
   void model_to_device();
   bool densify_may_change(int step) const;
   RenderSettings train_settings(int step) const;  // background and SH degree of a training step
+  // The loss of a rendered training view against its image (uploaded here); throws when not finite.
+  LossResult training_loss(const Frame& frame, size_t view_index, const Image& target, int t);
   // Fills the step's statistics (PSNR of the trained view, counts, time) and advances the step count.
   void finish_step(StepStats& stats, const LossResult& loss, const Frame& frame, const Image& target,
                    uint32_t visible, std::chrono::steady_clock::time_point start);

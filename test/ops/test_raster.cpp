@@ -41,6 +41,18 @@ Run run_device(const GaussianSet& gs, const Camera& cam, const std::vector<float
           g.raster.v_means2d.download<float>(2 * n)};
 }
 
+// Every output and gradient of two runs, bit for bit (one CHECK each, so a failure names the array).
+void check_same_bits(const Run& a, const Run& b) {
+  CHECK(a.render == b.render);
+  CHECK(a.alphas == b.alphas);
+  CHECK(a.v_means == b.v_means);
+  CHECK(a.v_quats == b.v_quats);
+  CHECK(a.v_log_scales == b.v_log_scales);
+  CHECK(a.v_opacity_logits == b.v_opacity_logits);
+  CHECK(a.v_sh == b.v_sh);
+  CHECK(a.v_means2d == b.v_means2d);
+}
+
 }  // namespace
 
 TEST_CASE("render forward and backward match the float64 reference end to end", "[kernel]") {
@@ -72,13 +84,7 @@ TEST_CASE("two runs of forward + backward give identical bits", "[kernel]") {
   const size_t pixels = size_t(cam.width) * cam.height;
   const std::vector<float> v_render = test::random_normal(3 * pixels, 1), v_alpha = test::random_normal(pixels, 2);
   const Run a = run_device(gs, cam, v_render, v_alpha), b = run_device(gs, cam, v_render, v_alpha);
-  CHECK(a.render == b.render);
-  CHECK(a.alphas == b.alphas);
-  CHECK(a.v_means == b.v_means);
-  CHECK(a.v_quats == b.v_quats);
-  CHECK(a.v_log_scales == b.v_log_scales);
-  CHECK(a.v_opacity_logits == b.v_opacity_logits);
-  CHECK(a.v_sh == b.v_sh);
+  check_same_bits(a, b);
 }
 
 TEST_CASE("culling tiles no pixel can reach alpha 1/255 changes no bit, only the pair count", "[kernel]") {
@@ -92,12 +98,5 @@ TEST_CASE("culling tiles no pixel can reach alpha 1/255 changes no bit, only the
   const Run b = run_device(gs, cam, v_render, v_alpha, TileCulling::alpha_reach, &tight);
   INFO("intersections: radius box " << box << ", alpha reach " << tight);
   CHECK(tight < box * 0.8);
-  CHECK(a.render == b.render);
-  CHECK(a.alphas == b.alphas);
-  CHECK(a.v_means == b.v_means);
-  CHECK(a.v_quats == b.v_quats);
-  CHECK(a.v_log_scales == b.v_log_scales);
-  CHECK(a.v_opacity_logits == b.v_opacity_logits);
-  CHECK(a.v_sh == b.v_sh);
-  CHECK(a.v_means2d == b.v_means2d);
+  check_same_bits(a, b);
 }
