@@ -5,6 +5,19 @@
 #define GSS_ALPHA_MAX 0.999f
 #define GSS_T_MIN 1e-4f
 
+// Transcendentals of the render kernels. Programs built with GSS_FAST_MATH (and -cl-fast-relaxed-math, see
+// KernelPrecision in lib/runtime/context.h) use the native_ versions: faster, with implementation-defined
+// accuracy. The default build keeps the correctly specified ones (its numbers are the golden ones).
+#ifdef GSS_FAST_MATH
+#define GSS_EXP native_exp
+#define GSS_LOG native_log
+#define GSS_SQRT native_sqrt
+#else
+#define GSS_EXP exp
+#define GSS_LOG log
+#define GSS_SQRT sqrt
+#endif
+
 typedef struct {
   float m[9];
 } mat3;
@@ -73,61 +86,109 @@ inline float4 normalize_quat_vjp(float4 qn, float inv_norm, float norm_clamped, 
 #define NX (GSS_TILE / GSS_PIX)  // work-items per tile row
 #define NITEMS (NX * GSS_TILE)   // work-items per tile
 
-// floatv / intv: GSS_PIX pixels of a row. Comparisons give intv masks (-1 or, for GSS_PIX 1, 1); they are
-// only combined with &, |, select() and the ANY/ALL macros, which work for both.
-// Fixed pairwise tree over 16 floats.
-inline float hsum16(float16 v) {
-  const float8 s8 = v.lo + v.hi;
-  const float4 s4 = s8.lo + s8.hi;
-  const float2 s = s4.lo + s4.hi;
+// The rasterizer's arithmetic type: float, or double for programs built with GSS_FP64 (cl_khr_fp64; see
+// KernelPrecision). Buffers and local staging stay float either way; only the compositing, T restoration
+// and gradient sums run in `real`. R_ALPHA_MAX / R_ALPHA_MIN / R_T_MIN are the clamp and stop constants in
+// that type (the fp64 build uses the float64 reference's exact 0.999, 1/255, 1e-4).
+#ifdef GSS_FP64
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+typedef double real;
+typedef double2 real2;
+typedef double4 real4;
+typedef double8 real8;
+typedef double16 real16;
+#define convert_real16 convert_double16
+#define REXP exp  // native_ functions are float only
+#define RSQRT sqrt
+#define R_ALPHA_MAX 0.999
+#define R_ALPHA_MIN (1.0 / 255.0)
+#define R_T_MIN 1e-4
+#else
+typedef float real;
+typedef float2 real2;
+typedef float4 real4;
+typedef float8 real8;
+typedef float16 real16;
+#define convert_real16 convert_float16
+#define REXP GSS_EXP
+#define RSQRT GSS_SQRT
+#define R_ALPHA_MAX GSS_ALPHA_MAX
+#define R_ALPHA_MIN GSS_ALPHA_MIN
+#define R_T_MIN GSS_T_MIN
+#endif
+
+// Fixed pairwise trees: the same order every run.
+inline real hsum_r4(real4 v) {
+  const real2 s = v.lo + v.hi;
   return s.x + s.y;
 }
+inline real hsum_r8(real8 v) { return hsum_r4(v.lo + v.hi); }
+inline real hsum_r16(real16 v) { return hsum_r8(v.lo + v.hi); }
 
+// realv: GSS_PIX pixels of a row in the arithmetic type; intv: as many ints; maskv: the masks comparisons
+// of realv give (long lanes for double). Masks are only combined with &, |, select() and ANY, which work
+// for vectors (-1 lanes) and scalars (1). VLOAD / VSTORE move GSS_PIX consecutive values of a private
+// array; convert_realv / convert_floatv / convert_intv / convert_maskv convert between the lane types.
 #if GSS_PIX == 1
-typedef float floatv;
+typedef real realv;
 typedef int intv;
+#ifdef GSS_FP64
+typedef long maskv;
+#define convert_maskv convert_long
+#define convert_realv convert_double
+#else
+typedef int maskv;
+#define convert_maskv convert_int
+#define convert_realv convert_float
+#endif
 #define VLOAD(p) ((p)[0])
 #define VSTORE(v, p) ((p)[0] = (v))
 #define ANY(m) ((m) != 0)
 #define LANES ((intv)(0))
-#define convert_floatv(x) ((float)(x))
+#define convert_floatv convert_float
+#define convert_intv convert_int
 #define HSUM(v) (v)
-#elif GSS_PIX == 4
-typedef float4 floatv;
-typedef int4 intv;
+#else
+#if GSS_PIX == 4
+#define GSS_VEC(t) t##4
 #define VLOAD(p) vload4(0, p)
 #define VSTORE(v, p) vstore4(v, 0, p)
-#define ANY(m) any(m)
 #define LANES ((intv)(0, 1, 2, 3))
-#define convert_floatv convert_float4
-inline float hsum4(float4 v) { const float2 s = v.lo + v.hi; return s.x + s.y; }
-#define HSUM hsum4
+#define HSUM hsum_r4
 #elif GSS_PIX == 8
-typedef float8 floatv;
-typedef int8 intv;
+#define GSS_VEC(t) t##8
 #define VLOAD(p) vload8(0, p)
 #define VSTORE(v, p) vstore8(v, 0, p)
-#define ANY(m) any(m)
 #define LANES ((intv)(0, 1, 2, 3, 4, 5, 6, 7))
-#define convert_floatv convert_float8
-inline float hsum8(float8 v) { const float4 s4 = v.lo + v.hi; const float2 s = s4.lo + s4.hi; return s.x + s.y; }
-#define HSUM hsum8
+#define HSUM hsum_r8
 #elif GSS_PIX == 16
-typedef float16 floatv;
-typedef int16 intv;
+#define GSS_VEC(t) t##16
 #define VLOAD(p) vload16(0, p)
 #define VSTORE(v, p) vstore16(v, 0, p)
-#define ANY(m) any(m)
 #define LANES ((intv)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
-#define convert_floatv convert_float16
-#define HSUM hsum16
+#define HSUM hsum_r16
 #else
 #error "GSS_PIX must be 1, 4, 8 or 16"
+#endif
+typedef GSS_VEC(real) realv;
+typedef GSS_VEC(int) intv;
+#ifdef GSS_FP64
+typedef GSS_VEC(long) maskv;
+#define convert_maskv GSS_VEC(convert_long)
+#define convert_realv GSS_VEC(convert_double)
+#else
+typedef GSS_VEC(int) maskv;
+#define convert_maskv GSS_VEC(convert_int)
+#define convert_realv GSS_VEC(convert_float)
+#endif
+#define ANY(m) any(m)
+#define convert_floatv GSS_VEC(convert_float)
+#define convert_intv GSS_VEC(convert_int)
 #endif
 
 // sigma above which o e^-sigma < 1/255 for certain (1e-3 of margin covers exp/log rounding); NaN -> no cut.
 inline float sigma_cut(float opacity) {
-  const float cut = log(opacity * 255.f) + 1e-3f;
+  const float cut = GSS_LOG(opacity * 255.f) + 1e-3f;
   return isnan(cut) ? INFINITY : cut;
 }
 #endif  // GSS_PIX

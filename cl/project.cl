@@ -43,7 +43,7 @@ inline Projected project_one(float3 mean, float4 quat, float3 log_scale, float16
   o.p = mat3_apply(Rv, mean) + (float3)(viewmat.s3, viewmat.s7, viewmat.sb);
   o.qn = normalize_quat(quat, &o.inv_qnorm);
   o.qclamped = sqrt(dot(quat, quat)) < 1e-12f ? 1.f : 0.f;
-  o.s = exp(log_scale);
+  o.s = GSS_EXP(log_scale);
   o.R = quat_to_rotmat(o.qn);
   mat3 M = o.R;  // M = R S
   for (int i = 0; i < 3; ++i) {
@@ -119,7 +119,7 @@ __kernel void project_fwd(const __global float* means,           // [N, 3]
   depths[g] = o.p.z;
   vstore3(conic, g, conics);
   vstore2(visible_radii(o, intrin, width, height, near_plane, far_plane), g, radii);
-  opacities[g] = 1.f / (1.f + exp(-opacity_logits[g]));
+  opacities[g] = 1.f / (1.f + GSS_EXP(-opacity_logits[g]));
 }
 
 // Visibility only (device-side culling for the offloaded modes): flags[g] = 1 exactly where project_fwd
@@ -253,7 +253,7 @@ __kernel void covariance_fwd(const __global float* quats,       // [N, 4]
   if (g >= n) return;
   float inv_norm;
   const mat3 R = quat_to_rotmat(normalize_quat(vload4(g, quats), &inv_norm));
-  const float3 s = exp(vload3(g, log_scales));
+  const float3 s = GSS_EXP(vload3(g, log_scales));
   mat3 M = R;
   for (int i = 0; i < 3; ++i) {
     M.m[3 * i] *= s.x;

@@ -14,7 +14,9 @@
 #define NPIX (GSS_TILE * GSS_TILE)
 #define NGRAD 10  // v_mean2d x, y; v_conic a, b, c; v_color r, g, b; v_opacity; |v_mean2d| per pixel
 
-// Pixel-row vector types, NX and sigma_cut: cl/common.cl (GSS_PIX section).
+// Pixel-row vector types (float or, with GSS_FP64, double arithmetic), NX and sigma_cut: cl/common.cl
+// (GSS_PIX section). With GSS_FP64 the work-item partials in local memory stay float (the host sizes
+// BWD_BATCH for float); the tile and per-Gaussian sums run in double.
 
 __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
     const __global uint* tile_ranges,   // [tiles, 2]
@@ -58,14 +60,15 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
     a_va[l] = inside && v_alphas ? v_alphas[pix] : 0.f;
     my_last = max(my_last, a_last[l]);
   }
-  const floatv T_end = VLOAD(a_T), vr = VLOAD(a_r), vg = VLOAD(a_g), vb = VLOAD(a_b);
+  const realv T_end = convert_realv(VLOAD(a_T)), vr = convert_realv(VLOAD(a_r)), vg = convert_realv(VLOAD(a_g)),
+              vb = convert_realv(VLOAD(a_b));
   const intv last = VLOAD(a_last);
   // Terms of dL/dalpha_k that every Gaussian shares, scaled by T_final / (1 - alpha_k) below.
-  const floatv v_T_end = VLOAD(a_va) - (background.x * vr + background.y * vg + background.z * vb);
-  const floatv fx = convert_floatv(px0 + LANES) + 0.5f;
-  const float fy = py + 0.5f;
-  floatv T = T_end;
-  floatv br = 0.f, bg = 0.f, bb = 0.f;  // sum of c alpha T over the Gaussians behind the current one
+  const realv v_T_end = convert_realv(VLOAD(a_va)) - (background.x * vr + background.y * vg + background.z * vb);
+  const realv fx = convert_realv(px0 + LANES) + 0.5f;
+  const real fy = py + 0.5f;
+  realv T = T_end;
+  realv br = 0.f, bg = 0.f, bb = 0.f;  // sum of c alpha T over the Gaussians behind the current one
 
   // Gaussians behind every pixel's last contributor get no gradient from this tile: once the tile
   // saturates (often a small fraction of its list) the rest only needs zero partials, no per-pixel work.
@@ -97,32 +100,32 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
       const int pos = (int)(batch_end - 1) - j;
       __local float* out = s_contrib + j * NGRAD * NITEMS + lid;
       bool wrote = false;
-      const intv active = (intv)(pos) <= last;  // not behind this pixel's last contributor
+      const maskv active = convert_maskv((intv)(pos) <= last);  // not behind this pixel's last contributor
       if (ANY(active)) {
         const float4 xyo = s_xyo[j], q = s_conic[j];
-        const floatv dx = xyo.x - fx;
-        const float dy = xyo.y - fy;
-        const floatv sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
-        const intv maybe = active & (sigma >= 0.f) & (sigma <= xyo.w);
+        const realv dx = xyo.x - fx;
+        const real dy = xyo.y - fy;
+        const realv sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
+        const maskv maybe = active & (sigma >= 0.f) & (sigma <= xyo.w);
         if (ANY(maybe)) {
-          const floatv vis = exp(-sigma);
-          const floatv raw = xyo.z * vis;
-          const floatv alpha = fmin(GSS_ALPHA_MAX, raw);
-          const intv take = maybe & (alpha >= GSS_ALPHA_MIN);
+          const realv vis = REXP(-sigma);
+          const realv raw = xyo.z * vis;
+          const realv alpha = fmin((realv)(R_ALPHA_MAX), raw);
+          const maskv take = maybe & (alpha >= R_ALPHA_MIN);
           if (ANY(take)) {
-            const floatv ra = 1.f / (1.f - alpha);
+            const realv ra = 1.f / (1.f - alpha);
             T = select(T, T * ra, take);  // T in front of this Gaussian
-            const floatv fac = select((floatv)(0.f), alpha * T, take);
+            const realv fac = select((realv)(0.f), alpha * T, take);
             const float4 color = s_color[j];
-            const floatv v_a = (color.x * T - br * ra) * vr + (color.y * T - bg * ra) * vg +
+            const realv v_a = (color.x * T - br * ra) * vr + (color.y * T - bg * ra) * vg +
                                (color.z * T - bb * ra) * vb + T_end * ra * v_T_end;
             br += color.x * fac;
             bg += color.y * fac;
             bb += color.z * fac;
             // The clamp at 0.999 passes no gradient (torch.clamp_max).
-            const intv pass = take & (raw <= GSS_ALPHA_MAX);
-            const floatv v_sigma = select((floatv)(0.f), -raw * v_a, pass);
-            const floatv v_x = v_sigma * (q.x * dx + q.y * dy), v_y = v_sigma * (q.y * dx + q.z * dy);
+            const maskv pass = take & (raw <= R_ALPHA_MAX);
+            const realv v_sigma = select((realv)(0.f), -raw * v_a, pass);
+            const realv v_x = v_sigma * (q.x * dx + q.y * dy), v_y = v_sigma * (q.y * dx + q.z * dy);
             out[0 * NITEMS] = HSUM(v_x);
             out[1 * NITEMS] = HSUM(v_y);
             out[2 * NITEMS] = HSUM(0.5f * v_sigma * dx * dx);
@@ -131,8 +134,8 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
             out[5 * NITEMS] = HSUM(fac * vr);
             out[6 * NITEMS] = HSUM(fac * vg);
             out[7 * NITEMS] = HSUM(fac * vb);
-            out[8 * NITEMS] = HSUM(select((floatv)(0.f), vis * v_a, pass));
-            out[9 * NITEMS] = HSUM(sqrt(v_x * v_x + v_y * v_y));
+            out[8 * NITEMS] = HSUM(select((realv)(0.f), vis * v_a, pass));
+            out[9 * NITEMS] = HSUM(RSQRT(v_x * v_x + v_y * v_y));
             s_taken[j] = 1;  // every writer stores the same value
             wrote = true;
           }
@@ -145,15 +148,15 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
     // Sum each (Gaussian, component) over the tile's work-items in a fixed order: deterministic. A
     // Gaussian no pixel composited sums to exactly +0, so it is skipped.
     for (int idx = lid; idx < count * NGRAD; idx += NITEMS) {
-      float sum = 0.f;
+      real sum = 0.f;
       if (s_taken[idx / NGRAD]) {
         // 16 interleaved partial sums, then a fixed pairwise tree: the same order every run, and SIMD.
         const __local float* row = s_contrib + idx * NITEMS;
-        float16 acc = vload16(0, row);
-        for (int p = 1; p < NITEMS / 16; ++p) acc += vload16(p, row);
-        sum = hsum16(acc);
+        real16 acc = convert_real16(vload16(0, row));
+        for (int p = 1; p < NITEMS / 16; ++p) acc += convert_real16(vload16(p, row));
+        sum = hsum_r16(acc);
       }
-      partials[(size_t)s_slot[idx / NGRAD] * NGRAD + idx % NGRAD] = sum;
+      partials[(size_t)s_slot[idx / NGRAD] * NGRAD + idx % NGRAD] = (float)sum;
     }
     barrier(CLK_LOCAL_MEM_FENCE);
     batch_end = batch_start;
@@ -172,12 +175,12 @@ __kernel void raster_reduce(const __global uint* offsets,    // [N + 1]
 {
   const uint g = get_global_id(0);
   if (g >= n) return;
-  float s[NGRAD] = {0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f};
+  real s[NGRAD] = {0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f};
   for (uint j = offsets[g]; j < offsets[g + 1]; ++j)
     for (int k = 0; k < NGRAD; ++k) s[k] += partials[(size_t)j * NGRAD + k];
-  vstore2((float2)(s[0], s[1]), g, v_means2d);
-  vstore3((float3)(s[2], s[3], s[4]), g, v_conics);
-  vstore3((float3)(s[5], s[6], s[7]), g, v_colors);
-  v_opacities[g] = s[8];
-  v_means2d_abs[g] = s[9];
+  vstore2((float2)((float)s[0], (float)s[1]), g, v_means2d);
+  vstore3((float3)((float)s[2], (float)s[3], (float)s[4]), g, v_conics);
+  vstore3((float3)((float)s[5], (float)s[6], (float)s[7]), g, v_colors);
+  v_opacities[g] = (float)s[8];
+  v_means2d_abs[g] = (float)s[9];
 }

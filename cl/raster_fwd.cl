@@ -1,5 +1,5 @@
 // Tile rasterizer, forward (DESIGN.md §4, gsplat's rasterize_to_pixels): one work-group per 16x16 tile.
-// Each work-item owns GSS_PIX consecutive pixels of one tile row, held as one floatv vector (the host
+// Each work-item owns GSS_PIX consecutive pixels of one tile row, held as one realv vector (the host
 // picks GSS_PIX from the device: 16 on a wide-SIMD CPU, 1 on a GPU, see raster.cpp), so the work-group
 // is (16 / GSS_PIX) x 16 work-items. The tile's depth-sorted Gaussians are staged through local memory in
 // batches of 256; each pixel composites front to back, sigma = 0.5 (a dx^2 + c dy^2) + b dx dy,
@@ -9,7 +9,8 @@
 // Stores T_final and the sorted position of the last contributor.
 
 #define BATCH (GSS_TILE * GSS_TILE)
-// Pixel-row vector types, NX and sigma_cut: cl/common.cl (GSS_PIX section).
+// Pixel-row vector types (float or, with GSS_FP64, double arithmetic), NX and sigma_cut: cl/common.cl
+// (GSS_PIX section).
 
 __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
     const __global uint* tile_ranges,   // [tiles, 2] [start, end) into the sorted intersections
@@ -34,13 +35,13 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
   const int px0 = get_group_id(0) * GSS_TILE + lx * GSS_PIX, py = get_group_id(1) * GSS_TILE + ly;
   const int tile = get_group_id(1) * tiles_x + get_group_id(0);
   const intv pxv = px0 + LANES;
-  const floatv fx = convert_floatv(pxv) + 0.5f;
-  const float fy = py + 0.5f;
+  const realv fx = convert_realv(pxv) + 0.5f;
+  const real fy = py + 0.5f;
   const uint start = tile_ranges[2 * tile], end = tile_ranges[2 * tile + 1];
 
-  floatv T = 1.f, cr = 0.f, cg = 0.f, cb = 0.f;
+  realv T = 1.f, cr = 0.f, cg = 0.f, cb = 0.f;
   intv last = -1;
-  intv done = (pxv >= width) | ((intv)(py) >= height);  // outside the image
+  maskv done = convert_maskv((pxv >= width) | ((intv)(py) >= height));  // outside the image
   for (uint batch = start; batch < end; batch += BATCH) {
     // The whole tile stops when every pixel is done (T saturated or outside the image).
     if (lid == 0) n_done = 0;
@@ -59,33 +60,33 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
     barrier(CLK_LOCAL_MEM_FENCE);
     for (int j = 0; j < count && ANY(done == 0); ++j) {
       const float4 xyo = s_xyo[j], q = s_conic[j];
-      const floatv dx = xyo.x - fx;
-      const float dy = xyo.y - fy;
-      const floatv sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
-      const intv maybe = (done == 0) & (sigma >= 0.f) & (sigma <= xyo.w);
+      const realv dx = xyo.x - fx;
+      const real dy = xyo.y - fy;
+      const realv sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
+      const maskv maybe = (done == 0) & (sigma >= 0.f) & (sigma <= xyo.w);
       if (!ANY(maybe)) continue;
-      const floatv alpha = fmin(GSS_ALPHA_MAX, xyo.z * exp(-sigma));
-      const floatv next_T = T * (1.f - alpha);
-      const intv take = maybe & (alpha >= GSS_ALPHA_MIN);
-      const intv stop = take & (next_T <= GSS_T_MIN);
+      const realv alpha = fmin((realv)(R_ALPHA_MAX), xyo.z * REXP(-sigma));
+      const realv next_T = T * (1.f - alpha);
+      const maskv take = maybe & (alpha >= R_ALPHA_MIN);
+      const maskv stop = take & (next_T <= R_T_MIN);
       done = done | stop;
-      const intv use = take & (stop == 0);
+      const maskv use = take & (stop == 0);
       const float4 color = s_color[j];
-      const floatv w = alpha * T;
+      const realv w = alpha * T;
       cr = select(cr, cr + color.x * w, use);
       cg = select(cg, cg + color.y * w, use);
       cb = select(cb, cb + color.z * w, use);
       T = select(T, next_T, use);
-      last = select(last, (intv)(batch + j), use);
+      last = select(last, (intv)(batch + j), convert_intv(use));
     }
     barrier(CLK_LOCAL_MEM_FENCE);
   }
   float a_T[GSS_PIX], a_r[GSS_PIX], a_g[GSS_PIX], a_b[GSS_PIX];
   int a_last[GSS_PIX];
-  VSTORE(T, a_T);
-  VSTORE(cr + T * background.x, a_r);
-  VSTORE(cg + T * background.y, a_g);
-  VSTORE(cb + T * background.z, a_b);
+  VSTORE(convert_floatv(T), a_T);
+  VSTORE(convert_floatv(cr + T * background.x), a_r);
+  VSTORE(convert_floatv(cg + T * background.y), a_g);
+  VSTORE(convert_floatv(cb + T * background.z), a_b);
   VSTORE(last, a_last);
   if (py >= height) return;
   for (int l = 0; l < GSS_PIX; ++l) {

@@ -1,8 +1,33 @@
 #include "runtime/context.h"
 
 #include <cstdlib>
+#include <string>
+
+#include "core/error.h"
 
 namespace gss {
+namespace {
+
+bool env_flag(const char* name) {
+  const char* v = std::getenv(name);
+  return v && *v && std::string(v) != "0";
+}
+
+std::string precision_options(const KernelPrecision& p) {
+  std::string o;
+  if (p.fast_math) o += " -cl-fast-relaxed-math -DGSS_FAST_MATH=1";
+  if (p.fp64) o += " -DGSS_FP64=1";
+  return o;
+}
+
+}  // namespace
+
+KernelPrecision kernel_precision_from_env() {
+  KernelPrecision p;
+  p.fast_math = env_flag("GSS_FAST_MATH");
+  p.fp64 = env_flag("GSS_FP64");
+  return p;
+}
 
 Context::Context(const std::string& device_spec) {
   DeviceChoice choice = choose_device(device_spec);
@@ -23,12 +48,20 @@ Context::Context(const std::string& device_spec) {
   GSS_CL_CHECK(err);
 #pragma GCC diagnostic pop
   programs_ = std::make_unique<ProgramCache>(context_.get(), device_);
+  set_precision(kernel_precision_from_env());
+}
+
+void Context::set_precision(const KernelPrecision& precision) {
+  if (precision.fp64 && !device_.fp64)
+    throw Error("fp64 kernels (GSS_FP64) need cl_khr_fp64, which device " + device_.label + " does not report");
+  precision_ = precision;
 }
 
 cl_kernel Context::kernel(const std::string& file, const std::string& name, const std::string& options) {
-  const std::string key = file + "\n" + options + "\n" + name;
+  const std::string build_options = options + precision_options(precision_);
+  const std::string key = file + "\n" + build_options + "\n" + name;
   if (auto it = kernels_.find(key); it != kernels_.end()) return it->second.get();
-  cl_program program = programs_->get(file, options);
+  cl_program program = programs_->get(file, build_options);
   cl_int err = CL_SUCCESS;
   ClKernel k(clCreateKernel(program, name.c_str(), &err));
   if (err != CL_SUCCESS)

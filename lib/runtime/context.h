@@ -18,6 +18,16 @@
 
 namespace gss {
 
+// Kernel arithmetic for accuracy studies (docs/numerics.md); both off by default. The flags become build
+// options, so the program cache keeps each variant apart (in memory and on disk).
+struct KernelPrecision {
+  bool fast_math = false;  // -cl-fast-relaxed-math and native_exp/log/sqrt/recip in the render kernels
+  bool fp64 = false;       // raster forward/backward arithmetic in double (needs cl_khr_fp64); buffers stay float
+};
+
+// GSS_FAST_MATH=1 / GSS_FP64=1 (unset or 0: off).
+KernelPrecision kernel_precision_from_env();
+
 class GSS_API Context {
  public:
   // device_spec: "" (default rule, then GSS_DEVICE), an index or a substring of "platform: device".
@@ -34,7 +44,13 @@ class GSS_API Context {
   const Ledger& ledger() const { return ledger_; }
   ProgramCache& programs() { return *programs_; }
 
-  // Kernel `name` from cl/<file> built with `options` (e.g. "-DTILE=16"); cached per (file, options, name).
+  // Applies to kernels fetched after the call (each variant is cached on its own). Starts from
+  // kernel_precision_from_env(). Throws gss::Error for fp64 on a device without cl_khr_fp64.
+  void set_precision(const KernelPrecision& precision);
+  const KernelPrecision& precision() const { return precision_; }
+
+  // Kernel `name` from cl/<file> built with `options` (e.g. "-DTILE=16") plus the precision's options;
+  // cached per (file, options, precision, name).
   cl_kernel kernel(const std::string& file, const std::string& name, const std::string& options = "");
 
   // Wait for all enqueued work on both queues.
@@ -47,6 +63,7 @@ class GSS_API Context {
   ClQueue compute_, transfer_;
   Ledger ledger_;
   std::unique_ptr<ProgramCache> programs_;
+  KernelPrecision precision_;
   std::map<std::string, ClKernel> kernels_;
 };
 
