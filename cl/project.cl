@@ -36,11 +36,42 @@ inline float3 mat3_apply_transposed(mat3 a, float3 x) {
                   a.m[2] * x.x + a.m[5] * x.y + a.m[8] * x.z);
 }
 
+// Error-free transforms (Ogita, Rump, Oishi 2005): a * b = p + e and a + b = s + e exactly in float.
+inline float2 two_prod(float a, float b) {
+  const float p = a * b;
+  return (float2)(p, fma(a, b, -p));
+}
+inline float2 two_sum(float a, float b) {
+  const float s = a + b, bb = s - a;
+  return (float2)(s, (a - (s - bb)) + (b - bb));
+}
+
+// r . m + t as if computed in twice the precision, then rounded (Dot2). A world position far from the
+// origin (say 1e5) makes r . m and t large and nearly opposite: in plain float their sum keeps only the
+// absolute error of ~1e5 * 2^-24 = 0.006 of each term, far above the Gaussian's size. Compensated, the
+// camera-space coordinate is accurate to its own rounding. (-cl-fast-relaxed-math may reassociate this
+// away; fast-math builds accept the plain error.)
+inline float dot3_plus(float3 r, float3 m, float t) {
+  float2 p = two_prod(r.x, m.x);
+  float s = p.x, c = p.y;
+  p = two_prod(r.y, m.y);
+  float2 q = two_sum(s, p.x);
+  s = q.x;
+  c += q.y + p.y;
+  p = two_prod(r.z, m.z);
+  q = two_sum(s, p.x);
+  s = q.x;
+  c += q.y + p.y;
+  q = two_sum(s, t);
+  return q.x + (c + q.y);
+}
+
 inline Projected project_one(float3 mean, float4 quat, float3 log_scale, float16 viewmat, float4 intrin, int width,
                              int height, float eps2d) {
   Projected o;
   const mat3 Rv = view_rotation(viewmat);
-  o.p = mat3_apply(Rv, mean) + (float3)(viewmat.s3, viewmat.s7, viewmat.sb);
+  o.p = (float3)(dot3_plus(viewmat.s012, mean, viewmat.s3), dot3_plus(viewmat.s456, mean, viewmat.s7),
+                 dot3_plus(viewmat.s89a, mean, viewmat.sb));
   o.qn = normalize_quat(quat, &o.inv_qnorm);
   o.qclamped = sqrt(dot(quat, quat)) < 1e-12f ? 1.f : 0.f;
   o.s = GSS_EXP(log_scale);
@@ -123,19 +154,25 @@ __kernel void project_fwd(const __global float* means,           // [N, 3]
 }
 
 // Visibility only (device-side culling for the offloaded modes): flags[g] = 1 exactly where project_fwd
-// gives non-zero radii, from the geometry alone. One work-item per Gaussian.
+// gives non-zero radii, from the geometry alone, and (rendering a view in parts) where the radius box also
+// meets window = (x0, y0, x1, y1), the rule of window_clip (window.cl). One work-item per Gaussian.
 __kernel void project_visible(const __global float* means,       // [N, 3]
                               const __global float* quats,       // [N, 4]
                               const __global float* log_scales,  // [N, 3]
                               const uint n, const float16 viewmat, const float4 intrin, const int width,
                               const int height, const float eps2d, const float near_plane, const float far_plane,
+                              const int4 window,
                               __global uint* flags)              // [N]
 {
   const uint g = get_global_id(0);
   if (g >= n) return;
   const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
                                   width, height, eps2d);
-  flags[g] = visible_radii(o, intrin, width, height, near_plane, far_plane).x > 0 ? 1u : 0u;
+  const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
+  const float2 m = projected_mean(o, intrin);
+  const bool inside = r.x > 0 && m.x + r.x > window.x && m.x - r.x < window.z && m.y + r.y > window.y &&
+                      m.y - r.y < window.w;
+  flags[g] = inside ? 1u : 0u;
 }
 
 // VJP of project_fwd. Cotangents come per Gaussian (culled Gaussians get zero gradients); results are

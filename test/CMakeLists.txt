@@ -49,7 +49,9 @@ gss_add_tests(test_synth synth gsscale_synth
   synth/test_synth.cpp)
 # Hard inputs that must stay finite and accurate (ctest -L stability).
 gss_add_tests(test_stability stability gsscale
-  ops/test_hard_cases.cpp)
+  ops/test_hard_cases.cpp
+  ops/test_stability_geometry.cpp
+  ops/test_stability_reduction.cpp)
 gss_add_tests(test_golden golden gsscale
   golden/test_golden.cpp)
 target_link_libraries(test_golden PRIVATE nlohmann_json::nlohmann_json)
