@@ -15,8 +15,17 @@ add_subdirectory(reference)
 function(gss_add_tests name label lib)
   add_executable(${name} ${ARGN} $<TARGET_OBJECTS:gss_catch_main>)
   target_link_libraries(${name} PRIVATE ${lib} gss_test_support gss_reference Catch2::Catch2 gss_warnings)
-  catch_discover_tests(${name} TEST_PREFIX "${label}:" PROPERTIES LABELS ${label}
-                       WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  if(label STREQUAL "stability")
+    catch_discover_tests(${name} TEST_PREFIX "${label}:" PROPERTIES LABELS ${label}
+                         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  else()
+    # Cases tagged [stability] elsewhere (e.g. the deferred-Adam drift tests) join that label too: registered
+    # once, as stability:NAME with both labels, the rest as LABEL:NAME.
+    catch_discover_tests(${name} TEST_SPEC "~[stability]" TEST_PREFIX "${label}:" PROPERTIES LABELS ${label}
+                         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+    catch_discover_tests(${name} TEST_SPEC "[stability]" TEST_PREFIX "stability:"
+                         PROPERTIES LABELS "stability;${label}" WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  endif()
 endfunction()
 
 gss_add_tests(test_reference reference gss_core
@@ -51,7 +60,9 @@ gss_add_tests(test_synth synth gsscale_synth
 gss_add_tests(test_stability stability gsscale
   ops/test_hard_cases.cpp
   ops/test_stability_geometry.cpp
-  ops/test_stability_reduction.cpp)
+  ops/test_stability_reduction.cpp
+  ops/test_stability_precision.cpp
+  ops/test_stability_training.cpp)
 gss_add_tests(test_golden golden gsscale
   golden/test_golden.cpp)
 target_link_libraries(test_golden PRIVATE nlohmann_json::nlohmann_json)

@@ -113,7 +113,7 @@ TEST_CASE("opacity logits of +-20 clamp alpha at 0.999 and stay finite", "[kerne
   for (float a : s.alphas) CHECK(a == 0.f);  // alpha < 1/255 everywhere
 }
 
-TEST_CASE("thousands of Gaussians in one tile; T reaches the 1e-4 stop", "[kernel][stability]") {
+TEST_CASE("thousands of Gaussians in one tile: T reaches the 1e-4 stop", "[kernel][stability]") {
   const Camera cam = test::make_camera(16, 16);
   GaussianSet g = test::random_scene(5000, 0, 12, cam, -3.f, -2.f);
   for (size_t i = 0; i < g.size(); ++i) g.opacity_logits[i] = 3.f;

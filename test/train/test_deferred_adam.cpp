@@ -101,7 +101,7 @@ float lr_of(int t, bool schedule) {
 
 }  // namespace
 
-TEST_CASE("deferred exact equals dense bit for bit over 10k sparse steps", "[train][optim]") {
+TEST_CASE("deferred exact equals dense bit for bit over 10k sparse steps", "[train][optim][stability]") {
   const bool schedule = GENERATE(false, true);
   const size_t rows = 210;
   const uint32_t width = 13;  // one AVX2 vector + a 5-float tail (SSE2: three vectors + 1)
@@ -172,7 +172,7 @@ TEST_CASE("dense host Adam follows the float64 reference", "[train][optim]") {
   CHECK(max_err < 1e-4);
 }
 
-TEST_CASE("deferred approx drift against exact is bounded", "[train][optim]") {
+TEST_CASE("deferred approx drift against exact is bounded", "[train][optim][stability]") {
   const size_t rows = 210;
   const uint32_t width = 13;
   const int steps = 10000;
@@ -252,7 +252,7 @@ TEST_CASE("forward_rows gives what step then writes", "[train][optim]") {
   CHECK(untouched_mismatch == 0);
 }
 
-TEST_CASE("tiny and zero gradients over long stretches stay finite with eps 1e-15", "[train][optim]") {
+TEST_CASE("tiny and zero gradients over long stretches stay finite with eps 1e-15", "[train][optim][stability]") {
   const size_t rows = 140;
   const uint32_t width = 9;
   State d(rows, width, 4), e(rows, width, 4), x(rows, width, 4);
@@ -296,7 +296,7 @@ TEST_CASE("tiny and zero gradients over long stretches stay finite with eps 1e-1
   CHECK(max_abs <= 0.15 * max_travel + 1e-6);
 }
 
-TEST_CASE("skip counters saturate at 15, force an update and reset when touched", "[train][optim]") {
+TEST_CASE("skip counters saturate at 15, force an update and reset when touched", "[train][optim][stability]") {
   const uint32_t width = 3;
   State s(4, width, 1), d(4, width, 1);
   HostAdam a(config(width, DeferredMode::exact), 4), ad(config(width, DeferredMode::dense), 4);
