@@ -3,7 +3,7 @@
 #include <cstdio>
 #include <exception>
 
-#include "core/error.h"
+#include <gsscale/errors.h>
 
 namespace gss::app {
 

@@ -1,9 +1,10 @@
 // gsscale-info: the OpenCL platforms and devices this machine has, what each can do, and which one gsscale picks.
 #include <cstdio>
 
+#include <gsscale/context.h>
+#include <gsscale/devices.h>
+
 #include "app_common.h"
-#include "runtime/device.h"
-#include "runtime/ledger.h"
 
 int main(int argc, char** argv) {
   CLI::App app("List OpenCL devices and the one gsscale would use", "gsscale-info");

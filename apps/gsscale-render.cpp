@@ -7,33 +7,16 @@
 #include <string>
 #include <vector>
 
+#include <gsscale/context.h>
+#include <gsscale/dataset.h>
+#include <gsscale/errors.h>
+#include <gsscale/image.h>
+#include <gsscale/render.h>
+#include <gsscale/scene.h>
+
 #include "app_common.h"
-#include "core/colmap.h"
-#include "core/error.h"
-#include "core/gaussians.h"
-#include "core/orbit.h"
-#include "core/ply.h"
-#include "core/procedural.h"
-#include "render/render_image.h"
-#include "runtime/context.h"
 
 namespace fs = std::filesystem;
-
-namespace {
-
-// The pinhole camera of image `name` in the COLMAP model at `dir` (its own size, not --width/--height).
-gss::Camera colmap_camera(const std::string& dir, const std::string& name) {
-  const gss::ColmapModel model = gss::read_colmap_model(dir);
-  for (const gss::ColmapImage& image : model.images)
-    if (image.name == name) return gss::pinhole_camera(model, image);
-  std::string known;
-  for (size_t i = 0; i < model.images.size() && i < 5; ++i) known += (i ? ", " : "") + model.images[i].name;
-  throw gss::InputError("COLMAP model " + model.source_dir + " has no image named \"" + name + "\" (it has " +
-                        std::to_string(model.images.size()) + " images: " + known +
-                        (model.images.size() > 5 ? ", ..." : "") + ")");
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app("Render a Gaussian scene to PNG images", "gsscale-render");
@@ -81,7 +64,7 @@ int main(int argc, char** argv) {
     up[static_cast<size_t>(up_axis[1] - 'x')] = up_axis[0] == '+' ? 1.0f : -1.0f;
     std::vector<gss::Camera> cameras =
         gss::orbit_cameras(bounds, orbit_frames > 0 ? orbit_frames : 1, width, height, 60, 20, up);
-    if (!colmap_dir.empty()) cameras = {colmap_camera(colmap_dir, colmap_image)};
+    if (!colmap_dir.empty()) cameras = {gss::colmap_camera(colmap_dir, colmap_image)};  // at the model's size
 
     gss::Context ctx(device);
     const int evaluated_degree = sh_degree < 0 ? gaussians.sh_degree : std::min(sh_degree, gaussians.sh_degree);

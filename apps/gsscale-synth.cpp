@@ -2,9 +2,10 @@
 #include <cstdio>
 #include <string>
 
+#include <gsscale/errors.h>
+#include <gsscale/synth.h>
+
 #include "app_common.h"
-#include "core/error.h"
-#include "synth/synth.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"Generate a synthetic COLMAP capture: images/, sparse/0 (PINHOLE, real tracks), scene.json",

@@ -143,7 +143,9 @@ set_target_properties(gss_opencl PROPERTIES EXPORT_NAME opencl)
 #   lib/libgsscale.{a,so}                      the library (kernels embedded)
 #   include/gsscale/gsscale.h, <part>.h        the public headers, export.h and version_config.h
 #   include/gsscale/{core,runtime,render,optim,train}/*.h   internal headers the public ones include
+#   lib/libgsscale_synth.a, include/gsscale/synth.h (+ synth/synth.h)   the synth component (gsscale::synth)
 #   lib/cmake/gsscale/                         gsscaleConfig.cmake, gsscaleConfigVersion.cmake, targets
+#                                              (gsscaleTargets.cmake, gsscaleSynthTargets.cmake)
 #   bin/gsscale-*                              the apps (root CMakeLists.txt)
 set(GSS_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/gsscale")
 install(TARGETS ${GSS_PACKAGE_TARGET} gss_opencl EXPORT gsscaleTargets
@@ -171,3 +173,14 @@ install(FILES "${CMAKE_CURRENT_BINARY_DIR}/gsscaleConfig.cmake" "${CMAKE_CURRENT
 
 # The synthetic capture generator (Embree ray tracing), a library of its own so only gsscale-synth links Embree.
 add_subdirectory(synth)
+
+# ...installed as the package component `synth` (find_package(gsscale CONFIG REQUIRED COMPONENTS synth)):
+# gsscale::synth, a static archive holding the synth objects and the gss_core objects they use (the shared
+# libgsscale does not export those). Its installed interface adds gsscale::gsscale (headers, errors) and
+# the link-only Embree, OpenMP and OpenImageIO that the package config finds for the component.
+set_target_properties(gsscale_synth PROPERTIES EXPORT_NAME synth POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(gsscale_synth INTERFACE $<INSTALL_INTERFACE:gsscale::gsscale>
+                                              $<INSTALL_INTERFACE:$<LINK_ONLY:OpenImageIO::OpenImageIO>>)
+install(TARGETS gsscale_synth EXPORT gsscaleSynthTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(FILES synth/synth.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gsscale/synth)
+install(EXPORT gsscaleSynthTargets NAMESPACE gsscale:: FILE gsscaleSynthTargets.cmake DESTINATION ${GSS_CMAKE_DIR})

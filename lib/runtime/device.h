@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "gsscale/export.h"
+
 namespace gss {
 
 struct DeviceInfo {
@@ -35,7 +37,7 @@ struct DeviceInfo {
 };
 
 // Every device of every platform, in platform then device order. Empty when no OpenCL driver is installed.
-std::vector<DeviceInfo> list_device_info();
+GSS_API std::vector<DeviceInfo> list_device_info();
 
 struct DeviceChoice {
   DeviceInfo device;
@@ -44,6 +46,6 @@ struct DeviceChoice {
 
 // spec: "" for the default rule (then GSS_DEVICE is consulted), otherwise an index or substring.
 // Throws gss::Error when there is no device (with a hint to install pocl-opencl-icd) or when spec matches none.
-DeviceChoice choose_device(const std::string& spec = "");
+GSS_API DeviceChoice choose_device(const std::string& spec = "");
 
 }  // namespace gss

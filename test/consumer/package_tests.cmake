@@ -1,6 +1,7 @@
 # The library as a package (docs/api.md), included from test/CMakeLists.txt. Label "package".
 #   package:headers   every installed header compiles alone and has no `using namespace`
 #   package:consumer  install this build to a temporary prefix, build test/consumer against it, run it
+#   package:docs-example  docs/api.md shows test/consumer/train_and_render.cpp (which package:consumer runs)
 
 # One generated translation unit per installed header, each including its header twice (guard check).
 set(_gss_hc_dir "${CMAKE_CURRENT_BINARY_DIR}/header_check")
@@ -8,7 +9,7 @@ set(_gss_lib "${PROJECT_SOURCE_DIR}/lib")
 file(GLOB _gss_hc_public CONFIGURE_DEPENDS RELATIVE "${_gss_lib}/include" "${_gss_lib}/include/gsscale/*.h")
 file(GLOB _gss_hc_internal CONFIGURE_DEPENDS RELATIVE "${_gss_lib}"
      "${_gss_lib}/core/*.h" "${_gss_lib}/runtime/*.h" "${_gss_lib}/render/*.h" "${_gss_lib}/optim/*.h"
-     "${_gss_lib}/train/*.h")
+     "${_gss_lib}/train/*.h" "${_gss_lib}/synth/synth.h")
 set(_gss_hc_sources "")
 set(_gss_hc_paths "")
 foreach(_h IN LISTS _gss_hc_public _gss_hc_internal ITEMS gsscale/export.h gsscale/version_config.h)
@@ -37,6 +38,13 @@ if(NOT GSS_SANITIZE)
            COMMAND ${CMAKE_COMMAND} "-DBUILD_DIR=${CMAKE_BINARY_DIR}" "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package-consumer"
                    "-DCONSUMER_SOURCE=${CMAKE_CURRENT_SOURCE_DIR}/consumer" "-DGENERATOR=${CMAKE_GENERATOR}"
                    "-DCXX_COMPILER=${CMAKE_CXX_COMPILER}" "-DCONFIG=$<CONFIG>" "-DEXPECT_APPS=${GSS_BUILD_APPS}"
+                   -DEXPECT_SYNTH=ON
                    -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake")
   set_tests_properties(package:consumer PROPERTIES LABELS package TIMEOUT 300)
 endif()
+
+add_test(NAME package:docs-example
+         COMMAND ${CMAKE_COMMAND} "-DDOC=${PROJECT_SOURCE_DIR}/docs/api.md"
+                 "-DEXAMPLE=${CMAKE_CURRENT_SOURCE_DIR}/consumer/train_and_render.cpp"
+                 -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_docs_example.cmake")
+set_tests_properties(package:docs-example PROPERTIES LABELS package)

@@ -1,9 +1,15 @@
-// The OpenCL devices of this machine, without opening any of them.
+// The OpenCL devices of this machine, without opening any of them, and the one a Context would open.
+//
+//   for (const std::string& d : gss::list_devices()) ...      // "platform: device" labels
+//   for (const gss::DeviceInfo& d : gss::list_device_info())   // label, type, memory, compute units, ...
+//   gss::choose_device("").reason;                             // "first GPU", "GSS_DEVICE=1", ...
 #pragma once
 #include <string>
 #include <vector>
 
+#include "gsscale/errors.h"
 #include "gsscale/export.h"
+#include "runtime/device.h"
 
 namespace gss {
 
