@@ -95,6 +95,15 @@ int main(int argc, char** argv) {
                                          "approx (the paper's closed form, ignores eps)")
       ->check(CLI::IsMember({"exact", "approx"}))
       ->capture_default_str();
+  app.add_option("--split-threshold", cfg.split_threshold,
+                 "gsscale: render a view in two balanced parts when it sees more than this fraction of the "
+                 "Gaussians (0: only when the device budget requires it)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  std::string device_budget;
+  app.add_option("--device-budget", device_budget,
+                 "device memory the run may hold, e.g. 2G or 512M (gsscale: views are split further to fit; "
+                 "default: no limit)");
   app.add_option("--cache-mb", cache_mb, "memory cap of the decoded image cache in MiB")->capture_default_str();
   app.add_option("--means-lr", cfg.means_lr, "means learning rate (times the scene scale)")->capture_default_str();
   app.add_option("--scales-lr", cfg.scales_lr, "log-scales learning rate")->capture_default_str();
@@ -128,6 +137,7 @@ int main(int argc, char** argv) {
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
     if (!background.empty()) cfg.background = {background[0], background[1], background[2]};
     cfg.image_cache_bytes = cache_mb << 20;
+    if (!device_budget.empty()) cfg.device_budget = gss::parse_bytes(device_budget);
     gss::Context ctx(device);
     gss::Trainer trainer(ctx, cfg, resume || eval_only);
     if (eval_only && !trainer.resumed())

@@ -12,6 +12,7 @@ set(GSS_CL_SOURCES
   adam.cl
   densify.cl
   gather.cl
+  window.cl
   raster_limit.cl
 )
 set(GSS_CL_PATHS "")

@@ -37,3 +37,17 @@ __kernel void slot_map(const __global uint* flags,    // [N] 0/1
   if (g >= n) return;
   slot[g] = flags[g] ? (int)offsets[g] : -1;
 }
+
+// scatter_add_rows: one work-item per source row: dst[rows[j], :] += src[j, :]. The destination rows of
+// one call are distinct, so no two work-items touch the same row and the sums do not depend on timing.
+__kernel void scatter_add_rows(const __global float* src,   // [M, width]
+                               const __global uint* rows,   // [M] distinct rows of dst
+                               const uint m, const uint width,
+                               __global float* dst)         // [R, width] in/out
+{
+  const uint j = get_global_id(0);
+  if (j >= m) return;
+  const __global float* s = src + (size_t)j * width;
+  __global float* d = dst + (size_t)rows[j] * width;
+  for (uint k = 0; k < width; ++k) d[k] += s[k];
+}

@@ -2,6 +2,9 @@
 // SSIM follows the Inria/gsplat trainer: per channel, 11x11 Gaussian window (sigma 1.5) applied as two
 // 1D passes, zero padding at the border (torch conv2d padding=5), C1 = 0.01^2, C2 = 0.03^2, and the mean
 // of the SSIM map over every pixel and channel.
+// A view rendered in parts (image splitting) evaluates each part on its region plus a halo of at least
+// 2 * 5 pixels: the loss sums and the gradient are then restricted to the region (roi), which makes them
+// exactly the whole view's restricted to that region, and the means use the whole view's pixel count.
 // Images are [H, W, 3] row-major; the blurred statistics live in planes [P, H, W, 3] (plane-major) so
 // each pass reads and writes whole contiguous images.
 //
@@ -146,10 +149,12 @@ inline float kahan_lanes(float16 sum, float16 comp) {
   return r;
 }
 
+// Sums over the region of interest roi = (x0, y0, x1, y1) only (the whole image unless the step renders
+// the view in parts; rows outside it sum to zero).
 __kernel void loss_row_sums(const __global float* ssim_map,  // [H, W, 3]
                             const __global float* x,         // [H, W, 3]
                             const __global float* y,         // [H, W, 3]
-                            const int width, const int height,
+                            const int width, const int height, const int4 roi,
                             __global float* row_sums)  // [H, 2]: (sum SSIM, sum |x - y|)
 {
   const int i = get_global_id(0);
@@ -157,9 +162,11 @@ __kernel void loss_row_sums(const __global float* ssim_map,  // [H, W, 3]
   const int L = 3 * width;
   const size_t row = (size_t)i * L;
   float16 s = 0.f, sc = 0.f, l = 0.f, lc = 0.f;
-  for (int f = 0; f < L; f += LOSS_V) {  // zeros past the row's end add nothing
-    kahan_add16(row_load(ssim_map + row, f, L), &s, &sc);
-    kahan_add16(fabs(row_load(x + row, f, L) - row_load(y + row, f, L)), &l, &lc);
+  const bool in_rows = i >= roi.y && i < roi.w;
+  const int end = 3 * roi.z;
+  for (int f = 3 * roi.x; in_rows && f < end; f += LOSS_V) {  // zeros past the region's end add nothing
+    kahan_add16(row_load(ssim_map + row, f, end), &s, &sc);
+    kahan_add16(fabs(row_load(x + row, f, end) - row_load(y + row, f, end)), &l, &lc);
   }
   row_sums[2 * i] = kahan_lanes(s, sc);
   row_sums[2 * i + 1] = kahan_lanes(l, lc);
@@ -194,12 +201,17 @@ __kernel void loss_grad_v(const __global float* blurred,  // [3, H, W, 3] from l
                           const __global float* x,        // [H, W, 3]
                           const __global float* y,        // [H, W, 3]
                           __constant float* win,          // [11]
-                          const int width, const int height,
-                          const float l1_scale,      // (1 - lambda) / (H W 3)
-                          __global float* v_render)  // [H, W, 3]
+                          const int width, const int height, const int4 roi,
+                          const float l1_scale,      // (1 - lambda) / (pixels of the whole view * 3)
+                          __global float* v_render)  // [H, W, 3], zero outside roi
 {
   const int L = 3 * width, f = get_global_id(0) * LOSS_V, i = get_global_id(1);
   if (f >= L || i >= height) return;
+  const int lo = 3 * roi.x, hi = 3 * roi.z;
+  if (i < roi.y || i >= roi.w || f + LOSS_V <= lo || f >= hi) {
+    row_store((float16)(0.f), v_render + (size_t)i * L, f, L);
+    return;
+  }
   const size_t plane = (size_t)L * height;
   float16 gm = 0.f, gxx = 0.f, gxy = 0.f;
   for (int k = -LOSS_RADIUS; k <= LOSS_RADIUS; ++k) {
@@ -216,5 +228,10 @@ __kernel void loss_grad_v(const __global float* blurred,  // [3, H, W, 3] from l
   const float16 d = a - b;
   // sign() of OpenCL is 0 at 0 as well, but spell it out: NaN-free and obviously matching torch.
   const float16 sgn = select((float16)(0.f), (float16)(1.f), d > 0.f) - select((float16)(0.f), (float16)(1.f), d < 0.f);
-  row_store(gm + 2.f * a * gxx + b * gxy + l1_scale * sgn, v_render + row, f, L);
+  float16 g = gm + 2.f * a * gxx + b * gxy + l1_scale * sgn;
+  if (f < lo || f + LOSS_V > hi) {  // straddles the region's edge: lanes outside it get zero
+    const int16 e = (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15) + f;
+    g = select((float16)(0.f), g, e >= lo && e < hi);
+  }
+  row_store(g, v_render + row, f, L);
 }

@@ -57,6 +57,7 @@ add_library(gss_objects OBJECT
   render/renderer.cpp
   render/golden.cpp
   render/gather.cpp
+  render/window.cpp
   train/loss.cpp
   optim/adam.cpp
   optim/deferred_adam.cpp
@@ -67,6 +68,7 @@ add_library(gss_objects OBJECT
   train/checkpoint.cpp
   train/trainer.cpp
   train/step_gsscale.cpp
+  train/image_split.cpp
   train/step_baseline.cpp
   train/host_model.cpp
   train/host_appearance.cpp

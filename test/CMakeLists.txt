@@ -53,6 +53,7 @@ gss_add_tests(test_kernels kernel gsscale
 gss_add_tests(test_train train gsscale
   train/test_dataset.cpp
   train/test_deferred_adam.cpp
+  train/test_image_split.cpp
   train/test_trainer.cpp)
 gss_add_tests(test_synth synth gsscale_synth
   synth/test_synth.cpp)

@@ -6,6 +6,7 @@
 
 #include "core/camera.h"
 #include "render/project.h"
+#include "render/window.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
 
@@ -18,11 +19,19 @@ struct VisibleSet {
   Buffer slots;                // [N] int on the device: slots[ids[j]] = j, -1 for the others
 };
 
-// The Gaussians with non-zero radii in `cam` (exactly those project_fwd would keep), from geometry only.
+// The Gaussians with non-zero radii in `cam` (exactly those project_fwd would keep), from geometry only;
+// with a window, those a render of that window keeps (render_forward with RenderSettings::window).
 VisibleSet cull_visible(Context& ctx, const GaussianBuffers& geometry, const Camera& cam,
-                        const ProjectParams& params = {});
+                        const ProjectParams& params = {}, const PixelRect& window = {});
+
+// How many Gaussians cull_visible would return (no id lists are built).
+uint32_t count_visible(Context& ctx, const GaussianBuffers& geometry, const Camera& cam,
+                       const ProjectParams& params = {}, const PixelRect& window = {});
 
 // dst[j, :] = src[ids[j], :] for rows of `width` 32-bit values (floats or ints, copied as bits); dst is
 // allocated [M, width] under `owner`.
 Buffer gather_rows(Context& ctx, const Buffer& src, const VisibleSet& set, uint32_t width, const char* owner);
+
+// dst[rows[j], :] += src[j, :] for j < m, rows of `width` floats; `rows` (uint) must not repeat a row.
+void scatter_add_rows(Context& ctx, const Buffer& src, const Buffer& rows, uint32_t m, uint32_t width, Buffer& dst);
 }  // namespace gss

@@ -47,19 +47,23 @@ Frame render_forward(Context& ctx, const DeviceScene& scene, const Camera& cam, 
   f.settings = settings;
   const int degree = settings.sh_degree < 0 ? scene.sh_degree : std::min(settings.sh_degree, scene.sh_degree);
 
+  // A window is projected with the whole view's camera, then treated as the image from binning on.
+  const PixelRect window = settings.window.empty() ? whole_view(cam) : settings.window;
+  check_window(window, cam);
   stage_start(timer);
   f.projection = project_fwd(ctx, scene.geometry(), cam, settings.projection);
+  if (!settings.window.empty()) clip_to_window(ctx, f.projection, window);
   f.colors = sh_fwd(ctx, scene.means, scene.sh_coeffs, scene.n, scene.K(), degree, cam);
   stage_stop(timer, ctx, "projection");
 
   // Times "binning" and "sort" itself.
   const BinInputs bin_in{&f.projection.means2d, &f.projection.radii, &f.projection.depths, &f.projection.conics,
                          &f.projection.opacities, scene.n};
-  f.bins = bin_gaussians(ctx, bin_in, cam.width, cam.height, settings.tile_culling, timer);
+  f.bins = bin_gaussians(ctx, bin_in, window.width(), window.height(), settings.tile_culling, timer);
 
   stage_start(timer);
   const Splats splats{scene.n, &f.projection.means2d, &f.projection.conics, &f.colors, &f.projection.opacities};
-  f.image = raster_fwd(ctx, splats, f.bins, cam.width, cam.height, settings.background);
+  f.image = raster_fwd(ctx, splats, f.bins, window.width(), window.height(), settings.background);
   stage_stop(timer, ctx, "raster_fwd");
   return f;
 }

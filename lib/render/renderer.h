@@ -12,6 +12,7 @@
 #include "render/project.h"
 #include "render/raster.h"
 #include "render/stage_timer.h"
+#include "render/window.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
 #include "gsscale/export.h"
@@ -40,6 +41,7 @@ struct RenderSettings {
   int sh_degree = -1;  // degree evaluated; -1 = all the scene has
   ProjectParams projection;
   TileCulling tile_culling = TileCulling::alpha_reach;  // radius_box reproduces gsplat's intersection lists
+  PixelRect window;  // empty: the whole view; else only this tile-aligned window (the image is its size)
 };
 
 struct Frame {  // everything the forward pass produced, kept for the backward pass

@@ -29,10 +29,19 @@ std::vector<float> gaussian_window() {
 }  // namespace
 
 LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, int width, int height,
-                      float ssim_lambda, bool want_grad) {
+                      float ssim_lambda, bool want_grad, const LossRegion* region) {
   if (width <= 0 || height <= 0) throw Error("image_loss: empty image");
   const size_t pixels = size_t(width) * height;
   const size_t values = pixels * 3;
+  const LossRegion whole{0, 0, width, height, double(pixels)};
+  const LossRegion& r = region ? *region : whole;
+  if (r.x0 < 0 || r.y0 < 0 || r.x1 > width || r.y1 > height || r.x0 >= r.x1 || r.y0 >= r.y1 ||
+      !(r.view_pixels >= double(r.x1 - r.x0) * (r.y1 - r.y0)))
+    throw Error("image_loss: region [" + std::to_string(r.x0) + ", " + std::to_string(r.x1) + ") x [" +
+                std::to_string(r.y0) + ", " + std::to_string(r.y1) + ") does not fit a " + std::to_string(width) +
+                "x" + std::to_string(height) + " image and its view");
+  const double view_values = 3 * r.view_pixels;
+  const cl_int4 roi = {{r.x0, r.y0, r.x1, r.y1}};
   if (render.bytes() < values * sizeof(float) || target.bytes() < values * sizeof(float))
     throw Error("image_loss: render/target smaller than " + std::to_string(width) + "x" + std::to_string(height) +
                 "x3 floats");
@@ -47,7 +56,7 @@ LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, 
   const size_t global2[2] = {(size_t(width) * 3 + 15) / 16, size_t(height)};
   const cl_int w = width, h = height;
   // Every SSIM map entry enters the loss as -lambda / count (L = ... + lambda (1 - mean S)).
-  const float ssim_scale = float(-double(ssim_lambda) / double(values));
+  const float ssim_scale = float(-double(ssim_lambda) / view_values);
 
   cl_kernel kh = ctx.kernel("loss.cl", "loss_blur_h");
   set_kernel_args(kh, render.mem(), target.mem(), win.mem(), w, h, stats.mem());
@@ -59,7 +68,7 @@ LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, 
   enqueue_kernel(ctx.compute_queue(), km, "loss_ssim_map", 2, global2, nullptr);
 
   cl_kernel kr = ctx.kernel("loss.cl", "loss_row_sums");
-  set_kernel_args(kr, ssim_map.mem(), render.mem(), target.mem(), w, h, row_sums.mem());
+  set_kernel_args(kr, ssim_map.mem(), render.mem(), target.mem(), w, h, roi, row_sums.mem());
   const size_t rows = size_t(height);
   enqueue_kernel(ctx.compute_queue(), kr, "loss_row_sums", 1, &rows, nullptr);
 
@@ -71,9 +80,9 @@ LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, 
     enqueue_kernel(ctx.compute_queue(), gh, "loss_grad_h", 2, global2, nullptr);
 
     out.v_render = Buffer(ctx, "gradients", values * sizeof(float));
-    const float l1_scale = float((1.0 - double(ssim_lambda)) / double(values));
+    const float l1_scale = float((1.0 - double(ssim_lambda)) / view_values);
     cl_kernel gv = ctx.kernel("loss.cl", "loss_grad_v");
-    set_kernel_args(gv, stats.mem(), render.mem(), target.mem(), win.mem(), w, h, l1_scale, out.v_render.mem());
+    set_kernel_args(gv, stats.mem(), render.mem(), target.mem(), win.mem(), w, h, roi, l1_scale, out.v_render.mem());
     enqueue_kernel(ctx.compute_queue(), gv, "loss_grad_v", 2, global2, nullptr);
   }
 
@@ -84,9 +93,11 @@ LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, 
     s += sums[2 * i];
     l += sums[2 * i + 1];
   }
-  out.ssim = s / double(values);
-  out.l1 = l / double(values);
-  out.loss = (1.0 - double(ssim_lambda)) * out.l1 + double(ssim_lambda) * (1.0 - out.ssim);
+  out.ssim = s / view_values;
+  out.l1 = l / view_values;
+  // 1 - SSIM of the view is the sum over its parts of (share of the pixels - share of the SSIM sum).
+  const double share = 3.0 * (r.x1 - r.x0) * (r.y1 - r.y0) / view_values;
+  out.loss = (1.0 - double(ssim_lambda)) * out.l1 + double(ssim_lambda) * (share - out.ssim);
   return out;
 }
 

@@ -13,9 +13,21 @@ struct LossResult {
   Buffer v_render;  // [H, W, 3] dL/drender (zero bytes when the gradient was not asked for)
 };
 
-// render, target: [H, W, 3] float, row-major. Blocks until the loss value is on the host.
+// A part of a view rendered in parts (image splitting): the images given to image_loss cover the part's
+// region plus a halo of at least kLossHalo pixels wherever the region does not touch the view's border;
+// the loss terms and the gradient are kept for the region only, and means are taken over the whole view,
+// so the parts' losses add up to the view's loss and their gradients are the view's gradient.
+struct LossRegion {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // in the given image's pixels, [x0, x1) x [y0, y1)
+  double view_pixels = 0;              // pixels of the whole view
+};
+// The SSIM window's radius, twice: the gradient at a pixel depends on the render that far away.
+constexpr int kLossHalo = 10;
+
+// render, target: [H, W, 3] float, row-major. Blocks until the loss value is on the host. With a region,
+// l1, ssim and loss are this part's shares of the view's values (they sum over the parts).
 LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, int width, int height,
-                      float ssim_lambda = 0.2f, bool want_grad = true);
+                      float ssim_lambda = 0.2f, bool want_grad = true, const LossRegion* region = nullptr);
 
 // Mean SSIM of two [H, W, 3] images (evaluation; no gradient).
 double ssim(Context& ctx, const Buffer& a, const Buffer& b, int width, int height);

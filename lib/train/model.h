@@ -18,8 +18,9 @@ struct TrainableScene {
   uint32_t size() const { return params.n; }
 };
 
-// Uploads a host scene (its SH degree fixes K for the whole run) with zero moments and statistics.
-TrainableScene make_trainable_scene(Context& ctx, const GaussianSet& gaussians);
+// Uploads a host scene (its SH degree fixes K for the whole run) with zero moments and statistics. Without
+// appearance (gsscale mode: it lives on the host) the opacity and SH buffers and their moments stay empty.
+TrainableScene make_trainable_scene(Context& ctx, const GaussianSet& gaussians, bool with_appearance = true);
 
 // Host copy of the parameters (for PLY output and checkpoints).
 GaussianSet download_gaussians(const TrainableScene& scene);

@@ -84,7 +84,7 @@ StepStats Trainer::step_baseline() {
     model_to_host();
   }
   ctx_.finish();
-  finish_step(stats, loss, frame, *target, m, t0);
+  finish_step(stats, loss, download_render(frame), *target, m, t0);
   return stats;
 }
 

@@ -12,6 +12,7 @@
 #include "render/gather.h"
 #include "render/renderer.h"
 #include "render/stage_timer.h"
+#include "train/image_split.h"
 #include "train/loss.h"
 #include "train/trainer.h"
 
@@ -34,18 +35,10 @@ StepStats Trainer::step_gsscale() {
   const uint32_t m = visible.count;
   stage_stop(timer, ctx_, "cull");
 
-  // 2. The visible appearance, as the pending host Adam will leave it (parameter forwarding), goes up.
+  // 2. The visible appearance, as the pending host Adam will leave it (parameter forwarding), is staged.
   std::vector<float> opacity(m), sh(size_t(m) * K3);
   host_->forward_rows(visible.host, opacity.data(), sh.data());
-  DeviceScene subset;
-  subset.n = m;
-  subset.sh_degree = scene_.params.sh_degree;
-  subset.means = gather_rows(ctx_, scene_.params.means, visible, 3, "visible geometry");
-  subset.quats = gather_rows(ctx_, scene_.params.quats, visible, 4, "visible geometry");
-  subset.log_scales = gather_rows(ctx_, scene_.params.log_scales, visible, 3, "visible geometry");
-  subset.opacity_logits = make_buffer(ctx_, "visible appearance", opacity);
-  subset.sh_coeffs = make_buffer(ctx_, "visible appearance", sh);
-  stage_stop(timer, ctx_, "gather");
+  stage_stop(timer, ctx_, "forward");
 
   // 3. The host Adam of the previous step runs now, overlapping the device work below.
   // Joined on every path out of this scope: an exception from the device work below (e.g. an out-of-
@@ -66,40 +59,38 @@ StepStats Trainer::step_gsscale() {
       }
     });
 
-  // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model).
-  const Frame frame = render_forward(ctx_, subset, cam, settings);
-  stage_stop(timer, ctx_, "render");
+  // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model), in
+  // balanced parts when the view sees too much (or the device budget refuses the whole view).
   const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
-  const LossResult loss = training_loss(frame, view_index, *target, t);
-  stage_stop(timer, ctx_, "loss");
-  const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
-  stage_stop(timer, ctx_, "backward");
+  const std::vector<PixelRect> regions = split_regions(view_index, m, cam);
+  const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree};
+  ViewGrads grads = view_gradients(ctx_, inputs, cam, settings, *target, config_.ssim_lambda, regions, timer);
+  if (grads.regions != regions) split_plans_[view_index] = SplitPlan{grads.regions, true};
+  check_loss(grads.loss, view_index, t);
+  stats.parts = uint32_t(grads.regions.size());
 
   // 5. Geometry: device Adam over every Gaussian (zero gradient where unseen, as in the resident mode) reading
   // the compact subset gradients through the slot map, so no full-size gradient is ever allocated; then the
   // densification statistics of the visible rows.
   adam_step_slots(ctx_, scene_.params.means, scene_.means_adam.exp_avg, scene_.means_adam.exp_avg_sq,
-                  grads.geometry.v_means, visible.slots, n, 3, AdamParams{means_lr_at(step)}, t);
+                  grads.v_means, visible.slots, n, 3, AdamParams{means_lr_at(step)}, t);
   adam_step_slots(ctx_, scene_.params.quats, scene_.quats_adam.exp_avg, scene_.quats_adam.exp_avg_sq,
-                  grads.geometry.v_quats, visible.slots, n, 4, AdamParams{config_.quats_lr}, t);
+                  grads.v_quats, visible.slots, n, 4, AdamParams{config_.quats_lr}, t);
   adam_step_slots(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
-                  grads.geometry.v_log_scales, visible.slots, n, 3, AdamParams{config_.scales_lr}, t);
+                  grads.v_log_scales, visible.slots, n, 3, AdamParams{config_.scales_lr}, t);
   stage_stop(timer, ctx_, "adam");
-  accumulate_grad_stats_subset(ctx_, scene_, grads.raster.v_means2d, frame.projection.radii, visible.ids, m,
-                               cam.width, cam.height);
+  accumulate_grad_stats_subset(ctx_, scene_, grads.v_means2d, grads.radii, visible.ids, m, cam.width, cam.height);
   stage_stop(timer, ctx_, "stats");
 
-  // 6. The appearance gradients come back; the next step applies them (or now, without forwarding).
-  std::vector<float> v_opacity = grads.geometry.v_opacity_logits.download<float>(m);
-  std::vector<float> v_sh = grads.v_sh_coeffs.download<float>(size_t(m) * K3);
-  stage_stop(timer, ctx_, "download");
+  // 6. The appearance gradients (on the host already) are applied by the next step (or now, without
+  // forwarding).
   if (host_adam.thread.joinable()) host_adam.thread.join();
   if (host_error) std::rethrow_exception(host_error);
   host_->apply_pending();  // no-op after the thread; without forwarding the previous step lands here
   host_->pending.step = t;
   host_->pending.ids = visible.host;
-  host_->pending.v_opacity = std::move(v_opacity);
-  host_->pending.v_sh = std::move(v_sh);
+  host_->pending.v_opacity = std::move(grads.v_opacity);
+  host_->pending.v_sh = std::move(grads.v_sh);
   if (!config_.forwarding) host_->apply_pending();
   stage_stop(timer, ctx_, "host");
 
@@ -112,9 +103,18 @@ StepStats Trainer::step_gsscale() {
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");
 
-  finish_step(stats, loss, frame, *target, m, t0);
+  finish_step(stats, grads.loss, std::move(grads.render), *target, m, t0);
   stage_stop(timer, ctx_, "other");
   return stats;
+}
+
+void Trainer::appearance_to_host(const GaussianSet& init) {
+  const size_t n = init.size(), K = sh_coeff_count(init.sh_degree);
+  host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
+                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr});
+  host_->traffic = config_.host_adam_traffic;
+  std::copy(init.opacity_logits.begin(), init.opacity_logits.end(), host_->opacity.data());
+  std::copy(init.sh_coeffs.begin(), init.sh_coeffs.end(), host_->sh.data());
 }
 
 void Trainer::appearance_to_host() {

@@ -19,6 +19,7 @@
 #include "train/checkpoint.h"
 #include "train/init.h"
 #include "train/loss.h"
+#include "runtime/ledger.h"
 
 namespace gss {
 namespace {
@@ -68,9 +69,19 @@ Trainer::Trainer(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), con
   dataset_ = std::make_unique<Dataset>(Dataset::open(config_.data_dir, options));
   train_views_ = dataset_->train_views();
   if (train_views_.empty()) throw InputError(config_.data_dir + ": no training views (all held out by --test-every)");
-  if (!(resume && load_checkpoint())) init_from_sfm();
-  if (config_.offload == TrainConfig::Offload::gsscale) appearance_to_host();
-  if (config_.offload == TrainConfig::Offload::baseline) model_to_host();
+  if (config_.device_budget > 0) ctx_.ledger().set_device_budget(config_.device_budget);
+  try {
+    if (!(resume && load_checkpoint())) init_from_sfm();
+    if (config_.offload == TrainConfig::Offload::gsscale && !host_) appearance_to_host();
+    if (config_.offload == TrainConfig::Offload::baseline) model_to_host();
+  } catch (const OutOfDeviceMemory& e) {
+    // Before the first step: nothing would fit, so say what the resident model needs.
+    throw OutOfDeviceMemory(std::string("the model does not fit the device budget before training starts (") +
+                            (config_.offload == TrainConfig::Offload::none
+                                 ? "--offload none keeps everything on the device; try --offload gsscale"
+                                 : "the geometry and its Adam moments stay on the device: 120 bytes per Gaussian") +
+                            "): " + e.what());
+  }
 }
 
 Trainer::~Trainer() = default;
@@ -81,7 +92,10 @@ void Trainer::init_from_sfm() {
   scene_scale_ = gss::scene_scale(cams);
   const GaussianSet init = init_from_points(dataset_->points().xyz, dataset_->points().rgb, config_.sh_degree, config_.init_opacity);
   if (init.size() == 0) throw InputError(config_.data_dir + ": the COLMAP model has no 3D points to start from");
-  scene_ = make_trainable_scene(ctx_, init);
+  // gsscale: the appearance goes straight to host memory, so the device never holds the whole model.
+  const bool appearance_on_host = config_.offload == TrainConfig::Offload::gsscale;
+  scene_ = make_trainable_scene(ctx_, init, !appearance_on_host);
+  if (appearance_on_host) appearance_to_host(init);
   step_ = 0;
 }
 
@@ -136,10 +150,9 @@ RenderSettings Trainer::train_settings(int step) const {
   return settings;
 }
 
-void Trainer::finish_step(StepStats& stats, const LossResult& loss, const Frame& frame, const Image& target,
+void Trainer::finish_step(StepStats& stats, const LossResult& loss, std::vector<float> render, const Image& target,
                           uint32_t visible, std::chrono::steady_clock::time_point start) {
   // PSNR of the view just trained on (from the image the loss saw; cheap next to the step).
-  std::vector<float> render = download_render(frame);
   for (float& v : render) v = std::clamp(v, 0.f, 1.f);
   stats.psnr = psnr(render, target.pixels);
   step_ += 1;
@@ -149,7 +162,7 @@ void Trainer::finish_step(StepStats& stats, const LossResult& loss, const Frame&
   stats.ssim = loss.ssim;
   stats.gaussians = gaussian_count();
   stats.visible = visible;
-  stats.sh_degree = frame.settings.sh_degree;
+  stats.sh_degree = train_settings(step_ - 1).sh_degree;
   stats.device_bytes = ctx_.ledger().current(Residency::device);
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -158,10 +171,27 @@ LossResult Trainer::training_loss(const Frame& frame, size_t view_index, const I
   const Buffer target_buffer = make_buffer(ctx_, "target image", target.pixels);
   LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, frame.camera.width, frame.camera.height,
                                config_.ssim_lambda);
+  check_loss(loss, view_index, t);
+  return loss;
+}
+
+void Trainer::check_loss(const LossResult& loss, size_t view_index, int t) const {
   if (!std::isfinite(loss.loss))
     throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
                 " on view " + dataset_->view(view_index).name);
-  return loss;
+}
+
+std::vector<PixelRect> Trainer::split_regions(size_t view_index, uint32_t visible, const Camera& cam) {
+  const bool over = config_.split_threshold > 0 && double(visible) > double(config_.split_threshold) * scene_.size();
+  const auto it = split_plans_.find(view_index);
+  if (it != split_plans_.end() && (over || it->second.forced)) return it->second.regions;
+  if (!over) return {PixelRect{}};
+  // Balanced once, with the Gaussians of the first step that needs it (the paper balances before training).
+  PixelRect a, b;
+  if (!split_balanced(ctx_, scene_.params.geometry(), cam, train_settings(step_).projection, whole_view(cam), a, b))
+    return {PixelRect{}};
+  split_plans_[view_index] = SplitPlan{{a, b}, false};
+  return {a, b};
 }
 
 StepStats Trainer::step() {
@@ -220,7 +250,7 @@ StepStats Trainer::step_device() {
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");
 
-  finish_step(stats, loss, frame, *target, scene_.size(), t0);
+  finish_step(stats, loss, download_render(frame), *target, scene_.size(), t0);
   stage_stop(timer, ctx_, "other");
   return stats;
 }

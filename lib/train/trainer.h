@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdint>
 #include <fstream>
+#include <map>
 #include <functional>
 #include <memory>
 #include <string>
@@ -17,6 +18,7 @@
 #include "train/densify.h"
 #include "train/host_appearance.h"
 #include "train/host_model.h"
+#include "train/image_split.h"
 #include "train/loss.h"
 #include "train/model.h"
 #include "gsscale/export.h"
@@ -54,6 +56,10 @@ struct TrainConfig {
   enum class Offload { none, baseline, gsscale } offload = Offload::none;
   bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
   DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
+  // gsscale: a view that sees more than this fraction of the Gaussians is rendered in two balanced parts
+  // (GS-Scale's mem_limit); 0 = never by count. A part the device budget refuses is split further.
+  float split_threshold = 0.3f;
+  uint64_t device_budget = 0;  // bytes of device memory the run may hold (the ledger's budget); 0 = no limit
   // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
   // device, which serializes the pipeline) and the host Adam's time and bytes. Not owned; null = off.
   StageTimer* stage_timer = nullptr;
@@ -67,6 +73,7 @@ struct StepStats {
   uint64_t device_bytes = 0;  // ledger: device bytes held after the step
   uint32_t gaussians = 0;
   uint32_t visible = 0;  // Gaussians the view sees (offload modes; all of them otherwise)
+  uint32_t parts = 1;    // gsscale: parts the view was rendered in (image splitting)
   int sh_degree = 0;
   DensifyReport densify;
   double seconds = 0;  // wall time of this step
@@ -137,10 +144,15 @@ class GSS_API Trainer {
   RenderSettings train_settings(int step) const;  // background and SH degree of a training step
   // The loss of a rendered training view against its image (uploaded here); throws when not finite.
   LossResult training_loss(const Frame& frame, size_t view_index, const Image& target, int t);
-  // Fills the step's statistics (PSNR of the trained view, counts, time) and advances the step count.
-  void finish_step(StepStats& stats, const LossResult& loss, const Frame& frame, const Image& target,
+  void check_loss(const LossResult& loss, size_t view_index, int t) const;  // throws when not finite
+  // Fills the step's statistics (PSNR of the trained view from its render [H, W, 3], counts, time) and
+  // advances the step count.
+  void finish_step(StepStats& stats, const LossResult& loss, std::vector<float> render, const Image& target,
                    uint32_t visible, std::chrono::steady_clock::time_point start);
+  // gsscale: the regions a view is rendered in (one empty region: whole), from its visible count.
+  std::vector<PixelRect> split_regions(size_t view_index, uint32_t visible, const Camera& cam);
   void appearance_to_host();
+  void appearance_to_host(const GaussianSet& init);  // from host arrays, zero moments
   void appearance_to_device();
   // Runs f with the whole model on the device (offload modes bring the appearance over and back).
   template <typename F>
@@ -174,6 +186,12 @@ class GSS_API Trainer {
   TrainableScene scene_;
   std::unique_ptr<HostAppearance> host_;  // gsscale mode: the appearance half of the model
   std::unique_ptr<HostModel> host_model_;  // baseline mode: the whole model
+  // gsscale: per training view, the regions it is rendered in once split (by count or by the budget).
+  struct SplitPlan {
+    std::vector<PixelRect> regions;
+    bool forced = false;  // split because the device budget refused the view: kept whatever the count
+  };
+  std::map<size_t, SplitPlan> split_plans_;
   float scene_scale_ = 1.f;
   int step_ = 0;
   bool resumed_ = false;

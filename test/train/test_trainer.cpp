@@ -136,6 +136,7 @@ TEST_CASE("gsscale and baseline offloading train the same model as the device-re
     c.offload = mode;
     c.forwarding = forwarding;
     c.deferred = deferred;
+    c.split_threshold = 0;  // rendering in parts changes the order of float sums (test_image_split.cpp)
     Trainer t(test::context(), c);
     uint32_t min_visible = t.gaussian_count();
     while (t.step_count() < 40) min_visible = std::min(min_visible, t.step().visible);

@@ -1,0 +1,59 @@
+// Balance-aware image splitting (GS-Scale §4.4, DESIGN.md §1.4): a view whose visible set is too large for
+// the device is rendered in parts. Each part owns a tile-aligned region of the view; it is culled, rendered
+// and back-propagated on its own (with a halo, so the SSIM loss sees the neighbouring pixels), and the
+// parts' gradients are summed row by row. The result is the whole view's gradient up to the order of float
+// additions; only one part's render state is on the device at a time.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/gaussians.h"
+#include "core/image_io.h"
+#include "render/gather.h"
+#include "render/renderer.h"
+#include "render/window.h"
+#include "train/loss.h"
+
+namespace gss {
+
+// The render window of a region: the region grown by one tile (>= kLossHalo pixels) on every side that
+// does not lie on the view's border.
+PixelRect with_halo(const PixelRect& region, const Camera& cam);
+
+// Splits `region` across its longer side at the tile line where the Gaussians its two halves see (with
+// their halos) are most even: a binary search over tile lines, two device culls per probe. Returns false
+// when the region is one tile across on that side.
+bool split_balanced(Context& ctx, const GaussianBuffers& geometry, const Camera& cam, const ProjectParams& params,
+                    const PixelRect& region, PixelRect& first, PixelRect& second);
+
+// The gradients of one training view for the rows of its visible set, summed over the parts.
+struct ViewGrads {
+  LossResult loss;                                   // the view's loss (v_render is not kept)
+  std::vector<float> render;                         // [H, W, 3] the whole view's render
+  Buffer v_means, v_quats, v_log_scales, v_means2d;  // [M, 3], [M, 4], [M, 3], [M, 2] on the device
+  Buffer radii;                                      // [M, 2] int, non-zero where the view sees the row
+  std::vector<float> v_opacity, v_sh;                // [M], [M, 3K] on the host
+  std::vector<PixelRect> regions;                    // the regions rendered (more than asked after a split)
+};
+
+// What a view is rendered from: the device geometry of every Gaussian, and the appearance of the visible
+// rows (already gathered on the host, row j for Gaussian visible.host[j]).
+struct ViewInputs {
+  const DeviceScene* geometry = nullptr;  // means, quats, log_scales of all N Gaussians (appearance unused)
+  const VisibleSet* visible = nullptr;    // the whole view's visible set
+  const std::vector<float>* opacity = nullptr;  // [M] opacity logits of the visible rows
+  const std::vector<float>* sh = nullptr;       // [M, 3K]
+  int sh_degree = 0;                      // of the stored coefficients (K = (degree + 1)^2)
+};
+
+// Renders `cam` in the given regions (one empty region: the whole view, which is the unsplit step, bit for
+// bit), computes the loss against `target` and back-propagates. A part refused by the ledger's device
+// budget is split in two and retried; OutOfDeviceMemory escapes only when a one-tile part does not fit.
+// The timer (benchmarks) gets the unsplit step's stages gather, render, loss, backward, download, or one
+// "part" per part.
+ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, const RenderSettings& settings,
+                         const Image& target, float ssim_lambda, std::vector<PixelRect> regions,
+                         StageTimer* timer = nullptr);
+
+}  // namespace gss
