@@ -138,6 +138,8 @@ int main(int argc, char** argv) {
     if (!background.empty()) cfg.background = {background[0], background[1], background[2]};
     cfg.image_cache_bytes = cache_mb << 20;
     if (!device_budget.empty()) cfg.device_budget = gss::parse_bytes(device_budget);
+    // A file size limit (ulimit -f) must fail the write with EFBIG and its error message, not kill us.
+    std::signal(SIGXFSZ, SIG_IGN);
     gss::Context ctx(device);
     gss::Trainer trainer(ctx, cfg, resume || eval_only);
     if (eval_only && !trainer.resumed())

@@ -26,10 +26,11 @@ add_library(gss_core OBJECT
   core/orbit.cpp
   core/colmap.cpp
   core/colmap_write.cpp
+  train/checkpoint_files.cpp  # the checkpoint's files, readable without a device (fuzzed)
 )
 target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
                                            $<BUILD_INTERFACE:${GSS_GENERATED_INCLUDE}>)
-target_link_libraries(gss_core PRIVATE OpenImageIO::OpenImageIO gss_warnings)
+target_link_libraries(gss_core PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)
 
 # The embedded kernel sources (see cl/CMakeLists.txt): regenerated whenever a .cl file changes. They are
 # compiled into the library, so nothing is read from the source tree at run time.

@@ -39,7 +39,8 @@ gss_add_tests(test_core unit gss_core
   core/test_colmap.cpp
   core/test_ply.cpp
   core/test_image_io.cpp
-  core/test_orbit.cpp)
+  core/test_orbit.cpp
+  core/test_checkpoint_files.cpp)
 gss_add_tests(test_runtime runtime gsscale
   runtime/test_runtime.cpp)
 gss_add_tests(test_kernels kernel gsscale
@@ -73,6 +74,13 @@ if(GSS_BUILD_APPS)
   add_test(NAME e2e:apps COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_apps.sh $<TARGET_FILE_DIR:gsscale-info>
                                  ${GSS_SHARED_DATA})
   set_tests_properties(e2e:apps PROPERTIES LABELS e2e)
+  # Faults (docs/reliability.md): SIGKILL at random moments then --resume; a full disk (ulimit -f); a kernel
+  # that fails to build and a device budget too small.
+  add_test(NAME e2e:kill_resume COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_kill_resume.sh $<TARGET_FILE_DIR:gsscale-info>)
+  add_test(NAME e2e:full_disk COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_full_disk.sh $<TARGET_FILE_DIR:gsscale-info>)
+  add_test(NAME e2e:device_faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_device_faults.sh
+                                          $<TARGET_FILE_DIR:gsscale-info> ${PROJECT_SOURCE_DIR}/cl)
+  set_tests_properties(e2e:kill_resume e2e:full_disk e2e:device_faults PROPERTIES LABELS e2e)
 endif()
 
 # Fuzz targets: libFuzzer executables with GSS_FUZZ=ON (clang), corpus replayers under ctest otherwise.

@@ -1,5 +1,6 @@
 #include "core/colmap_write.h"
 
+#include <cerrno>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -47,9 +48,10 @@ void write_file(const fs::path& path, const char* data, size_t size) {
     out.write(data, static_cast<std::streamsize>(size));
     out.close();
     if (!out) {
+      const int err = errno;  // the failed write's reason (ENOSPC, EFBIG, EIO, ...)
       std::error_code ec;
       fs::remove(tmp, ec);
-      throw Error("write failed for '" + tmp.string() + "'");
+      throw Error("write failed for '" + tmp.string() + "': " + std::strerror(err));
     }
   }
   std::error_code ec;

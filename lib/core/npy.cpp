@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -194,7 +195,7 @@ void write_any(const std::string& path, const std::vector<size_t>& shape, const 
   const std::string tmp = path + ".tmp";
   {
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw Error("npy: cannot open '" + tmp + "' for writing");
+    if (!f) throw Error("npy: cannot open '" + tmp + "' for writing: " + std::strerror(errno));
     f.write(kMagic, 6);
     const char version[2] = {static_cast<char>(v2 ? 2 : 1), 0};
     f.write(version, 2);
@@ -203,14 +204,19 @@ void write_any(const std::string& path, const std::vector<size_t>& shape, const 
     for (int i = 0; i < len_bytes; ++i) f.put(static_cast<char>((hlen >> (8 * i)) & 0xff));
     f.write(dict.data(), static_cast<std::streamsize>(dict.size()));
     if (n > 0) f.write(static_cast<const char*>(data), static_cast<std::streamsize>(n * elem_size));
-    f.flush();
-    if (!f) throw Error("npy: write failed for '" + tmp + "'");
+    f.close();
+    if (!f) {
+      const int err = errno;  // the failed write's reason (ENOSPC, EFBIG, EIO, ...)
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      throw Error("npy: write to '" + tmp + "' failed: " + std::strerror(err));
+    }
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
     std::filesystem::remove(tmp, ec);
-    throw Error("npy: cannot rename '" + tmp + "' to '" + path + "'");
+    throw Error("npy: cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
   }
 }
 

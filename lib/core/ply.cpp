@@ -333,6 +333,13 @@ GaussianSet read_ply(const std::string& path) {
                      " bytes but only " + std::to_string(remaining) +
                      " remain after the header (truncated body or corrupt count)");
     }
+    // When nothing follows the vertices, bytes beyond them mean the count is wrong (a file cut from a
+    // larger one, or a header edited by hand): refuse rather than silently drop Gaussians.
+    if (vertex == &header.elements.back() && count * stride != remaining) {
+      fail(path, "vertex count " + std::to_string(count) + " accounts for " + std::to_string(count * stride) +
+                     " bytes but " + std::to_string(remaining) +
+                     " follow the header (wrong element count or trailing data)");
+    }
   }
   g.resize(static_cast<size_t>(count));
 
@@ -357,6 +364,11 @@ GaussianSet read_ply(const std::string& path) {
         p = end;
       }
       store_row(row, layout, *vertex, n, path, &g);
+    }
+    while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') ++p;
+    if (vertex == &header.elements.back() && *p != '\0') {
+      fail(path, "more values after the " + std::to_string(count) +
+                     " vertices the header declares (wrong element count or trailing data)");
     }
   } else {
     const bool swap = (header.format == Format::BinaryBig) == host_is_little_endian();
@@ -444,9 +456,10 @@ void write_ply(const std::string& path, const GaussianSet& g) {
     flush();
     out.close();
     if (!out) {
+      const int err = errno;  // the failed write's reason (ENOSPC, EFBIG, EIO, ...)
       std::error_code ec;
       std::filesystem::remove(tmp, ec);
-      throw Error("write_ply '" + path + "': write to '" + tmp + "' failed (disk full?)");
+      throw Error("write_ply '" + path + "': write to '" + tmp + "' failed: " + std::strerror(err));
     }
   }
   std::error_code ec;

@@ -1,9 +1,12 @@
 #include "train/checkpoint.h"
 
 #include <nlohmann/json.hpp>
+#include <fcntl.h>  // renameat2, RENAME_EXCHANGE (glibc >= 2.28)
+#include <stdio.h>
 #include <unistd.h>
 
-#include <cmath>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -14,34 +17,43 @@ namespace gss {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr int kFormatVersion = 1;
 
-struct Tensor {
-  const char* name;
-  size_t row;  // values per Gaussian
-  Buffer* buffer;
-  bool integer = false;  // uint32 counts, stored as int32
-};
+// The device buffers behind checkpoint_tensors(), in the same order.
+std::vector<Buffer*> tensor_buffers(TrainableScene& s) {
+  return {&s.params.means,           &s.params.quats,           &s.params.log_scales,
+          &s.params.opacity_logits,  &s.params.sh_coeffs,       &s.means_adam.exp_avg,
+          &s.means_adam.exp_avg_sq,  &s.quats_adam.exp_avg,     &s.quats_adam.exp_avg_sq,
+          &s.log_scales_adam.exp_avg, &s.log_scales_adam.exp_avg_sq, &s.opacity_adam.exp_avg,
+          &s.opacity_adam.exp_avg_sq, &s.sh_adam.exp_avg,       &s.sh_adam.exp_avg_sq,
+          &s.grad2d_sum,             &s.grad2d_count};
+}
 
-std::vector<Tensor> tensors(TrainableScene& s) {
-  const size_t K3 = size_t(3) * s.params.K();
-  return {{"means", 3, &s.params.means},
-          {"quats", 4, &s.params.quats},
-          {"log_scales", 3, &s.params.log_scales},
-          {"opacity_logits", 1, &s.params.opacity_logits},
-          {"sh_coeffs", K3, &s.params.sh_coeffs},
-          {"means_exp_avg", 3, &s.means_adam.exp_avg},
-          {"means_exp_avg_sq", 3, &s.means_adam.exp_avg_sq},
-          {"quats_exp_avg", 4, &s.quats_adam.exp_avg},
-          {"quats_exp_avg_sq", 4, &s.quats_adam.exp_avg_sq},
-          {"log_scales_exp_avg", 3, &s.log_scales_adam.exp_avg},
-          {"log_scales_exp_avg_sq", 3, &s.log_scales_adam.exp_avg_sq},
-          {"opacity_exp_avg", 1, &s.opacity_adam.exp_avg},
-          {"opacity_exp_avg_sq", 1, &s.opacity_adam.exp_avg_sq},
-          {"sh_exp_avg", K3, &s.sh_adam.exp_avg},
-          {"sh_exp_avg_sq", K3, &s.sh_adam.exp_avg_sq},
-          {"grad2d_sum", 1, &s.grad2d_sum},
-          {"grad2d_count", 1, &s.grad2d_count, true}};
+void write_folder(const fs::path& tmp, TrainableScene& scene, const CheckpointInfo& info) {
+  fs::create_directories(tmp);
+  const size_t n = scene.size();
+  const std::vector<CheckpointTensor> tensors = checkpoint_tensors(scene.params.sh_degree);
+  const std::vector<Buffer*> buffers = tensor_buffers(scene);
+  for (size_t i = 0; i < tensors.size(); ++i) {
+    const CheckpointTensor& t = tensors[i];
+    const std::vector<size_t> shape = t.row == 1 ? std::vector<size_t>{n} : std::vector<size_t>{n, t.row};
+    const std::string path = (tmp / (t.name + ".npy")).string();
+    if (t.integer)
+      write_npy(path, shape, buffers[i]->download<int32_t>(n * t.row).data());
+    else
+      write_npy(path, shape, buffers[i]->download<float>(n * t.row).data());
+  }
+  const nlohmann::json state = {{"format", "gsscale-checkpoint"},
+                                {"version", kCheckpointFormatVersion},
+                                {"step", info.step},
+                                {"gaussians", n},
+                                {"sh_degree", scene.params.sh_degree},
+                                {"scene_scale", info.scene_scale},
+                                {"dataset", info.dataset_fingerprint}};
+  const fs::path state_path = tmp / "state.json";
+  std::ofstream out(state_path);
+  out << state.dump(2) << "\n";
+  out.close();
+  if (!out) throw Error("cannot write checkpoint state " + state_path.string() + ": " + std::strerror(errno));
 }
 
 }  // namespace
@@ -50,86 +62,50 @@ void save_checkpoint(const std::string& dir, const TrainableScene& scene_in, con
   TrainableScene& scene = const_cast<TrainableScene&>(scene_in);  // only read below
   const fs::path final_dir(dir);
   const fs::path tmp = final_dir.string() + ".tmp-" + std::to_string(::getpid());
-  const fs::path old = final_dir.string() + ".old-" + std::to_string(::getpid());
   std::error_code ec;
-  fs::remove_all(tmp, ec);
-  fs::create_directories(tmp);
-  const size_t n = scene.size();
-  for (const Tensor& t : tensors(scene)) {
-    const std::vector<size_t> shape = t.row == 1 ? std::vector<size_t>{n} : std::vector<size_t>{n, t.row};
-    const std::string path = (tmp / (std::string(t.name) + ".npy")).string();
-    if (t.integer)
-      write_npy(path, shape, t.buffer->download<int32_t>(n * t.row).data());
-    else
-      write_npy(path, shape, t.buffer->download<float>(n * t.row).data());
+  // Folders a killed run left half-written (one writer per output folder, so none is in use).
+  const std::string stale_prefix = final_dir.filename().string() + ".tmp-";
+  for (const auto& e : fs::directory_iterator(final_dir.parent_path().empty() ? "." : final_dir.parent_path(), ec))
+    if (e.path().filename().string().rfind(stale_prefix, 0) == 0) fs::remove_all(e.path(), ec);
+  try {
+    write_folder(tmp, scene, info);
+  } catch (...) {
+    fs::remove_all(tmp, ec);  // a failed write (disk full) leaves the previous checkpoint and nothing else
+    throw;
   }
-  nlohmann::json state = {{"format", "gsscale-checkpoint"},
-                          {"version", kFormatVersion},
-                          {"step", info.step},
-                          {"gaussians", n},
-                          {"sh_degree", scene.params.sh_degree},
-                          {"scene_scale", info.scene_scale},
-                          {"dataset", info.dataset_fingerprint}};
-  {
-    std::ofstream out(tmp / "state.json");
-    out << state.dump(2) << "\n";
-    out.flush();
-    if (!out) throw Error("cannot write checkpoint state " + (tmp / "state.json").string() + " (disk full?)");
+  // Switch the folder in with one atomic exchange, so at every moment `dir` is a complete checkpoint
+  // (the previous one until the exchange, the new one after). Without a previous one, a plain rename.
+  if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, final_dir.c_str(), RENAME_EXCHANGE) == 0) {
+    fs::remove_all(tmp, ec);  // now the previous checkpoint
+    return;
   }
-  // Switch the folder in: the old checkpoint stays loadable until the new one is complete.
-  if (fs::exists(final_dir)) fs::rename(final_dir, old);
+  if (errno != ENOENT) {
+    // A file system without RENAME_EXCHANGE: move the old folder aside first (a crash between the two
+    // renames leaves it as <dir>.old-<pid>).
+    const fs::path old = final_dir.string() + ".old-" + std::to_string(::getpid());
+    fs::rename(final_dir, old, ec);
+    fs::rename(tmp, final_dir);
+    fs::remove_all(old, ec);
+    return;
+  }
   fs::rename(tmp, final_dir);
-  fs::remove_all(old, ec);
 }
 
 TrainableScene load_checkpoint(Context& ctx, const std::string& dir, const std::string& fingerprint,
                                CheckpointInfo& info) {
-  const fs::path state_path = fs::path(dir) / "state.json";
-  std::ifstream in(state_path);
-  if (!in) throw InputError("checkpoint " + dir + ": cannot open state.json");
-  nlohmann::json state;
-  size_t n = 0;
-  int sh_degree = 0;
-  try {
-    in >> state;
-    if (state.at("format").get<std::string>() != "gsscale-checkpoint")
-      throw InputError(state_path.string() + ": not a gsscale checkpoint");
-    const int version = state.at("version").get<int>();
-    if (version != kFormatVersion)
-      throw InputError(state_path.string() + ": checkpoint format version " + std::to_string(version) +
-                       ", this gsscale reads version " + std::to_string(kFormatVersion));
-    info.step = state.at("step").get<int>();
-    info.scene_scale = state.at("scene_scale").get<float>();
-    info.dataset_fingerprint = state.at("dataset").get<std::string>();
-    n = state.at("gaussians").get<size_t>();
-    sh_degree = state.at("sh_degree").get<int>();
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(state_path.string() + ": malformed checkpoint state: " + e.what());
-  }
-  if (info.dataset_fingerprint != fingerprint)
-    throw InputError("checkpoint " + dir + " was made from another dataset (" + info.dataset_fingerprint +
-                     "), not this one (" + fingerprint + ")");
-  if (sh_degree < 0 || sh_degree > 3 || info.step < 0)
-    throw InputError(state_path.string() + ": invalid sh_degree or step");
-
+  CheckpointFiles files = read_checkpoint_files(dir, fingerprint);
   GaussianSet empty;
-  empty.sh_degree = sh_degree;
+  empty.sh_degree = files.sh_degree;
   empty.resize(0);
   TrainableScene scene = make_trainable_scene(ctx, empty);
-  for (const Tensor& t : tensors(scene)) {
-    const fs::path p = fs::path(dir) / (std::string(t.name) + ".npy");
-    const NpyArray a = read_npy(p.string());
-    if (a.dtype != (t.integer ? "<i4" : "<f4") || a.count() != n * t.row)
-      throw InputError(p.string() + ": expected " + std::to_string(n * t.row) + (t.integer ? " int32" : " float32") +
-                       " values for " + std::to_string(n) + " Gaussians, found " + std::to_string(a.count()) + " " +
-                       a.dtype);
-    if (!t.integer)
-      for (float v : a.to_float())
-        if (!std::isfinite(v)) throw InputError(p.string() + ": holds a NaN or infinite value");
-    *t.buffer = Buffer(ctx, t.buffer->owner(), a.bytes.size());
-    t.buffer->write(a.bytes.data(), a.bytes.size());
+  const std::vector<Buffer*> buffers = tensor_buffers(scene);
+  for (size_t i = 0; i < buffers.size(); ++i) {
+    const NpyArray& a = files.arrays[i];
+    *buffers[i] = Buffer(ctx, buffers[i]->owner(), a.bytes.size());
+    buffers[i]->write(a.bytes.data(), a.bytes.size());
   }
-  scene.params.n = static_cast<uint32_t>(n);
+  scene.params.n = static_cast<uint32_t>(files.gaussians);
+  info = files.info;
   return scene;
 }
 

@@ -1,24 +1,21 @@
 // Training checkpoints: a folder holding every device tensor of the model as .npy (parameters, Adam
 // moments, densification statistics) and state.json (format version, step, sizes, the dataset's
 // fingerprint). Written as <dir>.tmp-<pid> and switched in whole, so a crash at any moment leaves either
-// the previous checkpoint or the new one, never a mix.
+// the previous checkpoint or the new one, never a mix. The file format and its reader: checkpoint_files.h.
 #pragma once
 #include <string>
 
+#include "train/checkpoint_files.h"
 #include "train/model.h"
 
 namespace gss {
 
-struct CheckpointInfo {
-  int step = 0;
-  float scene_scale = 1.f;
-  std::string dataset_fingerprint;
-};
-
+// Throws gss::Error naming the file and the system's reason when a write fails (the previous checkpoint
+// stays in place and the temporary folder is removed).
 void save_checkpoint(const std::string& dir, const TrainableScene& scene, const CheckpointInfo& info);
 
 // Throws gss::InputError naming the file when the checkpoint is from another format version, another
-// dataset (fingerprint), or its arrays disagree in size.
+// dataset (fingerprint), or its arrays disagree in size (read_checkpoint_files), before touching the device.
 TrainableScene load_checkpoint(Context& ctx, const std::string& dir, const std::string& dataset_fingerprint,
                                CheckpointInfo& info);
 

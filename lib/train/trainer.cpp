@@ -3,8 +3,10 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <numeric>
@@ -345,8 +347,13 @@ void Trainer::write_metrics(const EvalResult& r, double wall_seconds) const {
   {
     std::ofstream out(tmp);
     out << j.dump(2) << "\n";
-    out.flush();
-    if (!out) throw Error("cannot write " + tmp.string() + " (disk full?)");
+    out.close();
+    if (!out) {
+      const int err = errno;  // the failed write's reason (ENOSPC, EFBIG, ...)
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw Error("cannot write " + tmp.string() + ": " + std::strerror(err));
+    }
   }
   fs::rename(tmp, path);
 }
@@ -405,6 +412,8 @@ TrainOutcome Trainer::train(const TrainCallbacks& cb) {
     }
   }
   train_log_->flush();
+  if (!*train_log_)
+    throw Error("cannot write " + (fs::path(config_.out_dir) / "train.csv").string() + ": " + std::strerror(errno));
   save_ply((fs::path(config_.out_dir) / "point_cloud.ply").string());
   save_checkpoint();
   const EvalResult r = evaluate();

@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -364,6 +365,22 @@ TEST_CASE("ply: malformed files give InputErrors naming the file", "[unit]") {
     p.insert(p.begin() + 15, {"float", "f_rest_9"});
     write_custom(path, "binary_little_endian", p, numbered_rows(5, p.size()));
     require_input_error(path, "10 f_rest");
+  }
+  SECTION("vertex count smaller than the body (binary and ascii)") {
+    const fs::path path = dir / "short_count.ply";
+    write_custom(path, "binary_little_endian", props, rows, 4);  // 5 rows follow
+    require_input_error(path, "wrong element count");
+    const fs::path ascii = dir / "short_count_ascii.ply";
+    write_custom(ascii, "ascii", props, rows, 3);
+    require_input_error(ascii, "wrong element count");
+  }
+  SECTION("reordered properties with one missing") {
+    const fs::path path = dir / "reordered_missing.ply";
+    std::vector<Prop> p = props;
+    std::reverse(p.begin(), p.end());
+    p.erase(p.begin() + 2);  // rot_1 (reversed order: rot_3, rot_2, rot_1, ...): the error names it
+    write_custom(path, "binary_little_endian", p, numbered_rows(5, p.size()));
+    require_input_error(path, "rot_1");
   }
   SECTION("unsupported format") {
     const fs::path path = dir / "weird_format.ply";

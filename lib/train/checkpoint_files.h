@@ -1,0 +1,43 @@
+// The file side of a training checkpoint (see checkpoint.h): the folder's layout and a reader that checks
+// every file and returns host arrays. Needs no OpenCL device, so the fuzz target drives it directly.
+#pragma once
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "core/npy.h"
+
+namespace gss {
+
+constexpr int kCheckpointFormatVersion = 1;
+
+struct CheckpointInfo {
+  int step = 0;
+  float scene_scale = 1.f;
+  std::string dataset_fingerprint;
+};
+
+// One per-Gaussian array of the checkpoint, stored as <name>.npy with shape [n] (row 1) or [n, row].
+struct CheckpointTensor {
+  std::string name;
+  size_t row = 1;         // values per Gaussian
+  bool integer = false;   // int32 (uint32 counts); float32 otherwise
+};
+
+// The arrays of a checkpoint at this SH degree, in the order save_checkpoint writes them.
+std::vector<CheckpointTensor> checkpoint_tensors(int sh_degree);
+
+struct CheckpointFiles {
+  CheckpointInfo info;
+  size_t gaussians = 0;
+  int sh_degree = 0;
+  std::vector<NpyArray> arrays;  // one per checkpoint_tensors(sh_degree), little-endian <f4 / <i4
+};
+
+// Reads and checks dir/state.json and every array. Throws gss::InputError naming the file when the folder
+// is not a checkpoint, is from another format version or another dataset (fingerprint), a field is
+// missing or out of range, an array is missing, truncated, of the wrong dtype or shape, or holds a NaN or
+// infinite value. Memory is bounded by the files' sizes (read_npy checks the length first).
+CheckpointFiles read_checkpoint_files(const std::string& dir, const std::string& dataset_fingerprint);
+
+}  // namespace gss
