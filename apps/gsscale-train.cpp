@@ -7,10 +7,11 @@
 #include <cstdio>
 #include <filesystem>
 
+#include <gsscale/context.h>
+#include <gsscale/errors.h>
+#include <gsscale/trainer.h>
+
 #include "app_common.h"
-#include "core/error.h"
-#include "runtime/context.h"
-#include "train/trainer.h"
 
 namespace fs = std::filesystem;
 
