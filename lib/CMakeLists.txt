@@ -49,6 +49,7 @@ add_library(gss_objects OBJECT
   runtime/buffer.cpp
   runtime/program_cache.cpp
   runtime/context.cpp
+  runtime/timeline.cpp
   render/project.cpp
   render/sh.cpp
   render/scan.cpp

@@ -68,6 +68,7 @@ gss_add_tests(test_stability stability gsscale
 gss_add_tests(test_golden golden gsscale
   golden/test_golden.cpp)
 target_link_libraries(test_golden PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(test_train PRIVATE nlohmann_json::nlohmann_json)
 
 # The apps end to end, as users run them.
 if(GSS_BUILD_APPS)

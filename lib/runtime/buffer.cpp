@@ -1,5 +1,7 @@
 #include "runtime/buffer.h"
 
+#include "runtime/timeline.h"
+
 #include <utility>
 
 #include "runtime/cl_check.h"
@@ -47,6 +49,28 @@ Buffer& Buffer::operator=(Buffer&& o) noexcept {
   return *this;
 }
 
+namespace {
+
+// A transfer's event for the step timeline when one is recording: slot() is null otherwise.
+class TimelineEvent {
+ public:
+  TimelineEvent(const char* what, const std::string& owner) : timeline_(Timeline::active()), what_(what), owner_(owner) {
+    if (timeline_ && !timeline_->recording()) timeline_ = nullptr;
+  }
+  ~TimelineEvent() {
+    if (event_) timeline_->device_event(event_, Lane::transfer, std::string(what_) + " " + owner_);
+  }
+  cl_event* slot() { return timeline_ ? &event_ : nullptr; }
+
+ private:
+  Timeline* timeline_;
+  const char* what_;
+  const std::string& owner_;
+  cl_event event_ = nullptr;
+};
+
+}  // namespace
+
 Buffer::~Buffer() { release(); }
 
 void Buffer::release() {
@@ -58,21 +82,24 @@ void Buffer::release() {
 void Buffer::write(const void* src, size_t bytes, size_t offset) {
   if (bytes == 0) return;
   if (offset + bytes > bytes_) throw Error("write of " + std::to_string(bytes) + " bytes past the end of " + owner_);
+  TimelineEvent event("upload", owner_);
   GSS_CL_CHECK(clEnqueueWriteBuffer(ctx_->compute_queue(), mem_.get(), CL_TRUE, offset, bytes, src, 0, nullptr,
-                                    nullptr));
+                                    event.slot()));
 }
 
 void Buffer::read(void* dst, size_t bytes, size_t offset) const {
   if (bytes == 0) return;
   if (offset + bytes > bytes_) throw Error("read of " + std::to_string(bytes) + " bytes past the end of " + owner_);
+  TimelineEvent event("download", owner_);
   GSS_CL_CHECK(
-      clEnqueueReadBuffer(ctx_->compute_queue(), mem_.get(), CL_TRUE, offset, bytes, dst, 0, nullptr, nullptr));
+      clEnqueueReadBuffer(ctx_->compute_queue(), mem_.get(), CL_TRUE, offset, bytes, dst, 0, nullptr, event.slot()));
 }
 
 void Buffer::fill_zero() {
   if (bytes_ == 0) return;
   const cl_uchar zero = 0;
-  GSS_CL_CHECK(clEnqueueFillBuffer(ctx_->compute_queue(), mem_.get(), &zero, 1, 0, bytes_, 0, nullptr, nullptr));
+  TimelineEvent event("zero", owner_);
+  GSS_CL_CHECK(clEnqueueFillBuffer(ctx_->compute_queue(), mem_.get(), &zero, 1, 0, bytes_, 0, nullptr, event.slot()));
 }
 
 void* Buffer::map(cl_map_flags flags) {

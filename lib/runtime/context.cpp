@@ -1,5 +1,7 @@
 #include "runtime/context.h"
 
+#include "runtime/timeline.h"
+
 #include <cstdlib>
 #include <string>
 
@@ -42,9 +44,10 @@ Context::Context(const std::string& device_spec) {
   // OpenCL 1.2 entry point: available on every driver, including ones that report 3.0 (PoCL).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wdeprecated-declarations"
-  compute_ = ClQueue(clCreateCommandQueue(context_.get(), dev, 0, &err));
+  // Profiling on: the step timeline reads command times (a timestamp pair per command, negligible).
+  compute_ = ClQueue(clCreateCommandQueue(context_.get(), dev, CL_QUEUE_PROFILING_ENABLE, &err));
   GSS_CL_CHECK(err);
-  transfer_ = ClQueue(clCreateCommandQueue(context_.get(), dev, 0, &err));
+  transfer_ = ClQueue(clCreateCommandQueue(context_.get(), dev, CL_QUEUE_PROFILING_ENABLE, &err));
   GSS_CL_CHECK(err);
 #pragma GCC diagnostic pop
   programs_ = std::make_unique<ProgramCache>(context_.get(), device_);
@@ -80,9 +83,13 @@ void enqueue_kernel(cl_command_queue queue, cl_kernel kernel, const char* name, 
                     const size_t* global, const size_t* local) {
   for (cl_uint d = 0; d < dims; ++d)
     if (global[d] == 0) return;  // nothing to do; OpenCL rejects empty ranges
-  const cl_int err = clEnqueueNDRangeKernel(queue, kernel, dims, nullptr, global, local, 0, nullptr, nullptr);
+  Timeline* timeline = Timeline::active();
+  cl_event event = nullptr;
+  const cl_int err = clEnqueueNDRangeKernel(queue, kernel, dims, nullptr, global, local, 0, nullptr,
+                                            timeline && timeline->recording() ? &event : nullptr);
   if (err != CL_SUCCESS)
     throw ClError(std::string("launching kernel ") + name + " failed: " + cl_error_name(err), err);
+  if (event) timeline->device_event(event, Lane::device, name);
   static const bool sync = [] {
     const char* s = std::getenv("GSS_SYNC_LAUNCHES");
     return s && *s && *s != '0';

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "render/renderer.h"
+#include "runtime/timeline.h"
 #include "train/host_model.h"
 #include "train/loss.h"
 #include "train/trainer.h"
@@ -38,7 +39,10 @@ StepStats Trainer::step_baseline() {
   HostModel& hm = *host_model_;
 
   // 1. Host culling (OpenMP): a conservative superset of the Gaussians the view sees.
-  const std::vector<uint32_t> ids = host_cull(hm, cam, settings.projection.near_plane, settings.projection.far_plane);
+  const std::vector<uint32_t> ids = [&] {
+    HostSpan span(Lane::host, "host cull");
+    return host_cull(hm, cam, settings.projection.near_plane, settings.projection.far_plane);
+  }();
   const uint32_t m = uint32_t(ids.size());
 
   // 2. Every parameter of those rows goes to the device.
@@ -58,11 +62,14 @@ StepStats Trainer::step_baseline() {
   const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
 
   // 4. The gradients come back; dense host Adam over every Gaussian (zero gradient where unseen).
-  dense_adam(hm.means, ids, grads.geometry.v_means, t, means_lr_at(step));
-  dense_adam(hm.quats, ids, grads.geometry.v_quats, t, config_.quats_lr);
-  dense_adam(hm.log_scales, ids, grads.geometry.v_log_scales, t, config_.scales_lr);
-  dense_adam(hm.opacity, ids, grads.geometry.v_opacity_logits, t, config_.opacities_lr);
-  dense_adam(hm.sh, ids, grads.v_sh_coeffs, t, config_.sh0_lr);
+  {
+    HostSpan span(Lane::host_optimizer, "dense host Adam");
+    dense_adam(hm.means, ids, grads.geometry.v_means, t, means_lr_at(step));
+    dense_adam(hm.quats, ids, grads.geometry.v_quats, t, config_.quats_lr);
+    dense_adam(hm.log_scales, ids, grads.geometry.v_log_scales, t, config_.scales_lr);
+    dense_adam(hm.opacity, ids, grads.geometry.v_opacity_logits, t, config_.opacities_lr);
+    dense_adam(hm.sh, ids, grads.v_sh_coeffs, t, config_.sh0_lr);
+  }
 
   // 5. Densification statistics on the host (the device kernel's float operations).
   {

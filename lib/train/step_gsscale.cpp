@@ -12,6 +12,7 @@
 #include "render/gather.h"
 #include "render/renderer.h"
 #include "render/stage_timer.h"
+#include "runtime/timeline.h"
 #include "train/image_split.h"
 #include "train/loss.h"
 #include "train/trainer.h"
@@ -37,7 +38,10 @@ StepStats Trainer::step_gsscale() {
 
   // 2. The visible appearance, as the pending host Adam will leave it (parameter forwarding), is staged.
   std::vector<float> opacity(m), sh(size_t(m) * K3);
-  host_->forward_rows(visible.host, opacity.data(), sh.data());
+  {
+    HostSpan span(Lane::host, "forward rows");
+    host_->forward_rows(visible.host, opacity.data(), sh.data());
+  }
   stage_stop(timer, ctx_, "forward");
 
   // 3. The host Adam of the previous step runs now, overlapping the device work below.
@@ -53,6 +57,7 @@ StepStats Trainer::step_gsscale() {
   if (config_.forwarding)
     host_adam.thread = std::thread([this, &host_error] {
       try {
+        HostSpan span(Lane::host_optimizer, "host Adam (previous step)");
         host_->apply_pending();
       } catch (...) {
         host_error = std::current_exception();  // rethrown on this thread after the join
@@ -91,7 +96,10 @@ StepStats Trainer::step_gsscale() {
   host_->pending.ids = visible.host;
   host_->pending.v_opacity = std::move(grads.v_opacity);
   host_->pending.v_sh = std::move(grads.v_sh);
-  if (!config_.forwarding) host_->apply_pending();
+  if (!config_.forwarding) {
+    HostSpan span(Lane::host_optimizer, "host Adam");
+    host_->apply_pending();
+  }
   stage_stop(timer, ctx_, "host");
 
   // 7. Densification and opacity resets need the whole model: the appearance visits the device.

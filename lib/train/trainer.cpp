@@ -22,6 +22,7 @@
 #include "train/init.h"
 #include "train/loss.h"
 #include "runtime/ledger.h"
+#include "runtime/timeline.h"
 
 namespace gss {
 namespace {
@@ -197,6 +198,7 @@ std::vector<PixelRect> Trainer::split_regions(size_t view_index, uint32_t visibl
 }
 
 StepStats Trainer::step() {
+  if (Timeline* timeline = Timeline::active()) timeline->begin_step(step_ + 1);
   if (host_) return step_gsscale();
   if (host_model_) return step_baseline();
   return step_device();
@@ -393,6 +395,25 @@ void Trainer::log_step(const StepStats& s, double wall_seconds) {
 
 TrainOutcome Trainer::train(const TrainCallbacks& cb) {
   open_train_log();
+  // The timeline records while this run lasts and is written on every way out (also after an error).
+  std::unique_ptr<Timeline> timeline;
+  if (!config_.timeline_path.empty()) {
+    timeline = std::make_unique<Timeline>(std::max(config_.timeline_steps, 0));
+    Timeline::set_active(timeline.get());
+  }
+  struct WriteTimeline {
+    Timeline* t;
+    const std::string& path;
+    ~WriteTimeline() {
+      if (!t) return;
+      Timeline::set_active(nullptr);
+      try {
+        t->write_json(path);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "gsscale: %s\n", e.what());
+      }
+    }
+  } write_timeline{timeline.get(), config_.timeline_path};
   const auto start = std::chrono::steady_clock::now();
   auto wall = [&] { return wall_before_ + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
   while (step_ < config_.iterations) {

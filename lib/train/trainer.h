@@ -63,6 +63,10 @@ struct TrainConfig {
   // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
   // device, which serializes the pipeline) and the host Adam's time and bytes. Not owned; null = off.
   StageTimer* stage_timer = nullptr;
+  // train(): per-step start/end of every device command and host stage of the first timeline_steps steps,
+  // written as JSON to timeline_path (empty = off); scripts/plot-timeline draws it.
+  std::string timeline_path;
+  int timeline_steps = 50;
   HostAdamTraffic* host_adam_traffic = nullptr;
 };
 

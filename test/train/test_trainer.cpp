@@ -6,6 +6,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
+
+#include <nlohmann/json.hpp>
 
 #include "core/error.h"
 #include "support/device.h"
@@ -165,4 +168,34 @@ TEST_CASE("50 steps on the undistorted book capture lower the loss", "[train][e2
   }
   INFO("mean loss of steps 1-10: " << first << ", of steps 41-50: " << last);
   CHECK(last < 0.8 * first);
+}
+
+TEST_CASE("--timeline records every recorded step's device commands, transfers and host optimizer", "[train][e2e]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_timeline");
+  TrainConfig c = small_config(data, data + "/out");
+  c.iterations = 4;
+  c.offload = TrainConfig::Offload::gsscale;
+  c.timeline_path = data + "/out/timeline.json";
+  c.timeline_steps = 3;
+  Trainer t(test::context(), c);
+  REQUIRE(t.train() == TrainOutcome::finished);
+  std::ifstream in(c.timeline_path);
+  REQUIRE(in);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  REQUIRE(j.at("steps").size() == 3);
+  for (int s = 0; s < 3; ++s) {
+    const nlohmann::json& step = j["steps"][s];
+    CHECK(step.at("step") == s + 1);
+    std::set<std::string> lanes, names;
+    for (const nlohmann::json& span : step.at("spans")) {
+      lanes.insert(span.at("lane").get<std::string>());
+      names.insert(span.at("name").get<std::string>());
+      CHECK(span.at("start_ms").get<double>() <= span.at("end_ms").get<double>());
+    }
+    CHECK(lanes.count("device compute"));
+    CHECK(lanes.count("transfer"));
+    CHECK(names.count("raster_fwd"));
+    if (s > 0) CHECK(lanes.count("host optimizer"));  // the previous step's Adam (step 1 has none pending)
+  }
 }
