@@ -2,6 +2,7 @@
 #   package:headers   every installed header compiles alone and has no `using namespace`
 #   package:consumer  install this build to a temporary prefix, build test/consumer against it, run it
 #   package:docs-example  docs/api.md shows test/consumer/train_and_render.cpp (which package:consumer runs)
+#   package:app-includes  the user-facing apps include only <gsscale/...> of the library's headers
 
 # One generated translation unit per installed header, each including its header twice (guard check).
 set(_gss_hc_dir "${CMAKE_CURRENT_BINARY_DIR}/header_check")
@@ -48,3 +49,13 @@ add_test(NAME package:docs-example
                  "-DEXAMPLE=${CMAKE_CURRENT_SOURCE_DIR}/consumer/train_and_render.cpp"
                  -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_docs_example.cmake")
 set_tests_properties(package:docs-example PROPERTIES LABELS package)
+
+set(_gss_app_sources "")
+foreach(_f gsscale-info.cpp gsscale-render.cpp gsscale-train.cpp gsscale-synth.cpp app_common.cpp app_common.h)
+  list(APPEND _gss_app_sources "${PROJECT_SOURCE_DIR}/apps/${_f}")
+endforeach()
+string(REPLACE ";" "|" _gss_app_sources "${_gss_app_sources}")
+add_test(NAME package:app-includes
+         COMMAND ${CMAKE_COMMAND} "-DSOURCES=${_gss_app_sources}"
+                 -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_app_includes.cmake")
+set_tests_properties(package:app-includes PROPERTIES LABELS package)
