@@ -42,13 +42,19 @@ void write_folder(const fs::path& tmp, TrainableScene& scene, const CheckpointIn
     else
       write_npy(path, shape, buffers[i]->download<float>(n * t.row).data());
   }
-  const nlohmann::json state = {{"format", "gsscale-checkpoint"},
-                                {"version", kCheckpointFormatVersion},
-                                {"step", info.step},
-                                {"gaussians", n},
-                                {"sh_degree", scene.params.sh_degree},
-                                {"scene_scale", info.scene_scale},
-                                {"dataset", info.dataset_fingerprint}};
+  nlohmann::json state = {{"format", "gsscale-checkpoint"},
+                          {"version", kCheckpointFormatVersion},
+                          {"step", info.step},
+                          {"gaussians", n},
+                          {"sh_degree", scene.params.sh_degree},
+                          {"scene_scale", info.scene_scale},
+                          {"dataset", info.dataset_fingerprint}};
+  if (!info.splits.empty()) {
+    nlohmann::json splits = nlohmann::json::array();
+    for (const CheckpointSplit& s : info.splits)
+      splits.push_back({{"view", s.view}, {"forced", s.forced}, {"regions", s.regions}});
+    state["splits"] = std::move(splits);
+  }
   const fs::path state_path = tmp / "state.json";
   std::ofstream out(state_path);
   out << state.dump(2) << "\n";

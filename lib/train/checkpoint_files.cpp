@@ -86,6 +86,35 @@ CheckpointFiles read_checkpoint_files(const std::string& dir, const std::string&
       !(scale->get<double>() > 0) || scale->get<double>() > std::numeric_limits<float>::max())
     throw InputError(state_path + ": field 'scene_scale' is missing or not a positive finite number");
   c.info.scene_scale = static_cast<float>(scale->get<double>());
+  if (const auto splits = state.find("splits"); splits != state.end()) {
+    // [{"view": v, "forced": b, "regions": [[x0, y0, x1, y1], ...]}, ...]; the trainer checks them against
+    // the views' sizes.
+    const std::string bad = state_path + ": field 'splits' is malformed";
+    if (!splits->is_array() || splits->size() > (1u << 20)) throw InputError(bad + " (not an array of views)");
+    for (const json& s : *splits) {
+      if (!s.is_object()) throw InputError(bad + " (an entry is not an object)");
+      CheckpointSplit split;
+      split.view = static_cast<uint32_t>(integer_field(s, "view", 0, std::numeric_limits<int32_t>::max(), state_path));
+      const auto forced = s.find("forced");
+      if (forced == s.end() || !forced->is_boolean()) throw InputError(bad + " ('forced' is not true/false)");
+      split.forced = forced->get<bool>();
+      const auto regions = s.find("regions");
+      if (regions == s.end() || !regions->is_array() || regions->size() < 2 || regions->size() > 65536)
+        throw InputError(bad + " (a view needs 2 to 65536 regions)");
+      for (const json& r : *regions) {
+        if (!r.is_array() || r.size() != 4) throw InputError(bad + " (a region is not [x0, y0, x1, y1])");
+        std::array<int, 4> v{};
+        for (int k = 0; k < 4; ++k) {
+          if (!r[k].is_number_integer() || r[k].get<int64_t>() < 0 || r[k].get<int64_t>() > (1 << 20))
+            throw InputError(bad + " (a region corner is not an integer in 0..2^20)");
+          v[k] = static_cast<int>(r[k].get<int64_t>());
+        }
+        if (v[0] >= v[2] || v[1] >= v[3]) throw InputError(bad + " (an empty region)");
+        split.regions.push_back(v);
+      }
+      c.info.splits.push_back(std::move(split));
+    }
+  }
 
   const size_t n = c.gaussians;
   for (const CheckpointTensor& t : checkpoint_tensors(c.sh_degree)) {

@@ -1,7 +1,9 @@
 // The file side of a training checkpoint (see checkpoint.h): the folder's layout and a reader that checks
 // every file and returns host arrays. Needs no OpenCL device, so the fuzz target drives it directly.
 #pragma once
+#include <array>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -11,10 +13,18 @@ namespace gss {
 
 constexpr int kCheckpointFormatVersion = 1;
 
+// A training view that the run renders in parts (image splitting), so a resumed run splits it the same way.
+struct CheckpointSplit {
+  uint32_t view = 0;
+  bool forced = false;                      // split for the device budget
+  std::vector<std::array<int, 4>> regions;  // x0, y0, x1, y1
+};
+
 struct CheckpointInfo {
   int step = 0;
   float scene_scale = 1.f;
   std::string dataset_fingerprint;
+  std::vector<CheckpointSplit> splits;  // state.json "splits", optional
 };
 
 // One per-Gaussian array of the checkpoint, stored as <name>.npy with shape [n] (row 1) or [n, row].

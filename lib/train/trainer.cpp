@@ -17,6 +17,7 @@
 #include "core/ply.h"
 #include "optim/adam.h"
 #include "render/renderer.h"
+#include "render/bin.h"
 #include "render/stage_timer.h"
 #include "train/checkpoint.h"
 #include "train/init.h"
@@ -112,6 +113,23 @@ bool Trainer::load_checkpoint() {
                      ", the run asks for " + std::to_string(config_.sh_degree));
   step_ = info.step;
   scene_scale_ = info.scene_scale;
+  for (const CheckpointSplit& split : info.splits) {
+    // The split plan travels with the checkpoint, so a resumed run sums its gradients in the same parts.
+    if (split.view >= dataset_->size())
+      throw InputError("checkpoint " + dir.string() + ": a split plan names view " + std::to_string(split.view) +
+                       " of " + std::to_string(dataset_->size()));
+    SplitPlan plan{{}, split.forced};
+    for (const auto& r : split.regions) {
+      const PixelRect rect{r[0], r[1], r[2], r[3]};
+      const Camera& cam = dataset_->view(split.view).camera;
+      if (rect.x1 > cam.width || rect.y1 > cam.height || rect.x0 % kTileSize || rect.y0 % kTileSize)
+        throw InputError("checkpoint " + dir.string() + ": a split region of view " + std::to_string(split.view) +
+                         " is not a tile-aligned part of its " + std::to_string(cam.width) + "x" +
+                         std::to_string(cam.height) + " image");
+      plan.regions.push_back(rect);
+    }
+    split_plans_[split.view] = std::move(plan);
+  }
   resumed_ = true;
   return true;
 }
@@ -182,6 +200,16 @@ void Trainer::check_loss(const LossResult& loss, size_t view_index, int t) const
   if (!std::isfinite(loss.loss))
     throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
                 " on view " + dataset_->view(view_index).name);
+}
+
+std::vector<CheckpointSplit> Trainer::checkpoint_splits() const {
+  std::vector<CheckpointSplit> out;
+  for (const auto& [view, plan] : split_plans_) {
+    CheckpointSplit s{uint32_t(view), plan.forced, {}};
+    for (const PixelRect& r : plan.regions) s.regions.push_back({r.x0, r.y0, r.x1, r.y1});
+    out.push_back(std::move(s));
+  }
+  return out;
 }
 
 std::vector<PixelRect> Trainer::split_regions(size_t view_index, uint32_t visible, const Camera& cam) {
@@ -327,7 +355,7 @@ void Trainer::save_checkpoint() {
   fs::create_directories(config_.out_dir);
   with_full_model([this] {
     gss::save_checkpoint((fs::path(config_.out_dir) / "checkpoint").string(), scene_,
-                         CheckpointInfo{step_, scene_scale_, dataset_fingerprint(*dataset_)});
+                         CheckpointInfo{step_, scene_scale_, dataset_fingerprint(*dataset_), checkpoint_splits()});
   });
 }
 

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "train/checkpoint_files.h"
 #include "train/dataset.h"
 #include "optim/deferred_adam.h"
 #include "train/densify.h"
@@ -60,9 +61,6 @@ struct TrainConfig {
   // (GS-Scale's mem_limit); 0 = never by count. A part the device budget refuses is split further.
   float split_threshold = 0.3f;
   uint64_t device_budget = 0;  // bytes of device memory the run may hold (the ledger's budget); 0 = no limit
-  // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
-  // device, which serializes the pipeline) and the host Adam's time and bytes. Not owned; null = off.
-  StageTimer* stage_timer = nullptr;
   // train(): per-step start/end of every device command and host stage of the first timeline_steps steps,
   // written as JSON to timeline_path (empty = off); scripts/plot-timeline draws it.
   std::string timeline_path;
@@ -70,6 +68,9 @@ struct TrainConfig {
   HostAdamTraffic* host_adam_traffic = nullptr;
 };
 
+  // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
+  // device, which serializes the pipeline) and the host Adam's time and bytes. Not owned; null = off.
+  StageTimer* stage_timer = nullptr;
 struct StepStats {
   int step = 0;  // steps completed
   double loss = 0, l1 = 0, ssim = 0;
@@ -158,6 +159,7 @@ class GSS_API Trainer {
   void appearance_to_host();
   void appearance_to_host(const GaussianSet& init);  // from host arrays, zero moments
   void appearance_to_device();
+  std::vector<CheckpointSplit> checkpoint_splits() const;
   // Runs f with the whole model on the device (offload modes bring the appearance over and back).
   template <typename F>
   auto with_full_model(F&& f) {

@@ -74,6 +74,15 @@ TEST_CASE("checkpoint files: a complete folder reads back with its fields and ar
   REQUIRE(c.arrays.size() == tensors.size());
   for (size_t i = 0; i < tensors.size(); ++i) CHECK(c.arrays[i].count() == kRows * tensors[i].row);
   CHECK(c.arrays[0].to_float()[5] == 1.25f);
+  CHECK(c.info.splits.empty());
+
+  write_text(dir / "state.json", state_text(kGoodFields + ", \"splits\": [{\"view\": 2, \"forced\": true, "
+                                                          "\"regions\": [[0, 0, 32, 48], [32, 0, 50, 48]]}]"));
+  const gss::CheckpointFiles split = gss::read_checkpoint_files(dir.string(), kFingerprint);
+  REQUIRE(split.info.splits.size() == 1);
+  CHECK(split.info.splits[0].view == 2);
+  CHECK(split.info.splits[0].forced);
+  CHECK(split.info.splits[0].regions == std::vector<std::array<int, 4>>{{0, 0, 32, 48}, {32, 0, 50, 48}});
 }
 
 TEST_CASE("checkpoint files: another version, another scene, or not a checkpoint is refused by name", "[unit]") {
@@ -108,6 +117,17 @@ TEST_CASE("checkpoint files: malformed or out-of-range state fields are refused 
       {state_text("\"step\": 4, \"gaussians\": 3, \"sh_degree\": 7, \"scene_scale\": 2.5"), "'sh_degree' = 7"},
       {state_text("\"step\": 4, \"gaussians\": 3, \"sh_degree\": 1, \"scene_scale\": -1"), "'scene_scale'"},
       {state_text("\"step\": 4, \"gaussians\": 3, \"sh_degree\": 1, \"scene_scale\": \"big\""), "'scene_scale'"},
+      {state_text(kGoodFields + ", \"splits\": 3"), "'splits' is malformed"},
+      {state_text(kGoodFields + ", \"splits\": [{\"view\": -1, \"forced\": false, \"regions\": []}]"), "'view'"},
+      {state_text(kGoodFields + ", \"splits\": [{\"view\": 0, \"forced\": 1, \"regions\": []}]"), "'forced'"},
+      {state_text(kGoodFields + ", \"splits\": [{\"view\": 0, \"forced\": false, \"regions\": [[0,0,16,16]]}]"),
+       "2 to 65536 regions"},
+      {state_text(kGoodFields + ", \"splits\": [{\"view\": 0, \"forced\": false, \"regions\": [[0,0,16,16],[16,0,16,8]]}]"),
+       "an empty region"},
+      {state_text(kGoodFields + ", \"splits\": [{\"view\": 0, \"forced\": false, \"regions\": [[0,0,16],[16,0,32,8]]}]"),
+       "not [x0, y0, x1, y1]"},
+      {state_text(kGoodFields + ", \"splits\": [{\"view\": 0, \"forced\": false, \"regions\": [[0,0,16,1e9],[16,0,32,8]]}]"),
+       "corner"},
   };
   for (const auto& [text, expected] : cases) {
     INFO("state.json: " << text);

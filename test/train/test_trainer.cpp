@@ -102,6 +102,42 @@ TEST_CASE("two training runs with the same seed give identical bits; a resumed r
   CHECK(same_bits(resumed.gaussians(), straight));
 }
 
+TEST_CASE("a gsscale run that splits its views resumes to the same bits", "[train][e2e][split]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_split_resume");
+  auto config = [&](const char* out) {
+    TrainConfig c = small_config(data, data + out);
+    c.offload = TrainConfig::Offload::gsscale;
+    c.split_threshold = 0.01f;  // every view is rendered in two parts
+    return c;
+  };
+  GaussianSet straight;
+  {
+    Trainer a(test::context(), config("/a"));
+    uint32_t parts = 0;
+    while (a.step_count() < 30) parts = std::max(parts, a.step().parts);
+    CHECK(parts == 2);
+    straight = a.gaussians();
+  }
+  {
+    Trainer c(test::context(), config("/c"));
+    while (c.step_count() < 17) c.step();
+    c.save_checkpoint();
+  }
+  auto state = [&] {
+    std::ifstream in(fs::path(data) / "c" / "checkpoint" / "state.json");
+    return nlohmann::json::parse(in);
+  };
+  const nlohmann::json saved = state();
+  REQUIRE(saved.contains("splits"));  // the views' parts travel with the checkpoint
+  Trainer resumed(test::context(), config("/c"), true);
+  REQUIRE(resumed.resumed());
+  resumed.save_checkpoint();
+  CHECK(state() == saved);
+  while (resumed.step_count() < 30) resumed.step();
+  CHECK(same_bits(resumed.gaussians(), straight));
+}
+
 TEST_CASE("a checkpoint from another format version or dataset is refused", "[train]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
   const std::string data = writable_copy(src, "gss_trainer_badckpt");
