@@ -65,12 +65,12 @@ struct TrainConfig {
   // written as JSON to timeline_path (empty = off); scripts/plot-timeline draws it.
   std::string timeline_path;
   int timeline_steps = 50;
-  HostAdamTraffic* host_adam_traffic = nullptr;
-};
-
   // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
   // device, which serializes the pipeline) and the host Adam's time and bytes. Not owned; null = off.
   StageTimer* stage_timer = nullptr;
+  HostAdamTraffic* host_adam_traffic = nullptr;
+};
+
 struct StepStats {
   int step = 0;  // steps completed
   double loss = 0, l1 = 0, ssim = 0;
@@ -156,10 +156,10 @@ class GSS_API Trainer {
                    uint32_t visible, std::chrono::steady_clock::time_point start);
   // gsscale: the regions a view is rendered in (one empty region: whole), from its visible count.
   std::vector<PixelRect> split_regions(size_t view_index, uint32_t visible, const Camera& cam);
+  std::vector<CheckpointSplit> checkpoint_splits() const;
   void appearance_to_host();
   void appearance_to_host(const GaussianSet& init);  // from host arrays, zero moments
   void appearance_to_device();
-  std::vector<CheckpointSplit> checkpoint_splits() const;
   // Runs f with the whole model on the device (offload modes bring the appearance over and back).
   template <typename F>
   auto with_full_model(F&& f) {
