@@ -105,18 +105,18 @@ int main(int argc, char** argv) {
   app.add_option("--device-budget", device_budget,
                  "device memory the run may hold, e.g. 2G or 512M (gsscale: views are split further to fit; "
                  "default: no limit)");
-  app.add_option("--cache-mb", cache_mb, "memory cap of the decoded image cache in MiB")->capture_default_str();
-  app.add_option("--means-lr", cfg.means_lr, "means learning rate (times the scene scale)")->capture_default_str();
-  app.add_option("--scales-lr", cfg.scales_lr, "log-scales learning rate")->capture_default_str();
-  app.add_option("--quats-lr", cfg.quats_lr, "quaternions learning rate")->capture_default_str();
-  app.add_option("--opacities-lr", cfg.opacities_lr, "opacity logits learning rate")->capture_default_str();
-  app.add_option("--sh0-lr", cfg.sh0_lr, "SH DC learning rate")->capture_default_str();
   app.add_option("--timeline", cfg.timeline_path,
                  "write FILE.json: start and end of every device command, transfer and host stage per step, on "
                  "lanes (device compute, transfer, host, host optimizer); scripts/plot-timeline draws it");
   app.add_option("--timeline-steps", cfg.timeline_steps, "steps the timeline records, from the first")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_option("--cache-mb", cache_mb, "memory cap of the decoded image cache in MiB")->capture_default_str();
+  app.add_option("--means-lr", cfg.means_lr, "means learning rate (times the scene scale)")->capture_default_str();
+  app.add_option("--scales-lr", cfg.scales_lr, "log-scales learning rate")->capture_default_str();
+  app.add_option("--quats-lr", cfg.quats_lr, "quaternions learning rate")->capture_default_str();
+  app.add_option("--opacities-lr", cfg.opacities_lr, "opacity logits learning rate")->capture_default_str();
+  app.add_option("--sh0-lr", cfg.sh0_lr, "SH DC learning rate")->capture_default_str();
   app.add_option("--shN-lr", cfg.shN_lr, "higher SH bands learning rate")->capture_default_str();
   app.add_option("--init-opa", cfg.init_opacity, "initial opacity of the SfM points")->capture_default_str();
   app.add_option("--refine-start-iter", cfg.densify.refine_start, "first densification step")->capture_default_str();
