@@ -81,6 +81,30 @@ bool split_balanced(Context& ctx, const GaussianBuffers& geometry, const Camera&
   return true;
 }
 
+DeviceScene visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet& set,
+                           const std::vector<uint32_t>* rows) {
+  const size_t K3 = 3 * size_t(sh_coeff_count(in.sh_degree));
+  DeviceScene s;
+  s.n = set.count;
+  s.sh_degree = in.sh_degree;
+  s.means = gather_rows(ctx, in.geometry->means, set, 3, "visible geometry");
+  s.quats = gather_rows(ctx, in.geometry->quats, set, 4, "visible geometry");
+  s.log_scales = gather_rows(ctx, in.geometry->log_scales, set, 3, "visible geometry");
+  if (!rows) {
+    s.opacity_logits = make_buffer(ctx, "visible appearance", *in.opacity);
+    s.sh_coeffs = make_buffer(ctx, "visible appearance", *in.sh);
+    return s;
+  }
+  std::vector<float> opacity(rows->size()), sh(rows->size() * K3);
+  for (size_t j = 0; j < rows->size(); ++j) {
+    opacity[j] = (*in.opacity)[(*rows)[j]];
+    std::copy_n(in.sh->begin() + (*rows)[j] * K3, K3, sh.begin() + j * K3);
+  }
+  s.opacity_logits = make_buffer(ctx, "visible appearance", opacity);
+  s.sh_coeffs = make_buffer(ctx, "visible appearance", sh);
+  return s;
+}
+
 ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, const RenderSettings& settings,
                          const Image& target, float ssim_lambda, std::vector<PixelRect> regions,
                          StageTimer* timer) {
@@ -90,33 +114,11 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
   const GaussianBuffers geometry = in.geometry->geometry();
   ViewGrads out;
 
-  // The subset a render needs: geometry gathered on the device, appearance uploaded from the host rows.
-  auto subset_of = [&](const VisibleSet& set, const std::vector<uint32_t>* rows) {
-    DeviceScene s;
-    s.n = set.count;
-    s.sh_degree = in.sh_degree;
-    s.means = gather_rows(ctx, in.geometry->means, set, 3, "visible geometry");
-    s.quats = gather_rows(ctx, in.geometry->quats, set, 4, "visible geometry");
-    s.log_scales = gather_rows(ctx, in.geometry->log_scales, set, 3, "visible geometry");
-    if (!rows) {
-      s.opacity_logits = make_buffer(ctx, "visible appearance", *in.opacity);
-      s.sh_coeffs = make_buffer(ctx, "visible appearance", *in.sh);
-      return s;
-    }
-    std::vector<float> opacity(rows->size()), sh(rows->size() * K3);
-    for (size_t j = 0; j < rows->size(); ++j) {
-      opacity[j] = (*in.opacity)[(*rows)[j]];
-      std::copy_n(in.sh->begin() + (*rows)[j] * K3, K3, sh.begin() + j * K3);
-    }
-    s.opacity_logits = make_buffer(ctx, "visible appearance", opacity);
-    s.sh_coeffs = make_buffer(ctx, "visible appearance", sh);
-    return s;
-  };
 
   // The unsplit step: the whole view at once. A budget refusal falls through to two parts.
   if (regions.size() == 1 && regions[0].empty()) {
     try {
-      const DeviceScene subset = subset_of(visible, nullptr);
+      const DeviceScene subset = visible_subset(ctx, in, visible, nullptr);
       stage_stop(timer, ctx, "gather");
       Frame frame = render_forward(ctx, subset, cam, settings);
       stage_stop(timer, ctx, "render");
@@ -163,7 +165,7 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
     try {
       const VisibleSet part = cull_visible(ctx, geometry, cam, settings.projection, window);
       const std::vector<uint32_t> rows = rows_in(visible.host, part.host);
-      const DeviceScene subset = subset_of(part, &rows);
+      const DeviceScene subset = visible_subset(ctx, in, part, &rows);
       RenderSettings part_settings = settings;
       part_settings.window = window;
       const Frame frame = render_forward(ctx, subset, cam, part_settings);

@@ -47,6 +47,12 @@ struct ViewInputs {
   int sh_degree = 0;                      // of the stored coefficients (K = (degree + 1)^2)
 };
 
+// The device scene a render of `set` (the view's visible set or a part's, whose rows in the view's set
+// are `rows`; null when `set` is the view's set) needs: geometry gathered on the device, the appearance
+// rows uploaded from the host arrays of `in`.
+DeviceScene visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet& set,
+                           const std::vector<uint32_t>* rows);
+
 // Renders `cam` in the given regions (one empty region: the whole view, which is the unsplit step, bit for
 // bit), computes the loss against `target` and back-propagates. A part refused by the ledger's device
 // budget is split in two and retried; OutOfDeviceMemory escapes only when a one-tile part does not fit.

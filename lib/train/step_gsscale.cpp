@@ -116,6 +116,30 @@ StepStats Trainer::step_gsscale() {
   return stats;
 }
 
+std::vector<float> Trainer::render_offloaded(const Camera& cam, const RenderSettings& settings) {
+  const VisibleSet visible = cull_visible(ctx_, scene_.params.geometry(), cam, settings.projection);
+  std::vector<float> opacity(visible.count), sh(size_t(visible.count) * 3 * scene_.params.K());
+  host_->forward_rows(visible.host, opacity.data(), sh.data());
+  const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree};
+  return download_render(render_forward(ctx_, visible_subset(ctx_, inputs, visible, nullptr), cam, settings));
+}
+
+GaussianSet Trainer::gaussians_offloaded() {
+  host_->sync();
+  const size_t n = scene_.size(), K3 = 3 * size_t(scene_.params.K());
+  GaussianSet g;
+  g.sh_degree = scene_.params.sh_degree;
+  g.means = scene_.params.means.download<float>(3 * n);
+  g.quats = scene_.params.quats.download<float>(4 * n);
+  g.log_scales = scene_.params.log_scales.download<float>(3 * n);
+  std::vector<uint32_t> all(n);
+  for (size_t i = 0; i < n; ++i) all[i] = uint32_t(i);
+  g.opacity_logits.resize(n);
+  g.sh_coeffs.resize(n * K3);
+  host_->forward_rows(all, g.opacity_logits.data(), g.sh_coeffs.data());  // nothing pending: a plain read
+  return g;
+}
+
 void Trainer::appearance_to_host(const GaussianSet& init) {
   const size_t n = init.size(), K = sh_coeff_count(init.sh_degree);
   host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,

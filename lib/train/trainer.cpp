@@ -288,10 +288,20 @@ StepStats Trainer::step_device() {
 }
 
 EvalResult Trainer::evaluate() {
-  return with_full_model([this] { return evaluate_resident(); });
+  // gsscale: each test view is rendered from its visible rows, as in training (the device never holds the
+  // whole model); the other modes render the resident model.
+  if (host_) {
+    host_->sync();
+    return evaluate_views([this](const Camera& cam, const RenderSettings& s) { return render_offloaded(cam, s); });
+  }
+  return with_full_model([this] {
+    return evaluate_views([this](const Camera& cam, const RenderSettings& s) {
+      return download_render(render_forward(ctx_, scene_.params, cam, s));
+    });
+  });
 }
 
-EvalResult Trainer::evaluate_resident() {
+EvalResult Trainer::evaluate_views(const std::function<std::vector<float>(const Camera&, const RenderSettings&)>& render_view) {
   EvalResult r;
   r.step = step_;
   r.gaussians = scene_.size();
@@ -301,8 +311,7 @@ EvalResult Trainer::evaluate_resident() {
     RenderSettings settings;
     settings.background = config_.background;
     settings.sh_degree = config_.sh_degree;
-    const Frame frame = render_forward(ctx_, scene_.params, view.camera, settings);
-    std::vector<float> render = download_render(frame);
+    std::vector<float> render = render_view(view.camera, settings);
     for (float& v : render) v = std::clamp(v, 0.f, 1.f);
     const Image target = dataset_->image(i);
     const Buffer a = make_buffer(ctx_, "eval", render), b = make_buffer(ctx_, "eval", target.pixels);
@@ -343,6 +352,7 @@ void Trainer::write_comparison(const Dataset::View& view, const Image& truth, co
 }
 
 GaussianSet Trainer::gaussians() {
+  if (host_) return gaussians_offloaded();
   return with_full_model([this] { return download_gaussians(scene_); });
 }
 

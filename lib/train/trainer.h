@@ -140,7 +140,10 @@ class GSS_API Trainer {
  private:
   void init_from_sfm();
   StepStats step_device();
-  EvalResult evaluate_resident();
+  EvalResult evaluate_views(const std::function<std::vector<float>(const Camera&, const RenderSettings&)>& render_view);
+  // gsscale: a view rendered from its visible rows; the model with the appearance read from the host.
+  std::vector<float> render_offloaded(const Camera& cam, const RenderSettings& settings);
+  GaussianSet gaussians_offloaded();
   StepStats step_gsscale();   // step_gsscale.cpp: the GS-Scale scheduler
   StepStats step_baseline();  // step_baseline.cpp: naive offloading, everything on the host
   void model_to_host();

@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <tuple>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -180,11 +182,22 @@ TEST_CASE("gsscale and baseline offloading train the same model as the device-re
     uint32_t min_visible = t.gaussian_count();
     while (t.step_count() < 40) min_visible = std::min(min_visible, t.step().visible);
     if (mode != TrainConfig::Offload::none) CHECK(min_visible < t.gaussian_count());  // subsets travel
-    return t.gaussians();
+    // gsscale evaluates from the visible rows of each test view, the other modes from the resident model.
+    const EvalResult eval = t.evaluate();
+    return std::make_pair(t.gaussians(), eval);
   };
-  const GaussianSet resident = run(TrainConfig::Offload::none, true, DeferredMode::exact, "/none");
-  CHECK(same_bits(run(TrainConfig::Offload::gsscale, true, DeferredMode::exact, "/gsscale"), resident));
-  CHECK(same_bits(run(TrainConfig::Offload::baseline, true, DeferredMode::dense, "/baseline"), resident));
+  const auto [resident, resident_eval] = run(TrainConfig::Offload::none, true, DeferredMode::exact, "/none");
+  for (const auto& [mode, deferred, out] :
+       {std::make_tuple(TrainConfig::Offload::gsscale, DeferredMode::exact, "/gsscale"),
+        std::make_tuple(TrainConfig::Offload::baseline, DeferredMode::dense, "/baseline")}) {
+    const auto [model, eval] = run(mode, true, deferred, out);
+    CHECK(same_bits(model, resident));
+    REQUIRE(eval.views.size() == resident_eval.views.size());
+    for (size_t i = 0; i < eval.views.size(); ++i) {
+      CHECK(eval.views[i].psnr == resident_eval.views[i].psnr);
+      CHECK(eval.views[i].ssim == resident_eval.views[i].ssim);
+    }
+  }
 }
 
 TEST_CASE("50 steps on the undistorted book capture lower the loss", "[train][e2e]") {
