@@ -96,6 +96,12 @@ int main(int argc, char** argv) {
                                          "approx (the paper's closed form, ignores eps)")
       ->check(CLI::IsMember({"exact", "approx"}))
       ->capture_default_str();
+  std::string host_precision = "fp32";
+  app.add_option("--host-precision", host_precision,
+                 "gsscale: storage of the host Adam moments of opacity and SH, fp32, fp16 (m and sqrt(v) scaled by "
+                 "2^22) or bf16; 16-bit halves their host bytes, the arithmetic stays fp32")
+      ->check(CLI::IsMember({"fp32", "fp16", "bf16"}))
+      ->capture_default_str();
   app.add_option("--split-threshold", cfg.split_threshold,
                  "gsscale: render a view in two balanced parts when it sees more than this fraction of the "
                  "Gaussians (0: only when the device budget requires it)")
@@ -131,6 +137,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--prune-scale3d", cfg.densify.prune_scale3d, "scale above which Gaussians are pruned")
       ->capture_default_str();
+  app.add_option("--max-gaussians", cfg.densify.max_gaussians,
+                 "densification never grows the model past this many Gaussians: beyond it, only the candidates "
+                 "with the largest mean 2D gradient grow (0: no cap)")
+      ->capture_default_str();
   gss::app::add_device_option(app, device);
 
   int exit_code = 0;
@@ -141,6 +151,11 @@ int main(int argc, char** argv) {
     cfg.forwarding = !no_forwarding;
     cfg.deferred = no_deferred ? gss::DeferredMode::dense
                                : (deferred == "approx" ? gss::DeferredMode::approx : gss::DeferredMode::exact);
+    cfg.host_precision = host_precision == "fp16"   ? gss::HostPrecision::fp16
+                         : host_precision == "bf16" ? gss::HostPrecision::bf16
+                                                    : gss::HostPrecision::fp32;
+    if (cfg.host_precision != gss::HostPrecision::fp32 && cfg.offload != gss::TrainConfig::Offload::gsscale)
+      throw gss::InputError("--host-precision " + host_precision + " needs --offload gsscale (the host Adam)");
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
     if (!background.empty()) cfg.background = {background[0], background[1], background[2]};
     cfg.image_cache_bytes = cache_mb << 20;

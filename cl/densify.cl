@@ -21,6 +21,7 @@
 #define DENSIFY_CLONE 4u   // row: the appended copy
 #define DENSIFY_SPLIT 8u   // flag: slots 0 and 1 are split children (new rows, fresh mean and log-scale)
 #define DENSIFY_ROWS 7u
+#define DENSIFY_NO_KEY 0xffffffffu  // grow_keys of a Gaussian that is no grow candidate
 
 // Split children have the scale s / 1.6 (per axis); the classify kernel prunes on exactly the value the
 // children will store, so this one helper serves both.
@@ -96,7 +97,8 @@ __kernel void densify_accumulate_subset(const __global float* v_means2d,  // [M,
 }
 
 // Thread mapping: one work-item per original Gaussian. Decides grow (clone if small, split if large, when
-// the mean gradient exceeds grow_grad2d) and then prune on the grown rows: opacity below prune_opacity or,
+// the mean gradient exceeds grow_grad2d and the cap's rule, computed on the host from grow_keys, admits
+// it; without a cap grow_key_min = 0, grow_tie_last = UINT_MAX admit every candidate) and then prune on the grown rows: opacity below prune_opacity or,
 // with prune_big, max scale above prune_scale. A clone copies its parent exactly and both split children
 // share scale and opacity, so the rows of one Gaussian share a fate, but the code keeps a bit per row so
 // the scatter needs no such knowledge. tally[0] counts clones, tally[1] splits (integer atomics: the totals
@@ -111,6 +113,9 @@ __kernel void densify_classify(const __global float* grad2d_sum,      // [N]
                                const float prune_opacity,
                                const float prune_scale,   // prune_scale3d * scene_scale
                                const uint prune_big,      // 1 after the first opacity reset
+                               const uint grow_key_min,   // --max-gaussians: grow only key > grow_key_min,
+                               const uint grow_tie_last,  //   or key == grow_key_min and g <= grow_tie_last
+                               __global uint* grow_keys,  // [N] or null: candidate keys, DENSIFY_NO_KEY if none
                                __global uint* codes,      // [N] DENSIFY_* bits
                                __global uint* counts,     // [N] output rows of this Gaussian (0..2)
                                volatile __global uint* tally)  // [3] clones, splits (added to), unused
@@ -122,7 +127,11 @@ __kernel void densify_classify(const __global float* grad2d_sum,      // [N]
   const float avg = grad2d_sum[g] / (float)max(count, 1u);
   const float3 ls = vload3(g, log_scales);
   const float scale = max_scale(ls);
-  const bool high = avg > grow_grad2d;  // false for NaN too
+  const bool candidate = avg > grow_grad2d;  // false for NaN too
+  // The cap's order: a candidate's mean gradient is >= 0, so its float bits order like the value.
+  const uint key = as_uint(avg);
+  if (grow_keys) grow_keys[g] = candidate ? key : DENSIFY_NO_KEY;
+  const bool high = candidate && (key > grow_key_min || (key == grow_key_min && g <= grow_tie_last));
   const bool small = scale <= grow_scale;
   const bool clone = high && small;
   const bool split = high && !small;

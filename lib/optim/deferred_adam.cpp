@@ -254,7 +254,45 @@ void HostAdam::make_window(int end, float end_lr, bool have_end_lr, Window& w) c
   fill(end, w.w_scale_flush);
 }
 
-void HostAdam::step(float* params, float* exp_avg, float* exp_avg_sq, const uint32_t* ids, const float* grads,
+namespace {
+
+// Where one row's moments are: the stored arrays themselves (fp32), or a per-thread fp32 copy of a 16-bit
+// row, widened on construction and rounded back by store().
+class MomentRow {
+ public:
+  MomentRow(void* m, void* v, size_t row, uint32_t width, HostPrecision p) : p_(p), width_(width) {
+    if (p == HostPrecision::fp32) {
+      m_ = static_cast<float*>(m) + row * width;
+      v_ = static_cast<float*>(v) + row * width;
+      return;
+    }
+    thread_local std::vector<float> scratch;
+    scratch.resize(size_t(2) * width);
+    m_ = scratch.data();
+    v_ = m_ + width;
+    m16_ = static_cast<uint16_t*>(m) + row * width;
+    v16_ = static_cast<uint16_t*>(v) + row * width;
+    decode_moments(m16_, m_, width, p, MomentKind::first);
+    decode_moments(v16_, v_, width, p, MomentKind::second);
+  }
+  float* m() { return m_; }
+  float* v() { return v_; }
+  void store() {
+    if (p_ == HostPrecision::fp32) return;
+    encode_moments(m_, m16_, width_, p_, MomentKind::first);
+    encode_moments(v_, v16_, width_, p_, MomentKind::second);
+  }
+
+ private:
+  HostPrecision p_;
+  uint32_t width_;
+  float *m_ = nullptr, *v_ = nullptr;
+  uint16_t *m16_ = nullptr, *v16_ = nullptr;
+};
+
+}  // namespace
+
+void HostAdam::step(float* params, void* exp_avg, void* exp_avg_sq, const uint32_t* ids, const float* grads,
                     size_t n_ids, int step, float lr) {
   check_next_step(step, "step");
   const size_t rows = counters_.size();
@@ -283,30 +321,35 @@ void HostAdam::step(float* params, float* exp_avg, float* exp_avg_sq, const uint
 
   // Row update with c skipped steps before this one and gradient g (nullptr: zero). Exact/dense: the c
   // replayed moves are window entries 15-c .. 14, the current move entry 15.
+  const HostPrecision storage = cfg_.moments;
+  const size_t moment_bytes = host_precision_bytes(storage);
   auto update = [&](size_t id, int c, const float* g) {
     float* p = params + id * width;
-    float* m = exp_avg + id * width;
-    float* v = exp_avg_sq + id * width;
+    MomentRow row(exp_avg, exp_avg_sq, id, width, storage);
     if (mode == DeferredMode::approx)
-      approx(p, m, v, g, width, rc, c ? w.w_scale_step.data() + size_t(c) * width : nullptr, w.b1_pow[c + 1],
-             w.b2_pow[c + 1], cur);
+      approx(p, row.m(), row.v(), g, width, rc, c ? w.w_scale_step.data() + size_t(c) * width : nullptr,
+             w.b1_pow[c + 1], w.b2_pow[c + 1], cur);
     else
-      exact(p, m, v, g, width, rc, &w.moves[ring - 1 - c], c + 1);
+      exact(p, row.m(), row.v(), g, width, rc, &w.moves[ring - 1 - c], c + 1);
+    row.store();
   };
 
   // The touched rows are scattered: prefetch the rows a few ids ahead so their cache misses overlap
   // with the current row's arithmetic (the hardware prefetcher cannot guess the next id).
   const long long n = (long long)n_ids;
-  const size_t row_bytes = size_t(width) * sizeof(float);
+  const size_t row_bytes = size_t(width) * sizeof(float), moment_row_bytes = size_t(width) * moment_bytes;
+  const char* m_bytes = static_cast<const char*>(exp_avg);
+  const char* v_bytes = static_cast<const char*>(exp_avg_sq);
   constexpr long long ahead = 8;
 #pragma omp parallel for schedule(static) if (parallel_worth(size_t(n) * width))
   for (long long j = 0; j < n; ++j) {
     if (j + ahead < n) {
       const size_t nid = ids[j + ahead];
-      for (size_t off = 0; off < row_bytes; off += 64) {
+      for (size_t off = 0; off < row_bytes; off += 64)
         __builtin_prefetch(reinterpret_cast<const char*>(params + nid * width) + off, 1);
-        __builtin_prefetch(reinterpret_cast<const char*>(exp_avg + nid * width) + off, 1);
-        __builtin_prefetch(reinterpret_cast<const char*>(exp_avg_sq + nid * width) + off, 1);
+      for (size_t off = 0; off < moment_row_bytes; off += 64) {
+        __builtin_prefetch(m_bytes + nid * moment_row_bytes + off, 1);
+        __builtin_prefetch(v_bytes + nid * moment_row_bytes + off, 1);
       }
     }
     const uint32_t id = ids[j];
@@ -340,7 +383,7 @@ void HostAdam::step(float* params, float* exp_avg, float* exp_avg_sq, const uint
   all_current_ = (mode == DeferredMode::dense) || rows == 0;
 }
 
-void HostAdam::flush(float* params, float* exp_avg, float* exp_avg_sq) {
+void HostAdam::flush(float* params, void* exp_avg, void* exp_avg_sq) {
   if (all_current_ || last_step_ == 0) {
     all_current_ = true;
     return;
@@ -361,19 +404,19 @@ void HostAdam::flush(float* params, float* exp_avg, float* exp_avg_sq) {
     const int c = cnt[i];
     if (c == 0) continue;
     float* p = params + size_t(i) * width;
-    float* m = exp_avg + size_t(i) * width;
-    float* v = exp_avg_sq + size_t(i) * width;
+    MomentRow row(exp_avg, exp_avg_sq, size_t(i), width, cfg_.moments);
     if (mode == DeferredMode::approx)
-      approx(p, m, v, nullptr, width, rc, w.w_scale_flush.data() + size_t(c) * width, w.b1_pow[c], w.b2_pow[c],
-             nullptr);
+      approx(p, row.m(), row.v(), nullptr, width, rc, w.w_scale_flush.data() + size_t(c) * width, w.b1_pow[c],
+             w.b2_pow[c], nullptr);
     else
-      exact(p, m, v, nullptr, width, rc, &w.moves[ring - c], c);
+      exact(p, row.m(), row.v(), nullptr, width, rc, &w.moves[ring - c], c);
+    row.store();
     cnt[i] = 0;
   }
   all_current_ = true;
 }
 
-void HostAdam::forward_rows(const float* params, const float* exp_avg, const float* exp_avg_sq,
+void HostAdam::forward_rows(const float* params, const void* exp_avg, const void* exp_avg_sq,
                             const uint32_t* ids, size_t n_ids, const int64_t* grad_index, const float* grads,
                             int step, float lr, float* out) const {
   check_next_step(step, "forward_rows");
@@ -407,8 +450,16 @@ void HostAdam::forward_rows(const float* params, const float* exp_avg, const flo
       if (!grad_index) g = grads + size_t(i) * width;
       else if (grad_index[i] >= 0) g = grads + size_t(grad_index[i]) * width;
       std::copy(params + id * width, params + id * width + width, p);
-      std::copy(exp_avg + id * width, exp_avg + id * width + width, m);
-      std::copy(exp_avg_sq + id * width, exp_avg_sq + id * width + width, v);
+      if (cfg_.moments == HostPrecision::fp32) {
+        const float* m32 = static_cast<const float*>(exp_avg) + id * width;
+        const float* v32 = static_cast<const float*>(exp_avg_sq) + id * width;
+        std::copy(m32, m32 + width, m);
+        std::copy(v32, v32 + width, v);
+      } else {
+        decode_moments(static_cast<const uint16_t*>(exp_avg) + id * width, m, width, cfg_.moments, MomentKind::first);
+        decode_moments(static_cast<const uint16_t*>(exp_avg_sq) + id * width, v, width, cfg_.moments,
+                       MomentKind::second);
+      }
       if (mode == DeferredMode::approx)
         approx(p, m, v, g, width, rc, c ? w.w_scale_step.data() + size_t(c) * width : nullptr, w.b1_pow[c + 1],
                w.b2_pow[c + 1], cur);

@@ -2,7 +2,8 @@
 // with the paper's deferred optimizer update and parameter forwarding, parallelized with OpenMP.
 //
 // Layout: one row of `width` floats per Gaussian (e.g. opacity 1 + SH 48 = 49). params, exp_avg and
-// exp_avg_sq are plain float arrays of rows * width that the caller owns (mapped OpenCL host buffers);
+// exp_avg_sq are arrays of rows * width that the caller owns (mapped OpenCL host buffers): params float,
+// the moments float or, with HostAdamConfig::moments fp16/bf16, 16-bit (uint16_t, optim/host_precision.h);
 // HostAdam owns only the per-row skip counters (one byte per row, values 0..15: the paper's 4-bit counter).
 // Gradients arrive compact: for the touched row ids[j], its gradient is grads[j*width .. j*width+width);
 // every row not in ids has a zero gradient this step.
@@ -32,12 +33,18 @@
 //
 // Threading: OpenMP `parallel for schedule(static)` over the touched ids and over all rows; every row is
 // read and written by exactly one thread and nothing is reduced across rows, so the results are the same
-// bits for any thread count. The inner loop over a row uses AVX2 or SSE2 when the CPU has it; the vector
+// bits for any thread count.
+//
+// 16-bit moments (fp16/bf16): each update widens the row's moments to fp32, runs the same row kernel
+// (replays included) and rounds them back once, so the arithmetic is the fp32 one and only the stored
+// moments are rounded. fp32 storage takes the row kernels on the arrays themselves: today's bits. The inner loop over a row uses AVX2 or SSE2 when the CPU has it; the vector
 // and scalar paths give identical bits (only +, -, *, / and sqrt, all correctly rounded, no FMA).
 #pragma once
 #include <cstddef>
 #include <cstdint>
 #include <vector>
+
+#include "optim/host_precision.h"
 
 namespace gss {
 
@@ -51,6 +58,8 @@ struct HostAdamConfig {
   // [opacity | SH DC | SH rest] with their different learning rates. Column k uses lr_t * scale[k]
   // (in double). Leave empty to get the device kernel's bits for a tensor with a single lr.
   std::vector<double> column_lr_scale;
+  // Storage of exp_avg and exp_avg_sq: fp32 (float arrays) or fp16/bf16 (uint16_t arrays).
+  HostPrecision moments = HostPrecision::fp32;
 };
 
 class HostAdam {
@@ -64,12 +73,12 @@ class HostAdam {
   // n_ids * width floats, row j for ids[j]. Updates params/exp_avg/exp_avg_sq in place according to the
   // mode and advances the counters. Throws gss::Error (before touching anything) on an out-of-range or
   // repeated id, or a non-consecutive step.
-  void step(float* params, float* exp_avg, float* exp_avg_sq, const uint32_t* ids, const float* grads,
+  void step(float* params, void* exp_avg, void* exp_avg_sq, const uint32_t* ids, const float* grads,
             size_t n_ids, int step, float lr);
 
   // Brings every pending row up to date through the last step taken (replays or closes its skipped
   // moves, no current move); all counters become 0. Run before densification, evaluation and saving.
-  void flush(float* params, float* exp_avg, float* exp_avg_sq);
+  void flush(float* params, void* exp_avg, void* exp_avg_sq);
 
   // Parameter forwarding (paper §4.3.3, DESIGN §3): the value each row ids[i] will have after step
   // `step`, written to out[i*width ..], without modifying params, moments or counters. Call it before
@@ -80,7 +89,7 @@ class HostAdam {
   // row it is the dense-equivalent value after `step` (replay of its pending moves plus a zero move): in
   // dense and exact mode the same bits a later update produces; in approx mode the closed form over a
   // shorter window, so a later catch-up may differ from it by the approximation's rounding.
-  void forward_rows(const float* params, const float* exp_avg, const float* exp_avg_sq, const uint32_t* ids,
+  void forward_rows(const float* params, const void* exp_avg, const void* exp_avg_sq, const uint32_t* ids,
                     size_t n_ids, const int64_t* grad_index, const float* grads, int step, float lr,
                     float* out) const;
 
@@ -94,6 +103,7 @@ class HostAdam {
   size_t rows() const { return counters_.size(); }
   uint32_t width() const { return cfg_.width; }
   DeferredMode mode() const { return cfg_.mode; }
+  HostPrecision moment_storage() const { return cfg_.moments; }
   int last_step() const { return last_step_; }  // 0 before the first step
   const uint8_t* counters() const { return counters_.data(); }
   bool pending() const;  // any row with skipped moves (a scan of the counters)

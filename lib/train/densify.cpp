@@ -1,7 +1,9 @@
 #include "train/densify.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
 #include "render/scan.h"
@@ -24,7 +26,36 @@ struct Plan {      // the classify + scan result for one refine
   uint32_t cloned = 0, split = 0, m = 0;
 };
 
-Plan classify(Context& ctx, TrainableScene& s, bool prune_big, float scene_scale, const DensifyConfig& c) {
+// Which grow candidates a refine admits (the kernel's grow_key_min / grow_tie_last): all by default.
+struct GrowLimit {
+  uint32_t key_min = 0, tie_last = 0xffffffffu;
+};
+constexpr uint32_t kNoKey = 0xffffffffu;  // DENSIFY_NO_KEY
+
+// The rule admitting exactly the `budget` candidates with the largest keys (float bits of the mean 2D
+// gradient), ties broken by the lower index, given fewer than all candidates fit. keys [N]: kNoKey for
+// Gaussians that are no candidate.
+GrowLimit grow_limit(const std::vector<uint32_t>& keys, uint64_t budget) {
+  if (budget == 0) return GrowLimit{kNoKey, 0};  // no candidate key reaches kNoKey: nothing grows
+  std::vector<uint32_t> cand;
+  for (const uint32_t k : keys)
+    if (k != kNoKey) cand.push_back(k);
+  if (cand.size() <= budget) return GrowLimit{};
+  std::nth_element(cand.begin(), cand.begin() + std::ptrdiff_t(budget - 1), cand.end(), std::greater<uint32_t>());
+  const uint32_t threshold = cand[budget - 1];
+  const uint64_t above = uint64_t(std::count_if(cand.begin(), cand.end(), [&](uint32_t k) { return k > threshold; }));
+  uint64_t ties = budget - above;  // >= 1: the threshold itself is among the admitted
+  GrowLimit lim{threshold, 0};
+  for (size_t g = 0; g < keys.size(); ++g)
+    if (keys[g] == threshold && --ties == 0) {
+      lim.tie_last = uint32_t(g);
+      break;
+    }
+  return lim;
+}
+
+Plan classify(Context& ctx, TrainableScene& s, bool prune_big, float scene_scale, const DensifyConfig& c,
+              const GrowLimit& limit, Buffer* grow_keys) {
   const uint32_t n = s.size();
   Plan p;
   p.codes = Buffer(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
@@ -36,7 +67,9 @@ Plan classify(Context& ctx, TrainableScene& s, bool prune_big, float scene_scale
   cl_kernel k = ctx.kernel("densify.cl", "densify_classify");
   set_kernel_args(k, s.grad2d_sum.mem(), s.grad2d_count.mem(), s.params.log_scales.mem(), s.params.opacity_logits.mem(),
                   cl_uint(n), c.grow_grad2d, c.grow_scale3d * scene_scale, c.prune_opacity,
-                  c.prune_scale3d * scene_scale, cl_uint(prune_big ? 1 : 0), p.codes.mem(), counts.mem(), tally.mem());
+                  c.prune_scale3d * scene_scale, cl_uint(prune_big ? 1 : 0), cl_uint(limit.key_min),
+                  cl_uint(limit.tie_last), grow_keys ? grow_keys->mem() : cl_mem(nullptr), p.codes.mem(), counts.mem(),
+                  tally.mem());
   const size_t global = n;
   enqueue_kernel(ctx.compute_queue(), k, "densify_classify", 1, &global, nullptr);
   exclusive_scan(ctx, counts, p.offsets, n);
@@ -76,7 +109,19 @@ void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const 
   const uint32_t n = s.size();
   if (n == 0) return;  // nothing to grow or prune; the statistics are empty already
   const bool prune_big = step > c.reset_every;
-  Plan p = classify(ctx, s, prune_big, scene_scale, c);
+  Buffer grow_keys;
+  if (c.max_gaussians > 0) grow_keys = Buffer(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
+  Plan p = classify(ctx, s, prune_big, scene_scale, c, GrowLimit{}, c.max_gaussians > 0 ? &grow_keys : nullptr);
+  if (c.max_gaussians > 0) {
+    // Each clone or split adds one row: over the cap, classify again admitting only the best candidates.
+    const uint64_t budget = c.max_gaussians > n ? uint64_t(c.max_gaussians) - n : 0;
+    if (uint64_t(p.cloned) + p.split > budget) {
+      const GrowLimit limit = grow_limit(grow_keys.download<uint32_t>(n), budget);
+      p = Plan{};
+      p = classify(ctx, s, prune_big, scene_scale, c, limit, nullptr);
+    }
+    grow_keys = Buffer();
+  }
   const uint32_t K3 = uint32_t(3 * s.params.K());
 
   rebuild_moments(ctx, p, n, s.opacity_adam, 1);

@@ -36,6 +36,11 @@ namespace gss {
 struct DensifyConfig {
   int refine_start = 500, refine_stop = 15000, refine_every = 100, reset_every = 3000;
   float grow_grad2d = 2e-4f, grow_scale3d = 0.01f, prune_opacity = 0.005f, prune_scale3d = 0.1f;
+  // Cap on the model size (--max-gaussians), 0 = none. A refine of N Gaussians grows at most
+  // max(0, max_gaussians - N) of its candidates (each clone or split adds one row, before pruning), those
+  // with the largest mean 2D gradient, ties broken by the lower index. So a refine never takes the model
+  // past the cap (nor, when it is above it already, e.g. from the initial points, any larger).
+  uint32_t max_gaussians = 0;
 };
 
 // After each backward pass: for each Gaussian visible in the view (both radii > 0),

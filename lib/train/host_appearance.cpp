@@ -2,14 +2,47 @@
 
 #include <chrono>
 #include <cstring>
+#include <string>
+
+#include "core/error.h"
 
 namespace gss {
 
-HostArray::HostArray(Context& ctx, const char* owner, size_t count)
-    : buffer_(ctx, owner, count * sizeof(float), Residency::mapped_host), count_(count) {
+HostArray::HostArray(Context& ctx, const char* owner, size_t count, HostPrecision storage, MomentKind kind)
+    : buffer_(ctx, owner, count * host_precision_bytes(storage), Residency::mapped_host),
+      count_(count),
+      storage_(storage),
+      kind_(kind) {
   if (count == 0) return;
-  ptr_ = static_cast<float*>(buffer_.map());
-  std::memset(ptr_, 0, count * sizeof(float));
+  ptr_ = buffer_.map();
+  std::memset(ptr_, 0, count * host_precision_bytes(storage));  // all-zero bits are 0 in every storage
+}
+
+void HostArray::throw_not_float() const {
+  throw Error(std::string("HostArray '") + buffer_.owner() + "': a " + host_precision_name(storage_) +
+              " array has no float view");
+}
+
+void HostArray::read_from(const Buffer& src) {
+  if (count_ == 0) return;
+  if (storage_ == HostPrecision::fp32) {
+    src.read(ptr_, count_ * sizeof(float));
+    return;
+  }
+  std::vector<float> tmp(count_);
+  src.read(tmp.data(), count_ * sizeof(float));
+  encode_moments(tmp.data(), static_cast<uint16_t*>(ptr_), count_, storage_, kind_);
+}
+
+void HostArray::write_to(Buffer& dst) const {
+  if (count_ == 0) return;
+  if (storage_ == HostPrecision::fp32) {
+    dst.write(ptr_, count_ * sizeof(float));
+    return;
+  }
+  std::vector<float> tmp(count_);
+  decode_moments(static_cast<const uint16_t*>(ptr_), tmp.data(), count_, storage_, kind_);
+  dst.write(tmp.data(), count_ * sizeof(float));
 }
 
 HostArray::~HostArray() {
@@ -24,37 +57,40 @@ HostArray::~HostArray() {
 
 namespace {
 
-HostAdamConfig sh_config(int K, DeferredMode mode, const AppearanceLrs& lrs) {
+HostAdamConfig sh_config(int K, DeferredMode mode, const AppearanceLrs& lrs, HostPrecision moments) {
   HostAdamConfig c;
   c.width = uint32_t(3 * K);
   c.mode = mode;
+  c.moments = moments;
   // DC at the step's lr (sh0), the higher bands at shN: the device kernel's two-rate SH tensor.
   c.column_lr_scale.assign(c.width, double(lrs.shN) / double(lrs.sh0));
   for (int k = 0; k < 3; ++k) c.column_lr_scale[k] = 1.0;
   return c;
 }
 
-HostAdamConfig opacity_config(DeferredMode mode) {
+HostAdamConfig opacity_config(DeferredMode mode, HostPrecision moments) {
   HostAdamConfig c;
   c.width = 1;
   c.mode = mode;
+  c.moments = moments;
   return c;
 }
 
 }  // namespace
 
-HostAppearance::HostAppearance(Context& ctx, size_t n, int K_, DeferredMode mode, const AppearanceLrs& lrs_)
+HostAppearance::HostAppearance(Context& ctx, size_t n, int K_, DeferredMode mode, const AppearanceLrs& lrs_,
+                               HostPrecision moments)
     : rows(n),
       K(K_),
       lrs(lrs_),
       opacity(ctx, "host appearance", n),
-      opacity_m(ctx, "host adam", n),
-      opacity_v(ctx, "host adam", n),
+      opacity_m(ctx, "host adam", n, moments, MomentKind::first),
+      opacity_v(ctx, "host adam", n, moments, MomentKind::second),
       sh(ctx, "host appearance", n * 3 * K_),
-      sh_m(ctx, "host adam", n * 3 * K_),
-      sh_v(ctx, "host adam", n * 3 * K_),
-      opacity_adam(opacity_config(mode), n),
-      sh_adam(sh_config(K_, mode, lrs_), n) {}
+      sh_m(ctx, "host adam", n * 3 * K_, moments, MomentKind::first),
+      sh_v(ctx, "host adam", n * 3 * K_, moments, MomentKind::second),
+      opacity_adam(opacity_config(mode, moments), n),
+      sh_adam(sh_config(K_, mode, lrs_, moments), n) {}
 
 void HostAppearance::apply_pending() {
   if (pending.step == 0) return;
@@ -73,16 +109,17 @@ void HostAppearance::apply_pending() {
     moves += forced * (HostAdam::max_skips + 1);
   }
   const auto t0 = std::chrono::steady_clock::now();
-  opacity_adam.step(opacity.data(), opacity_m.data(), opacity_v.data(), pending.ids.data(), pending.v_opacity.data(),
+  opacity_adam.step(opacity.data(), opacity_m.raw(), opacity_v.raw(), pending.ids.data(), pending.v_opacity.data(),
                     m, pending.step, lrs.opacity);
-  sh_adam.step(sh.data(), sh_m.data(), sh_v.data(), pending.ids.data(), pending.v_sh.data(), m, pending.step,
+  sh_adam.step(sh.data(), sh_m.raw(), sh_v.raw(), pending.ids.data(), pending.v_sh.data(), m, pending.step,
                lrs.sh0);
   if (traffic) {
     traffic->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const bool dense = sh_adam.mode() == DeferredMode::dense;
     const uint64_t moved = dense ? rows : m + forced;
+    const uint64_t element_bytes = 4 + 2 * host_precision_bytes(sh_adam.moment_storage());
     for (const uint64_t w : {uint64_t(1), uint64_t(3) * uint64_t(K)})
-      traffic->bytes += moved * w * 4 * 3 * 2 + m * w * 4 + m * 4 + uint64_t(rows) * 2;
+      traffic->bytes += moved * w * element_bytes * 2 + m * w * 4 + m * 4 + uint64_t(rows) * 2;
     traffic->touched_rows += m;
     traffic->forced_rows += forced;
     traffic->moved_rows += moved;
@@ -94,8 +131,8 @@ void HostAppearance::apply_pending() {
 
 void HostAppearance::sync() {
   apply_pending();
-  opacity_adam.flush(opacity.data(), opacity_m.data(), opacity_v.data());
-  sh_adam.flush(sh.data(), sh_m.data(), sh_v.data());
+  opacity_adam.flush(opacity.data(), opacity_m.raw(), opacity_v.raw());
+  sh_adam.flush(sh.data(), sh_m.raw(), sh_v.raw());
 }
 
 void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out) const {
@@ -113,9 +150,9 @@ void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opaci
     while (j < pending.ids.size() && pending.ids[j] < ids[i]) ++j;
     if (j < pending.ids.size() && pending.ids[j] == ids[i]) grad_index[i] = int64_t(j);
   }
-  opacity_adam.forward_rows(opacity.data(), opacity_m.data(), opacity_v.data(), ids.data(), ids.size(),
+  opacity_adam.forward_rows(opacity.data(), opacity_m.raw(), opacity_v.raw(), ids.data(), ids.size(),
                             grad_index.data(), pending.v_opacity.data(), pending.step, lrs.opacity, opacity_out);
-  sh_adam.forward_rows(sh.data(), sh_m.data(), sh_v.data(), ids.data(), ids.size(), grad_index.data(),
+  sh_adam.forward_rows(sh.data(), sh_m.raw(), sh_v.raw(), ids.data(), ids.size(), grad_index.data(),
                        pending.v_sh.data(), pending.step, lrs.sh0, sh_out);
 }
 

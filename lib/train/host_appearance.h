@@ -13,29 +13,45 @@
 
 namespace gss {
 
-// A float array in a mapped host buffer, mapped for its whole life (the device never reads it directly:
-// the visible rows are gathered on the host and uploaded).
+// An array in a mapped host buffer, mapped for its whole life (the device never reads it directly: the
+// visible rows are gathered on the host and uploaded). Parameters are float; an Adam moment array is
+// float or, with --host-precision fp16/bf16, 16-bit (optim/host_precision.h), half the host bytes.
 class HostArray {
  public:
-  HostArray(Context& ctx, const char* owner, size_t count);
+  HostArray(Context& ctx, const char* owner, size_t count, HostPrecision storage = HostPrecision::fp32,
+            MomentKind kind = MomentKind::first);
   ~HostArray();
   HostArray(const HostArray&) = delete;
   HostArray& operator=(const HostArray&) = delete;
-  float* data() { return ptr_; }
-  const float* data() const { return ptr_; }
+  // The float elements; throws gss::Error on a 16-bit array (use raw() and the storage).
+  float* data() {
+    if (storage_ != HostPrecision::fp32) throw_not_float();
+    return static_cast<float*>(ptr_);
+  }
+  const float* data() const { return const_cast<HostArray*>(this)->data(); }
+  void* raw() { return ptr_; }
+  const void* raw() const { return ptr_; }
   size_t size() const { return count_; }
+  HostPrecision storage() const { return storage_; }
+  // The whole array from / to a device buffer of size() floats, converted to / from the storage.
+  void read_from(const Buffer& src);
+  void write_to(Buffer& dst) const;
 
  private:
+  [[noreturn]] void throw_not_float() const;
   Buffer buffer_;
-  float* ptr_ = nullptr;
+  void* ptr_ = nullptr;
   size_t count_ = 0;
+  HostPrecision storage_;
+  MomentKind kind_;
 };
 
 // Optional accounting of what apply_pending costs (benchmarks): wall time and the bytes the host Adam
-// touches. Counted per HostAdam of width w over R rows with m touched and f forced (15 skips) rows:
-//   deferred: (m + f) * w * 4 B * 3 arrays (param, m, v) * 2 (read + write) + m * w * 4 (gradients)
-//             + m * 4 (ids) + R * 2 (skip counters, read + write);
-//   dense:    R * w * 4 * 3 * 2 + m * w * 4 + m * 4 + R * 2.
+// touches. Counted per HostAdam of width w over R rows with m touched and f forced (15 skips) rows,
+// with b = 4 + 2 * (moment bytes: 4 for fp32, 2 for fp16/bf16) the bytes of one element's param, m, v:
+//   deferred: (m + f) * w * b * 2 (read + write) + m * w * 4 (gradients) + m * 4 (ids)
+//             + R * 2 (skip counters, read + write);
+//   dense:    R * w * b * 2 + m * w * 4 + m * 4 + R * 2.
 // The forced rows are counted by a scan of the counters before the step, outside the timed interval.
 struct HostAdamTraffic {
   double seconds = 0;  // inside HostAdam::step, both tensors
@@ -51,13 +67,15 @@ struct AppearanceLrs {
 };
 
 struct HostAppearance {
-  HostAppearance(Context& ctx, size_t rows, int K, DeferredMode mode, const AppearanceLrs& lrs);
+  // moments: storage of the Adam moments (--host-precision); the parameters are always float.
+  HostAppearance(Context& ctx, size_t rows, int K, DeferredMode mode, const AppearanceLrs& lrs,
+                 HostPrecision moments = HostPrecision::fp32);
 
   size_t rows;
   int K;  // SH coefficients per Gaussian; a SH row holds 3K floats
   AppearanceLrs lrs;
   HostArray opacity, opacity_m, opacity_v;  // [N]
-  HostArray sh, sh_m, sh_v;                 // [N, K, 3]
+  HostArray sh, sh_m, sh_v;                 // [N, K, 3]  (the moments possibly 16-bit, see HostArray)
   HostAdam opacity_adam, sh_adam;
   HostAdamTraffic* traffic = nullptr;  // optional, see HostAdamTraffic
 

@@ -57,6 +57,9 @@ struct TrainConfig {
   enum class Offload { none, baseline, gsscale } offload = Offload::none;
   bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
   DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
+  // gsscale: storage of the host appearance's Adam moments (fp16/bf16 halve their bytes; arithmetic stays
+  // fp32; optim/host_precision.h).
+  HostPrecision host_precision = HostPrecision::fp32;
   // gsscale: a view that sees more than this fraction of the Gaussians is rendered in two balanced parts
   // (GS-Scale's mem_limit); 0 = never by count. A part the device budget refuses is split further.
   float split_threshold = 0.3f;

@@ -2,6 +2,7 @@
 // gsplat's DefaultStrategy, on scenes whose statistics are crafted to exercise every rule, well away from
 // the thresholds so float and double agree on every decision.
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -215,6 +216,88 @@ TEST_CASE("densify refine matches the float64 gsplat reference", "[kernel][densi
       CHECK(owner_bytes(ctx, "densify scratch") == 0);
     }
   }
+}
+
+TEST_CASE("densify: --max-gaussians grows only the largest mean gradients, ties by index", "[kernel][densify]") {
+  Context& ctx = test::context();
+  // Eight small Gaussians (so a grown one is cloned right after itself), none pruned. Mean 2D gradients
+  // (count 1): candidates above 2e-4 are 0 (1e-3), 1 (5e-4), 2 (3e-3), 4 (3e-3, tie with 2), 5 (2e-3) and
+  // 7 (5e-4, tie with 1); 3 is low, 6 never seen. By decreasing gradient, lower index first: 2 4 5 0 1 7.
+  const size_t n = 8;
+  HostModel h = crafted_model(n, 5);
+  const float grads[n] = {1e-3f, 5e-4f, 3e-3f, 1e-4f, 3e-3f, 2e-3f, 0.f, 5e-4f};
+  for (size_t i = 0; i < n; ++i) {
+    for (int a = 0; a < 3; ++a) h.g.log_scales[3 * i + a] = std::log(0.005f);  // small: clone
+    h.g.opacity_logits[i] = 1.f;
+    h.g.means[3 * i] = float(i);  // identifies each row's origin after the refine
+    h.grad2d_sum[i] = grads[i];
+    h.grad2d_count[i] = grads[i] > 0.f ? 1u : 0u;
+  }
+  struct Case {
+    uint32_t cap;
+    std::vector<int> grown;
+  };
+  const Case cases[] = {{0, {0, 1, 2, 4, 5, 7}},   {100, {0, 1, 2, 4, 5, 7}}, {8 + 6, {0, 1, 2, 4, 5, 7}},
+                        {8 + 5, {0, 1, 2, 4, 5}}, {8 + 3, {2, 4, 5}},        {8 + 1, {2}},
+                        {8, {}},                  {5, {}}};
+  for (const Case& c : cases) {
+    DYNAMIC_SECTION("cap " << c.cap) {
+      TrainableScene s = upload(ctx, h);
+      DensifyConfig cfg;
+      cfg.max_gaussians = c.cap;
+      const DensifyReport rep = densify_step(ctx, s, 600, kSceneScale, cfg, 1);
+      CHECK(rep.cloned == c.grown.size());
+      CHECK(rep.split == 0);
+      CHECK(rep.pruned == 0);
+      REQUIRE(rep.after == n + c.grown.size());
+      if (c.cap >= n) CHECK(rep.after <= c.cap);
+      std::vector<float> expected_x;
+      for (int i = 0; i < int(n); ++i) {
+        expected_x.push_back(float(i));
+        if (std::count(c.grown.begin(), c.grown.end(), i)) expected_x.push_back(float(i));
+      }
+      const HostModel dev = download(s);
+      std::vector<float> x;
+      for (size_t i = 0; i < s.size(); ++i) x.push_back(dev.g.means[3 * i]);
+      CHECK(x == expected_x);
+      CHECK(owner_bytes(ctx, "densify scratch") == 0);
+      // The float64 reference applies the same rule.
+      ref::DensifyModel m = to_ref(h);
+      ref::DensifyRule rule;
+      rule.scene_scale = kSceneScale;
+      rule.max_gaussians = c.cap;
+      ref::refine(m, rule, std::vector<double>(6 * n, 0.0));
+      CHECK(dbl(x) == [&] {
+        std::vector<double> rx;
+        for (size_t i = 0; i < m.size(); ++i) rx.push_back(m.means.param[3 * i]);
+        return rx;
+      }());
+    }
+  }
+}
+
+TEST_CASE("densify: a capped refine of a crafted scene matches the float64 reference", "[kernel][densify]") {
+  Context& ctx = test::context();
+  const size_t n = 2000;
+  const HostModel host = crafted_model(n, 77);
+  const uint32_t cap = uint32_t(n) + 150;  // far fewer than the ~700 candidates
+  TrainableScene s = upload(ctx, host);
+  DensifyConfig cfg;
+  cfg.max_gaussians = cap;
+  const DensifyReport rep = densify_step(ctx, s, 600, kSceneScale, cfg, 3);
+  const std::vector<float> normals = densify_split_normals(ctx, uint32_t(n), 600, 3).download<float>(6 * n);
+  ref::DensifyModel m = to_ref(host);
+  ref::DensifyRule rule;
+  rule.scene_scale = kSceneScale;
+  rule.max_gaussians = cap;
+  const ref::DensifyCounts counts = ref::refine(m, rule, dbl(normals));
+  CHECK(rep.cloned + rep.split == 150);
+  CHECK(rep.cloned == counts.cloned);
+  CHECK(rep.split == counts.split);
+  CHECK(rep.pruned == counts.pruned);
+  CHECK(rep.after <= cap);
+  REQUIRE(s.size() == m.size());
+  check_against_ref(download(s), m, 2e-6);
 }
 
 TEST_CASE("densify: the split normals are standard normal and depend on seed and step", "[kernel][densify]") {

@@ -99,6 +99,19 @@ DensifyCounts refine(DensifyModel& model, const DensifyRule& rule, const std::ve
     const bool small = max_scale(model, i) <= rule.grow_scale3d * rule.scene_scale;
     dupli[i] = high && small;
     split[i] = high && !small;
+  }
+  if (rule.max_gaussians > 0) {
+    // The cap: the candidates in order of decreasing mean gradient (lower index first on ties); those past
+    // the budget do not grow.
+    std::vector<size_t> cand;
+    for (size_t i = 0; i < n; ++i)
+      if (dupli[i] || split[i]) cand.push_back(i);
+    auto avg = [&](size_t i) { return model.grad2d_sum[i] / std::max<double>(model.grad2d_count[i], 1.0); };
+    std::stable_sort(cand.begin(), cand.end(), [&](size_t a, size_t b) { return avg(a) > avg(b); });
+    const size_t budget = rule.max_gaussians > n ? rule.max_gaussians - n : 0;
+    for (size_t j = budget; j < cand.size(); ++j) dupli[cand[j]] = split[cand[j]] = false;
+  }
+  for (size_t i = 0; i < n; ++i) {
     counts.cloned += dupli[i];
     counts.split += split[i];
   }

@@ -27,6 +27,9 @@ struct DensifyRule {
   double grow_grad2d = 2e-4, grow_scale3d = 0.01, prune_opacity = 0.005, prune_scale3d = 0.1;
   double scene_scale = 1.0;
   bool prune_big = false;  // prune by 3D scale too (gsplat: step > reset_every)
+  // --max-gaussians (0 = none): at most max(0, cap - N) candidates grow, those with the largest mean
+  // 2D gradient, ties broken by the lower index.
+  size_t max_gaussians = 0;
 };
 
 struct DensifyCounts {

@@ -456,3 +456,138 @@ TEST_CASE("host Adam throughput", "[.bench]") {
                 100.0 * double(updated_rows) / steps / double(rows), bytes / per_step * 1e-9);
   }
 }
+
+TEST_CASE("fp16 and bf16 moment storage: exact round trips, round to nearest even, saturation", "[train][optim]") {
+  using namespace half_bits;
+  // Every finite half and every non-NaN bf16 survives float and back unchanged.
+  size_t fp16_bad = 0, bf16_bad = 0;
+  for (uint32_t h = 0; h < 0x10000u; ++h) {
+    const uint16_t b = uint16_t(h);
+    if ((b & 0x7c00u) != 0x7c00u && fp16_from_float(float_from_fp16(b)) != b) ++fp16_bad;
+    if ((b & 0x7f80u) != 0x7f80u && bf16_from_float(float_from_bf16(b)) != b) ++bf16_bad;
+  }
+  CHECK(fp16_bad == 0);
+  CHECK(bf16_bad == 0);
+  // Ties go to the even neighbour, in the normal and the subnormal range.
+  CHECK(fp16_from_float(1.f + 0x1p-11f) == 0x3c00u);             // 1 + half an ulp -> 1
+  CHECK(fp16_from_float(1.f + 3 * 0x1p-11f) == 0x3c02u);         // 1 + 1.5 ulp -> 1 + 2 ulp
+  CHECK(fp16_from_float(1.f + 0x1p-11f + 0x1p-20f) == 0x3c01u);  // just above the tie -> up
+  CHECK(fp16_from_float(0x1p-25f) == 0x0000u);                   // half the smallest subnormal -> 0
+  CHECK(fp16_from_float(3 * 0x1p-25f) == 0x0002u);               // 1.5 subnormal ulps -> 2
+  CHECK(fp16_from_float(-0x1p-14f) == 0x8400u);                  // smallest normal, sign kept
+  CHECK(bf16_from_float(1.f + 0x1p-8f) == 0x3f80u);
+  CHECK(bf16_from_float(1.f + 3 * 0x1p-8f) == 0x3f82u);
+  // Beyond the largest finite fp16 the value saturates (moments stay finite); NaN stays NaN.
+  CHECK(fp16_from_float(65519.f) == 0x7bffu);
+  CHECK(fp16_from_float(1e30f) == 0x7bffu);
+  CHECK(fp16_from_float(-INFINITY) == 0xfbffu);
+  CHECK(std::isnan(float_from_fp16(fp16_from_float(NAN))));
+  CHECK(std::isnan(float_from_bf16(bf16_from_float(NAN))));
+#ifdef __FLT16_MAX__
+  // Against the compiler's IEEE conversion on random floats across the fp16 range.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> e(-26.f, 16.f);
+  size_t differ = 0;
+  for (int i = 0; i < 200000; ++i) {
+    const float x = std::exp2(e(rng)) * (rng() & 1 ? 1.f : -1.f);
+    if (std::abs(x) >= 65504.f) continue;
+    const _Float16 h = _Float16(x);
+    uint16_t hb;
+    std::memcpy(&hb, &h, 2);
+    differ += hb != fp16_from_float(x);
+  }
+  CHECK(differ == 0);
+#endif
+
+  // The moment encoding: m and sqrt(v) in fp16 scaled by 2^22, m and v in bf16. Relative error of one
+  // store over the range of gradients training produces (|g| 1e-10 .. 1e-2; fp16's scaled normal range
+  // starts at 1.5e-11, below it the relative error grows as the subnormals thin out).
+  const HostPrecision prec = GENERATE(HostPrecision::fp16, HostPrecision::bf16);
+  std::mt19937 rng2(9);
+  std::uniform_real_distribution<float> lg(-10.f, -2.f);
+  const size_t n = 100000;
+  std::vector<float> m(n), v(n), m_back(n), v_back(n);
+  std::vector<uint16_t> m16(n), v16(n);
+  for (size_t i = 0; i < n; ++i) {
+    m[i] = std::pow(10.f, lg(rng2)) * (i & 1 ? -1.f : 1.f);
+    const float g = std::pow(10.f, lg(rng2));
+    v[i] = g * g;
+  }
+  encode_moments(m.data(), m16.data(), n, prec, MomentKind::first);
+  encode_moments(v.data(), v16.data(), n, prec, MomentKind::second);
+  decode_moments(m16.data(), m_back.data(), n, prec, MomentKind::first);
+  decode_moments(v16.data(), v_back.data(), n, prec, MomentKind::second);
+  double max_rel_m = 0, max_rel_v = 0;
+  for (size_t i = 0; i < n; ++i) {
+    max_rel_m = std::max(max_rel_m, std::abs(double(m_back[i]) - m[i]) / std::abs(double(m[i])));
+    max_rel_v = std::max(max_rel_v, std::abs(double(v_back[i]) - v[i]) / double(v[i]));
+  }
+  // Storing sqrt(v) is stable: decoding and encoding again gives the same bits.
+  std::vector<uint16_t> v16_again(n);
+  encode_moments(v_back.data(), v16_again.data(), n, prec, MomentKind::second);
+  CHECK(v16_again == v16);
+  std::printf("[hadam] %s moments, |g| 1e-10..1e-2: max rel error m %.3g, v %.3g\n", host_precision_name(prec),
+              max_rel_m, max_rel_v);
+  if (prec == HostPrecision::fp16) {
+    CHECK(max_rel_m <= 0x1p-11 * 1.0001);
+    CHECK(max_rel_v <= 0x1p-10 * 1.0001);  // v = s^2 doubles the relative error of s
+  } else {
+    CHECK(max_rel_m <= 0x1p-8 * 1.0001);
+    CHECK(max_rel_v <= 0x1p-8 * 1.0001);
+  }
+  // Plain fp16 (no scale, v itself) flushes most of these v to zero.
+  size_t plain_v_zero = 0;
+  for (size_t i = 0; i < n; ++i) plain_v_zero += fp16_from_float(v[i]) == 0;
+  CHECK(plain_v_zero > n * 3 / 4);  // every v below 3e-8, i.e. |g| below 1.7e-4: 78% of these
+}
+
+TEST_CASE("16-bit moments drift against fp32 is bounded over a long sparse sequence", "[train][optim]") {
+  const HostPrecision prec = GENERATE(HostPrecision::fp16, HostPrecision::bf16);
+  const DeferredMode mode = GENERATE(DeferredMode::exact, DeferredMode::dense);
+  const size_t rows = 210;
+  const uint32_t width = 13;
+  const int steps = 10000;
+  State ref32(rows, width, 7);
+  State s16(rows, width, 7);
+  std::vector<uint16_t> m16(rows * width, 0), v16(rows * width, 0);
+  HostAdamConfig c16 = config(width, mode);
+  c16.moments = prec;
+  HostAdam a32(config(width, mode), rows), a16(c16, rows);
+  TouchPlan plan(rows, width, 11);
+  std::vector<uint32_t> ids;
+  std::vector<float> grads;
+  for (int t = 1; t <= steps; ++t) {
+    plan.make(t, ids, grads);
+    for (float& g : grads) g *= 1e-5f;  // 3DGS-sized gradients: 1e-9 .. 1e-5 per row scale
+    const float lr = lr_of(t, true);
+    a32.step(ref32.p.data(), ref32.m.data(), ref32.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    a16.step(s16.p.data(), m16.data(), v16.data(), ids.data(), grads.data(), ids.size(), t, lr);
+  }
+  a32.flush(ref32.p.data(), ref32.m.data(), ref32.v.data());
+  a16.flush(s16.p.data(), m16.data(), v16.data());
+  const State p0(rows, width, 7);
+  double max_abs = 0, max_travel = 0;
+  for (size_t i = 0; i < s16.p.size(); ++i) {
+    max_abs = std::max(max_abs, std::abs(double(s16.p[i]) - double(ref32.p[i])));
+    max_travel = std::max(max_travel, std::abs(double(ref32.p[i]) - double(p0.p[i])));
+  }
+  std::vector<float> m_back(rows * width), v_back(rows * width);
+  decode_moments(m16.data(), m_back.data(), m16.size(), prec, MomentKind::first);
+  decode_moments(v16.data(), v_back.data(), v16.size(), prec, MomentKind::second);
+  CHECK(all_finite(s16.p));
+  CHECK(all_finite(m_back));
+  CHECK(all_finite(v_back));
+  std::printf("[hadam] %s moments vs fp32 (%s), 10k sparse steps: max |dp| = %.3g (max travel %.3g, %.2f%%)\n",
+              host_precision_name(prec), mode == DeferredMode::dense ? "dense" : "exact", max_abs, max_travel,
+              100.0 * max_abs / max_travel);
+  // Adam's step m / sqrt(v) sees the relative rounding of the stored moments (2^-11 fp16, 2^-8 bf16),
+  // once per update of a row: once per touch (and per 16 skipped steps) in exact mode, every step in
+  // dense mode. Per-step rounding also stalls the decay of v: v * 0.999 moves v by 1e-3 relative, less
+  // than half a bf16 ulp (2^-9 .. 2^-8), so in dense bf16 an untouched row's v does not decay at all and
+  // its later steps come out too small (fp16 stores sqrt(v), which moves by 5e-4: about half an ulp).
+  // Measured max |dp| / max travel (10k steps, lr decaying 1e-2 -> 1e-4): exact fp16 1.2%, bf16 4.3%;
+  // dense fp16 7.4%, bf16 16%. The bounds are twice that.
+  const double bound = mode == DeferredMode::exact ? (prec == HostPrecision::fp16 ? 0.024 : 0.087)
+                                                   : (prec == HostPrecision::fp16 ? 0.15 : 0.32);
+  CHECK(max_abs < bound * max_travel);
+}
