@@ -12,7 +12,7 @@ namespace gss::app {
 void add_device_option(CLI::App& app, std::string& device);
 
 // Parses the command line and runs `body`; gss::Error and std::exception become "<app>: error: ..." on
-// stderr and exit code 1 (2 for bad flags).
+// stderr and exit code 1 (2 for bad flags and gss::InputError).
 int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body);
 
 }  // namespace gss::app
