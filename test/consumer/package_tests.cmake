@@ -3,6 +3,7 @@
 #   package:consumer  install this build to a temporary prefix, build test/consumer against it, run it
 #   package:docs-example  docs/api.md shows test/consumer/train_and_render.cpp (which package:consumer runs)
 #   package:app-includes  the user-facing apps include only <gsscale/...> of the library's headers
+#   package:exports   (shared builds) libgsscale.so exports the public API and nothing else of gsscale
 
 # One generated translation unit per installed header, each including its header twice (guard check).
 set(_gss_hc_dir "${CMAKE_CURRENT_BINARY_DIR}/header_check")
@@ -59,3 +60,10 @@ add_test(NAME package:app-includes
          COMMAND ${CMAKE_COMMAND} "-DSOURCES=${_gss_app_sources}"
                  -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_app_includes.cmake")
 set_tests_properties(package:app-includes PROPERTIES LABELS package)
+
+if(BUILD_SHARED_LIBS)
+  add_test(NAME package:exports
+           COMMAND ${CMAKE_COMMAND} "-DLIBRARY=$<TARGET_FILE:${GSS_PACKAGE_TARGET}>" "-DNM=${CMAKE_NM}"
+                   -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_exports.cmake")
+  set_tests_properties(package:exports PROPERTIES LABELS package)
+endif()
