@@ -87,6 +87,18 @@ void Buffer::write(const void* src, size_t bytes, size_t offset) {
                                     event.slot()));
 }
 
+cl_event Buffer::write_async(const void* src, size_t bytes, size_t offset) {
+  if (offset + bytes > bytes_) throw Error("write of " + std::to_string(bytes) + " bytes past the end of " + owner_);
+  cl_event event = nullptr;
+  GSS_CL_CHECK(clEnqueueWriteBuffer(ctx_->transfer_queue(), mem_.get(), CL_FALSE, offset, bytes, src, 0, nullptr,
+                                    &event));
+  if (Timeline* t = Timeline::active(); t && t->recording()) {
+    clRetainEvent(event);
+    t->device_event(event, Lane::transfer, "upload " + owner_);
+  }
+  return event;
+}
+
 void Buffer::read(void* dst, size_t bytes, size_t offset) const {
   if (bytes == 0) return;
   if (offset + bytes > bytes_) throw Error("read of " + std::to_string(bytes) + " bytes past the end of " + owner_);

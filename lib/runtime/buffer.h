@@ -36,6 +36,9 @@ class GSS_API Buffer {
   void write(const void* src, size_t bytes, size_t offset = 0);
   void read(void* dst, size_t bytes, size_t offset = 0) const;
   void fill_zero();
+  // Non-blocking write on the transfer queue; `src` must stay valid and unchanged until the returned event
+  // (owned by the caller) completes. Kernels that read the bytes must wait for it (wait_on_compute).
+  cl_event write_async(const void* src, size_t bytes, size_t offset = 0);
 
   template <typename T>
   void upload(const std::vector<T>& v) {

@@ -79,6 +79,14 @@ void Context::finish() const {
   GSS_CL_CHECK(clFinish(compute_.get()));
 }
 
+void wait_on_compute(Context& ctx, std::vector<cl_event>& events) {
+  if (events.empty()) return;
+  const cl_int err = clEnqueueBarrierWithWaitList(ctx.compute_queue(), cl_uint(events.size()), events.data(), nullptr);
+  for (cl_event e : events) clReleaseEvent(e);
+  events.clear();
+  GSS_CL_CHECK(err);
+}
+
 void enqueue_kernel(cl_command_queue queue, cl_kernel kernel, const char* name, cl_uint dims,
                     const size_t* global, const size_t* local) {
   for (cl_uint d = 0; d < dims; ++d)

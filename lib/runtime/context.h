@@ -8,6 +8,7 @@
 #include <memory>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include "runtime/cl_check.h"
 #include "runtime/cl_handle.h"
@@ -93,6 +94,10 @@ inline size_t round_up(size_t n, size_t multiple) { return (n + multiple - 1) / 
 // Enqueues a 1-3D launch; `name` names the stage in errors. local = nullptr lets the driver choose the
 // work-group size for the device. With GSS_SYNC_LAUNCHES=1 every launch is
 // followed by clFinish, so an asynchronous failure is reported at the launch that caused it.
+// Commands enqueued on the compute queue after this wait for `events` (transfers on the other queue), and
+// the events are released. The host does not block.
+GSS_API void wait_on_compute(Context& ctx, std::vector<cl_event>& events);
+
 void enqueue_kernel(cl_command_queue queue, cl_kernel kernel, const char* name, cl_uint dims,
                     const size_t* global, const size_t* local);
 

@@ -45,6 +45,10 @@ struct ViewInputs {
   const std::vector<float>* opacity = nullptr;  // [M] opacity logits of the visible rows
   const std::vector<float>* sh = nullptr;       // [M, 3K]
   int sh_degree = 0;                      // of the stored coefficients (K = (degree + 1)^2)
+  // Optional: the same rows already on the device (the unsplit step uploads them while staging); the
+  // whole-view render takes them over.
+  Buffer* device_opacity = nullptr;  // [M]
+  Buffer* device_sh = nullptr;       // [M, 3K]
 };
 
 // The device scene a render of `set` (the view's visible set or a part's, whose rows in the view's set

@@ -36,11 +36,34 @@ StepStats Trainer::step_gsscale() {
   const uint32_t m = visible.count;
   stage_stop(timer, ctx_, "cull");
 
-  // 2. The visible appearance, as the pending host Adam will leave it (parameter forwarding), is staged.
+  // 2. The visible appearance, as the pending host Adam will leave it (parameter forwarding), is staged on
+  // the host. A view rendered whole has its rows sent in ~32 MB chunks on the transfer queue as soon as
+  // each chunk is staged, so the copy overlaps the staging of the next; the render waits on the events.
+  const std::vector<PixelRect> regions = split_regions(view_index, m, cam);
+  const bool whole = regions.size() == 1 && regions[0].empty();
   std::vector<float> opacity(m), sh(size_t(m) * K3);
+  struct TransfersDone {  // the staged rows outlive their uploads on every way out of this step
+    Context& ctx;
+    ~TransfersDone() { clFinish(ctx.transfer_queue()); }
+  } transfers_done{ctx_};
+  Buffer uploaded_opacity, uploaded_sh;
   {
     HostSpan span(Lane::host, "forward rows");
-    host_->forward_rows(visible.host, opacity.data(), sh.data());
+    if (whole) {
+      uploaded_opacity = Buffer(ctx_, "visible appearance", size_t(m) * sizeof(float));
+      uploaded_sh = Buffer(ctx_, "visible appearance", size_t(m) * K3 * sizeof(float));
+    }
+    std::vector<cl_event> uploads;
+    const size_t chunk = std::max<size_t>(1, (size_t(32) << 20) / ((1 + size_t(K3)) * sizeof(float)));
+    for (size_t a = 0; a < m; a += chunk) {
+      const size_t b = std::min<size_t>(m, a + chunk);
+      const std::vector<uint32_t> ids(visible.host.begin() + std::ptrdiff_t(a), visible.host.begin() + std::ptrdiff_t(b));
+      host_->forward_rows(ids, opacity.data() + a, sh.data() + a * K3);
+      if (!whole) continue;
+      uploads.push_back(uploaded_opacity.write_async(opacity.data() + a, (b - a) * sizeof(float), a * sizeof(float)));
+      uploads.push_back(uploaded_sh.write_async(sh.data() + a * K3, (b - a) * K3 * sizeof(float), a * K3 * sizeof(float)));
+    }
+    wait_on_compute(ctx_, uploads);
   }
   stage_stop(timer, ctx_, "forward");
 
@@ -67,8 +90,8 @@ StepStats Trainer::step_gsscale() {
   // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model), in
   // balanced parts when the view sees too much (or the device budget refuses the whole view).
   const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
-  const std::vector<PixelRect> regions = split_regions(view_index, m, cam);
-  const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree};
+  const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree,
+                          whole ? &uploaded_opacity : nullptr, whole ? &uploaded_sh : nullptr};
   ViewGrads grads = view_gradients(ctx_, inputs, cam, settings, *target, config_.ssim_lambda, regions, timer);
   if (grads.regions != regions) split_plans_[view_index] = SplitPlan{grads.regions, true};
   check_loss(grads.loss, view_index, t);
@@ -143,8 +166,7 @@ GaussianSet Trainer::gaussians_offloaded() {
 void Trainer::appearance_to_host(const GaussianSet& init) {
   const size_t n = init.size(), K = sh_coeff_count(init.sh_degree);
   host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
-                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
-                                           config_.host_precision);
+                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr});
   host_->traffic = config_.host_adam_traffic;
   std::copy(init.opacity_logits.begin(), init.opacity_logits.end(), host_->opacity.data());
   std::copy(init.sh_coeffs.begin(), init.sh_coeffs.end(), host_->sh.data());
@@ -154,15 +176,14 @@ void Trainer::appearance_to_host() {
   // Moves opacity, SH and their moments off the device into fresh host arrays (all rows up to date).
   const size_t n = scene_.size(), K = scene_.params.K();
   host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
-                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
-                                           config_.host_precision);
+                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr});
   host_->traffic = config_.host_adam_traffic;
   scene_.params.opacity_logits.read(host_->opacity.data(), n * sizeof(float));
-  host_->opacity_m.read_from(scene_.opacity_adam.exp_avg);  // converted to the host storage
-  host_->opacity_v.read_from(scene_.opacity_adam.exp_avg_sq);
+  scene_.opacity_adam.exp_avg.read(host_->opacity_m.data(), n * sizeof(float));
+  scene_.opacity_adam.exp_avg_sq.read(host_->opacity_v.data(), n * sizeof(float));
   scene_.params.sh_coeffs.read(host_->sh.data(), n * 3 * K * sizeof(float));
-  host_->sh_m.read_from(scene_.sh_adam.exp_avg);
-  host_->sh_v.read_from(scene_.sh_adam.exp_avg_sq);
+  scene_.sh_adam.exp_avg.read(host_->sh_m.data(), n * 3 * K * sizeof(float));
+  scene_.sh_adam.exp_avg_sq.read(host_->sh_v.data(), n * 3 * K * sizeof(float));
   scene_.params.opacity_logits = Buffer();
   scene_.opacity_adam = AdamState{};
   scene_.params.sh_coeffs = Buffer();
@@ -175,7 +196,7 @@ void Trainer::appearance_to_device() {
   const size_t n = host_->rows, w = size_t(3) * host_->K;
   auto up = [&](const HostArray& a, const char* owner, size_t count) {
     Buffer b(ctx_, owner, count * sizeof(float));
-    a.write_to(b);  // widened to float from a 16-bit host storage
+    b.write(a.data(), count * sizeof(float));
     return b;
   };
   scene_.params.opacity_logits = up(host_->opacity, "gaussians", n);

@@ -382,6 +382,10 @@ void Trainer::write_metrics(const EvalResult& r, double wall_seconds) const {
                       {"per_image", nlohmann::json::array()}};
   for (const ViewMetrics& v : r.views)
     j["per_image"].push_back({{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}});
+  // Each owner's own peak (they need not coincide with the total's peak).
+  j["peak_device_bytes_by_owner"] = nlohmann::json::object();
+  for (const Ledger::Holder& h : ctx_.ledger().peak_holders(Residency::device))
+    j["peak_device_bytes_by_owner"][h.owner] = h.bytes;
   const fs::path path = fs::path(config_.out_dir) / "metrics.json";
   const fs::path tmp = path.string() + ".tmp";
   {
