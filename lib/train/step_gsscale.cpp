@@ -166,7 +166,8 @@ GaussianSet Trainer::gaussians_offloaded() {
 void Trainer::appearance_to_host(const GaussianSet& init) {
   const size_t n = init.size(), K = sh_coeff_count(init.sh_degree);
   host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
-                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr});
+                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
+                                           config_.host_precision);
   host_->traffic = config_.host_adam_traffic;
   std::copy(init.opacity_logits.begin(), init.opacity_logits.end(), host_->opacity.data());
   std::copy(init.sh_coeffs.begin(), init.sh_coeffs.end(), host_->sh.data());
@@ -176,14 +177,15 @@ void Trainer::appearance_to_host() {
   // Moves opacity, SH and their moments off the device into fresh host arrays (all rows up to date).
   const size_t n = scene_.size(), K = scene_.params.K();
   host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
-                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr});
+                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
+                                           config_.host_precision);
   host_->traffic = config_.host_adam_traffic;
   scene_.params.opacity_logits.read(host_->opacity.data(), n * sizeof(float));
-  scene_.opacity_adam.exp_avg.read(host_->opacity_m.data(), n * sizeof(float));
-  scene_.opacity_adam.exp_avg_sq.read(host_->opacity_v.data(), n * sizeof(float));
+  host_->opacity_m.read_from(scene_.opacity_adam.exp_avg);  // converted to the host storage
+  host_->opacity_v.read_from(scene_.opacity_adam.exp_avg_sq);
   scene_.params.sh_coeffs.read(host_->sh.data(), n * 3 * K * sizeof(float));
-  scene_.sh_adam.exp_avg.read(host_->sh_m.data(), n * 3 * K * sizeof(float));
-  scene_.sh_adam.exp_avg_sq.read(host_->sh_v.data(), n * 3 * K * sizeof(float));
+  host_->sh_m.read_from(scene_.sh_adam.exp_avg);
+  host_->sh_v.read_from(scene_.sh_adam.exp_avg_sq);
   scene_.params.opacity_logits = Buffer();
   scene_.opacity_adam = AdamState{};
   scene_.params.sh_coeffs = Buffer();
@@ -196,7 +198,7 @@ void Trainer::appearance_to_device() {
   const size_t n = host_->rows, w = size_t(3) * host_->K;
   auto up = [&](const HostArray& a, const char* owner, size_t count) {
     Buffer b(ctx_, owner, count * sizeof(float));
-    b.write(a.data(), count * sizeof(float));
+    a.write_to(b);  // widened to float from a 16-bit host storage
     return b;
   };
   scene_.params.opacity_logits = up(host_->opacity, "gaussians", n);
