@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <random>
 #include <sstream>
 #include <string>
@@ -204,8 +205,8 @@ struct OffloadOptions {
   int grid = 8;
   double altitude = 90, tilt = 30;
   int sh_degree = 3;
-  std::string modes = "none,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-no-split";
-  std::string device_budget;  // e.g. "2G": set on the ledger once the Trainer is constructed
+  std::string modes = "none,baseline,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-approx,gsscale-split";
+  std::string device_budget;  // e.g. "2G": the trainer's device budget (TrainConfig::device_budget)
   std::string scene_dir;      // default: a fresh temp folder, removed at the end
   bool keep_scene = false;
   bool prime = true;  // run gsscale once untimed first, so PoCL's per-size kernel builds are cached
@@ -253,7 +254,14 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
   cfg.densify.refine_start = 1 << 30;
   cfg.densify.refine_stop = 0;  // densification and opacity resets off
   cfg.densify.reset_every = 1 << 30;
-  cfg.offload = mode == "none" ? gss::TrainConfig::Offload::none : gss::TrainConfig::Offload::gsscale;
+  cfg.offload = mode == "none"       ? gss::TrainConfig::Offload::none
+                : mode == "baseline" ? gss::TrainConfig::Offload::baseline
+                                     : gss::TrainConfig::Offload::gsscale;
+  // The scene's views see ~7% of the Gaussians, under the default 0.3: "gsscale-split" lowers the threshold
+  // so every view is rendered in two parts (the cost of splitting); "gsscale-no-split" turns it off.
+  if (mode == "gsscale-split") cfg.split_threshold = 0.05f;
+  if (mode == "gsscale-no-split") cfg.split_threshold = 0.f;
+  if (!o.device_budget.empty()) cfg.device_budget = gss::parse_bytes(o.device_budget);
   cfg.forwarding = mode != "gsscale-no-forwarding";
   cfg.deferred = mode == "gsscale-no-deferred" ? gss::DeferredMode::dense
                  : mode == "gsscale-approx"    ? gss::DeferredMode::approx
@@ -263,30 +271,34 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
 
   nlohmann::json row;
   row["mode"] = mode;
-  if (mode == "gsscale-no-split") row["note"] = "image splitting not implemented; same as gsscale";
   row["triad_gbps"] = triad_gbps();
 
   gss::Context ctx(device);
   const auto t_init = Clock::now();
-  gss::Trainer trainer(ctx, cfg);
+  std::unique_ptr<gss::Trainer> owned;
+  try {
+    owned = std::make_unique<gss::Trainer>(ctx, cfg);
+  } catch (const gss::OutOfDeviceMemory& e) {  // the resident part alone does not fit the budget
+    row["error"] = e.what();
+    std::printf("  %-22s FAILED: %s\n", mode.c_str(), e.what());
+    return row;
+  }
+  gss::Trainer& trainer = *owned;
   row["init_s"] = ms_since(t_init) * 1e-3;
   row["num_gaussians"] = trainer.gaussian_count();
   row["peak_device_bytes_init"] = ctx.ledger().peak(gss::Residency::device);
-  if (!o.device_budget.empty()) {
-    const uint64_t budget = gss::parse_bytes(o.device_budget);
-    ctx.ledger().set_device_budget(budget);
-    row["device_budget_bytes"] = budget;
-  }
+  if (cfg.device_budget > 0) row["device_budget_bytes"] = cfg.device_budget;
   try {
     for (int i = 0; i < o.warmup; ++i) trainer.step();
     ctx.ledger().reset_peaks();
     traffic.clear();
     std::vector<double> step_ms;
-    double visible = 0, loss_first = 0, loss_last = 0;
+    double visible = 0, parts = 0, loss_first = 0, loss_last = 0;
     for (int i = 0; i < o.steps; ++i) {
       const gss::StepStats s = trainer.step();
       step_ms.push_back(s.seconds * 1e3);
       visible += double(s.visible) / double(std::max<uint32_t>(s.gaussians, 1));
+      parts += s.parts;
       (i == 0 ? loss_first : loss_last) = s.loss;
     }
     const gss::HostAdamTraffic measured = traffic;
@@ -301,6 +313,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     row["ms_per_step"] = median(step_ms);
     row["ms_per_step_all"] = step_ms;
     row["visible_fraction"] = o.steps > 0 ? visible / o.steps : 0.0;
+    row["parts_per_step"] = o.steps > 0 ? parts / o.steps : 0.0;
     row["loss_first"] = loss_first;
     row["loss_last"] = loss_last;
     if (measured.calls > 0) {
@@ -364,8 +377,9 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
   {
     std::stringstream ss(o.modes);
     std::string m;
-    const std::vector<std::string> known = {"none", "gsscale", "gsscale-no-forwarding", "gsscale-no-deferred",
-                                            "gsscale-no-split", "gsscale-approx"};
+    const std::vector<std::string> known = {"none", "baseline", "gsscale", "gsscale-no-forwarding",
+                                            "gsscale-no-deferred", "gsscale-no-split", "gsscale-split",
+                                            "gsscale-approx"};
     while (std::getline(ss, m, ',')) {
       if (std::find(known.begin(), known.end(), m) == known.end()) throw gss::InputError("unknown mode '" + m + "'");
       modes.push_back(m);
@@ -417,6 +431,12 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
     nlohmann::json prime = run_offload_mode(device, scene, o, "gsscale");
     prime["mode"] = "gsscale (priming pass)";
     j["prime"] = prime;
+    // The parts of split views are other launch sizes again.
+    if (std::find(modes.begin(), modes.end(), "gsscale-split") != modes.end()) {
+      nlohmann::json prime_split = run_offload_mode(device, scene, o, "gsscale-split");
+      prime_split["mode"] = "gsscale-split (priming pass)";
+      j["prime_split"] = prime_split;
+    }
   }
   for (const std::string& mode : modes) runs.push_back(run_offload_mode(device, scene, o, mode));
   {

@@ -17,6 +17,17 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// "step N: G Gaussians, test PSNR ..." (or that there are no test views to measure).
+std::string eval_summary(const gss::EvalResult& r) {
+  char line[200];
+  if (r.views.empty())
+    std::snprintf(line, sizeof line, "step %d: %u Gaussians, no test views (--test-every 0)", r.step, r.gaussians);
+  else
+    std::snprintf(line, sizeof line, "step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f over %zu views", r.step,
+                  r.gaussians, r.psnr, r.ssim, r.views.size());
+  return line;
+}
+
 std::atomic<bool> g_stop{false};
 extern "C" void request_stop(int) { g_stop = true; }
 
@@ -174,8 +185,7 @@ int main(int argc, char** argv) {
     if (eval_only) {
       const gss::EvalResult r = trainer.evaluate();
       trainer.write_metrics(r, 0.0);
-      std::printf("step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f over %zu views\n", r.step, r.gaussians,
-                  r.psnr, r.ssim, r.views.size());
+      std::printf("%s\n", eval_summary(r).c_str());
       return;
     }
     // Ctrl-C / SIGTERM: finish the current step, write a checkpoint, exit 130.
@@ -192,8 +202,7 @@ int main(int argc, char** argv) {
     };
     callbacks.on_eval = [&](const gss::EvalResult& r) {
       progress.done();
-      std::printf("step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f over %zu views; wrote %s\n", r.step,
-                  r.gaussians, r.psnr, r.ssim, r.views.size(), cfg.out_dir.c_str());
+      std::printf("%s; wrote %s\n", eval_summary(r).c_str(), cfg.out_dir.c_str());
     };
     if (trainer.train(callbacks) == gss::TrainOutcome::interrupted) {
       progress.done();
