@@ -74,6 +74,7 @@ add_library(gss_objects OBJECT
   train/step_baseline.cpp
   train/host_model.cpp
   train/host_appearance.cpp
+  train/host_appearance_densify.cpp
   render/render_image.cpp
   api/api.cpp
   ${GSS_EMBEDDED_CL}

@@ -105,7 +105,7 @@ void rebuild_moments(Context& ctx, const Plan& p, uint32_t n, AdamState& a, uint
 }
 
 void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const DensifyConfig& c, uint32_t seed,
-            DensifyReport& report) {
+            const HostAppearanceHooks* host, DensifyReport& report) {
   const uint32_t n = s.size();
   if (n == 0) return;  // nothing to grow or prune; the statistics are empty already
   const bool prune_big = step > c.reset_every;
@@ -124,14 +124,20 @@ void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const 
   }
   const uint32_t K3 = uint32_t(3 * s.params.K());
 
-  rebuild_moments(ctx, p, n, s.opacity_adam, 1);
-  rebuild_moments(ctx, p, n, s.sh_adam, K3);
+  DeviceScene& d = s.params;
+  if (host) {
+    // The plan crosses to the host (8 B per Gaussian), which rebuilds the appearance rows there.
+    host->refine(p.codes.download<uint32_t>(n), p.offsets.download<uint32_t>(size_t(n) + 1), p.m);
+    d.opacity_logits = Buffer();
+  } else {
+    rebuild_moments(ctx, p, n, s.opacity_adam, 1);
+    rebuild_moments(ctx, p, n, s.sh_adam, K3);
+    d.opacity_logits = scatter(ctx, p, n, d.opacity_logits, 1, false);
+    d.sh_coeffs = scatter(ctx, p, n, d.sh_coeffs, K3, false);
+  }
   rebuild_moments(ctx, p, n, s.quats_adam, 4);
   rebuild_moments(ctx, p, n, s.log_scales_adam, 3);
   rebuild_moments(ctx, p, n, s.means_adam, 3);
-  DeviceScene& d = s.params;
-  d.opacity_logits = scatter(ctx, p, n, d.opacity_logits, 1, false);
-  d.sh_coeffs = scatter(ctx, p, n, d.sh_coeffs, K3, false);
 
   // The split children's geometry is computed from the old mean, quaternion and log-scale, so those three
   // are swapped in only after the children are written.
@@ -161,12 +167,9 @@ void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const 
   report.pruned = n + p.cloned + p.split - p.m;
 }
 
-void reset_opacity(Context& ctx, TrainableScene& s, float max_opacity) {
+void reset_opacity(Context& ctx, TrainableScene& s, float max_logit) {
   const uint32_t n = s.size();
   if (n == 0) return;
-  // The cap is the logit of the opacity ceiling, computed once in double and rounded to float.
-  const double v = max_opacity;
-  const float max_logit = float(std::log(v / (1.0 - v)));
   cl_kernel k = ctx.kernel("densify.cl", "densify_reset_opacity");
   set_kernel_args(k, s.params.opacity_logits.mem(), s.opacity_adam.exp_avg.mem(), s.opacity_adam.exp_avg_sq.mem(),
                   cl_uint(n), max_logit);
@@ -211,8 +214,14 @@ bool densify_due(int step, const DensifyConfig& c) {
   return refine || reset;
 }
 
+float opacity_reset_logit(const DensifyConfig& c) {
+  // The cap is the logit of the opacity ceiling 2 * prune_opacity, computed once in double.
+  const double v = 2.f * c.prune_opacity;
+  return float(std::log(v / (1.0 - v)));
+}
+
 DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scene_scale, const DensifyConfig& c,
-                           uint32_t seed) {
+                           uint32_t seed, const HostAppearanceHooks* host) {
   if (step < 1) throw Error("densify_step: step counts completed steps and starts at 1, got " + std::to_string(step));
   if (!(scene_scale > 0.f) || !std::isfinite(scene_scale))
     throw Error("densify_step: scene scale must be positive and finite, got " + std::to_string(scene_scale));
@@ -223,8 +232,11 @@ DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scen
   if (!densify_due(step, c)) return report;
   const bool do_refine = c.refine_every > 0 && step > c.refine_start && step % c.refine_every == 0;
   const bool do_reset = c.reset_every > 0 && step % c.reset_every == 0;
-  if (do_refine) refine(ctx, s, step, scene_scale, c, seed, report);
-  if (do_reset) reset_opacity(ctx, s, 2.f * c.prune_opacity);
+  if (do_refine) refine(ctx, s, step, scene_scale, c, seed, host, report);
+  if (do_reset) {
+    if (host) host->reset_opacity(opacity_reset_logit(c));
+    else reset_opacity(ctx, s, opacity_reset_logit(c));
+  }
   return report;
 }
 

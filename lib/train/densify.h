@@ -26,6 +26,8 @@
 // Bit-deterministic: integer scans and atomics, one writer per output value.
 #pragma once
 #include <cstdint>
+#include <functional>
+#include <vector>
 
 #include "runtime/buffer.h"
 #include "runtime/context.h"
@@ -66,8 +68,20 @@ struct DensifyReport {
 // split between host and device can skip bringing it together on the other steps.
 bool densify_due(int step, const DensifyConfig& config);
 
+// gsscale mode: the appearance (opacity logits, SH and their Adam moments) lives in host memory. The scene
+// then holds only the opacity logits on the device, for the classification (its SH and appearance moments
+// are empty), and the refine's plan and the opacity reset go to these hooks, which rebuild the host rows
+// the way the device scatter would (codes [N] DENSIFY_* bits, offsets [N + 1], m rows after the refine).
+struct HostAppearanceHooks {
+  std::function<void(const std::vector<uint32_t>& codes, const std::vector<uint32_t>& offsets, uint32_t m)> refine;
+  std::function<void(float max_logit)> reset_opacity;
+};
+
 DensifyReport densify_step(Context& ctx, TrainableScene& scene, int step, float scene_scale,
-                           const DensifyConfig& config, uint32_t seed);
+                           const DensifyConfig& config, uint32_t seed, const HostAppearanceHooks* host = nullptr);
+
+// The logit the opacity reset clamps to: logit(2 * prune_opacity), in double, rounded once.
+float opacity_reset_logit(const DensifyConfig& config);
 
 // For tests: the standard normals a split at (seed, step) draws, [N, 2, 3] (Gaussian, child, axis).
 Buffer densify_split_normals(Context& ctx, uint32_t n, int step, uint32_t seed);

@@ -95,4 +95,14 @@ struct HostAppearance {
   void forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out) const;
 };
 
+// Densification of the host appearance, the host side of densify_step's HostAppearanceHooks
+// (host_appearance_densify.cpp). `a` must be up to date (sync()). refined: the rows after a refine in the
+// device scatter's order (cl/densify.cl: codes [N], offsets [N + 1], m rows), parameters copied to every
+// surviving row, moments copied for kept rows and zero for new ones (split children, clones); the host
+// Adams keep their step count and learning-rate history. reset_opacity: opacity = min(opacity, max_logit)
+// and its moments zero, on every row.
+std::unique_ptr<HostAppearance> refined_appearance(Context& ctx, HostAppearance& a, const std::vector<uint32_t>& codes,
+                                                   const std::vector<uint32_t>& offsets, uint32_t m);
+void reset_opacity(HostAppearance& a, float max_logit);
+
 }  // namespace gss

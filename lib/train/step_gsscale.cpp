@@ -125,11 +125,20 @@ StepStats Trainer::step_gsscale() {
   }
   stage_stop(timer, ctx_, "host");
 
-  // 7. Densification and opacity resets need the whole model: the appearance visits the device.
+  // 7. Densification and opacity resets: decided on the device from the geometry, the statistics and the
+  // opacity logits (4 bytes a Gaussian, uploaded for it); the host rebuilds its appearance rows from the
+  // plan, so the SH and the appearance moments never visit the device.
   if (densify_may_change(t)) {
-    appearance_to_device();
-    stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
-    appearance_to_host();
+    host_->sync();
+    scene_.params.opacity_logits = Buffer(ctx_, "densify opacity", size_t(n) * sizeof(float));
+    scene_.params.opacity_logits.write(host_->opacity.data(), size_t(n) * sizeof(float));
+    HostAppearanceHooks hooks;
+    hooks.refine = [this](const std::vector<uint32_t>& codes, const std::vector<uint32_t>& offsets, uint32_t rows) {
+      host_ = refined_appearance(ctx_, *host_, codes, offsets, rows);
+    };
+    hooks.reset_opacity = [this](float max_logit) { reset_opacity(*host_, max_logit); };
+    stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed, &hooks);
+    scene_.params.opacity_logits = Buffer();
   }
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");
