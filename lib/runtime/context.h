@@ -96,7 +96,7 @@ inline size_t round_up(size_t n, size_t multiple) { return (n + multiple - 1) / 
 // followed by clFinish, so an asynchronous failure is reported at the launch that caused it.
 // Commands enqueued on the compute queue after this wait for `events` (transfers on the other queue), and
 // the events are released. The host does not block.
-GSS_API void wait_on_compute(Context& ctx, std::vector<cl_event>& events);
+void wait_on_compute(Context& ctx, std::vector<cl_event>& events);
 
 void enqueue_kernel(cl_command_queue queue, cl_kernel kernel, const char* name, cl_uint dims,
                     const size_t* global, const size_t* local);

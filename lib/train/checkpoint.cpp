@@ -28,7 +28,8 @@ std::vector<Buffer*> tensor_buffers(TrainableScene& s) {
           &s.grad2d_sum,             &s.grad2d_count};
 }
 
-void write_folder(const fs::path& tmp, TrainableScene& scene, const CheckpointInfo& info) {
+void write_folder(const fs::path& tmp, TrainableScene& scene, const CheckpointInfo& info,
+                  const HostTensorSource& host) {
   fs::create_directories(tmp);
   const size_t n = scene.size();
   const std::vector<CheckpointTensor> tensors = checkpoint_tensors(scene.params.sh_degree);
@@ -37,10 +38,17 @@ void write_folder(const fs::path& tmp, TrainableScene& scene, const CheckpointIn
     const CheckpointTensor& t = tensors[i];
     const std::vector<size_t> shape = t.row == 1 ? std::vector<size_t>{n} : std::vector<size_t>{n, t.row};
     const std::string path = (tmp / (t.name + ".npy")).string();
-    if (t.integer)
+    if (t.integer) {
       write_npy(path, shape, buffers[i]->download<int32_t>(n * t.row).data());
-    else
+    } else if (buffers[i]->bytes() == 0 && n > 0 && host) {
+      const std::vector<float> values = host(t.name);
+      if (values.size() != n * t.row)
+        throw Error("checkpoint: host tensor " + t.name + " has " + std::to_string(values.size()) + " values, need " +
+                    std::to_string(n * t.row));
+      write_npy(path, shape, values.data());
+    } else {
       write_npy(path, shape, buffers[i]->download<float>(n * t.row).data());
+    }
   }
   nlohmann::json state = {{"format", "gsscale-checkpoint"},
                           {"version", kCheckpointFormatVersion},
@@ -64,7 +72,12 @@ void write_folder(const fs::path& tmp, TrainableScene& scene, const CheckpointIn
 
 }  // namespace
 
-void save_checkpoint(const std::string& dir, const TrainableScene& scene_in, const CheckpointInfo& info) {
+bool is_appearance_tensor(const std::string& name) {
+  return name.rfind("opacity", 0) == 0 || name.rfind("sh_", 0) == 0;
+}
+
+void save_checkpoint(const std::string& dir, const TrainableScene& scene_in, const CheckpointInfo& info,
+                     const HostTensorSource& host) {
   TrainableScene& scene = const_cast<TrainableScene&>(scene_in);  // only read below
   const fs::path final_dir(dir);
   const fs::path tmp = final_dir.string() + ".tmp-" + std::to_string(::getpid());
@@ -74,7 +87,7 @@ void save_checkpoint(const std::string& dir, const TrainableScene& scene_in, con
   for (const auto& e : fs::directory_iterator(final_dir.parent_path().empty() ? "." : final_dir.parent_path(), ec))
     if (e.path().filename().string().rfind(stale_prefix, 0) == 0) fs::remove_all(e.path(), ec);
   try {
-    write_folder(tmp, scene, info);
+    write_folder(tmp, scene, info, host);
   } catch (...) {
     fs::remove_all(tmp, ec);  // a failed write (disk full) leaves the previous checkpoint and nothing else
     throw;
@@ -98,8 +111,9 @@ void save_checkpoint(const std::string& dir, const TrainableScene& scene_in, con
 }
 
 TrainableScene load_checkpoint(Context& ctx, const std::string& dir, const std::string& fingerprint,
-                               CheckpointInfo& info) {
+                               CheckpointInfo& info, std::map<std::string, std::vector<float>>* host) {
   CheckpointFiles files = read_checkpoint_files(dir, fingerprint);
+  const std::vector<CheckpointTensor> tensors = checkpoint_tensors(files.sh_degree);
   GaussianSet empty;
   empty.sh_degree = files.sh_degree;
   empty.resize(0);
@@ -107,6 +121,11 @@ TrainableScene load_checkpoint(Context& ctx, const std::string& dir, const std::
   const std::vector<Buffer*> buffers = tensor_buffers(scene);
   for (size_t i = 0; i < buffers.size(); ++i) {
     const NpyArray& a = files.arrays[i];
+    if (host && is_appearance_tensor(tensors[i].name)) {
+      (*host)[tensors[i].name] = a.to_float();
+      *buffers[i] = Buffer();
+      continue;
+    }
     *buffers[i] = Buffer(ctx, buffers[i]->owner(), a.bytes.size());
     buffers[i]->write(a.bytes.data(), a.bytes.size());
   }

@@ -45,6 +45,20 @@ void HostArray::write_to(Buffer& dst) const {
   dst.write(tmp.data(), count_ * sizeof(float));
 }
 
+std::vector<float> HostArray::to_floats() const {
+  std::vector<float> out(count_);
+  if (count_ == 0) return out;
+  if (storage_ == HostPrecision::fp32) std::memcpy(out.data(), ptr_, count_ * sizeof(float));
+  else decode_moments(static_cast<const uint16_t*>(ptr_), out.data(), count_, storage_, kind_);
+  return out;
+}
+
+void HostArray::from_floats(const float* values) {
+  if (count_ == 0) return;
+  if (storage_ == HostPrecision::fp32) std::memcpy(ptr_, values, count_ * sizeof(float));
+  else encode_moments(values, static_cast<uint16_t*>(ptr_), count_, storage_, kind_);
+}
+
 HostArray::~HostArray() {
   if (ptr_) {
     try {

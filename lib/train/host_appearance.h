@@ -36,6 +36,9 @@ class HostArray {
   // The whole array from / to a device buffer of size() floats, converted to / from the storage.
   void read_from(const Buffer& src);
   void write_to(Buffer& dst) const;
+  // The whole array as floats / from floats (size() values), converted from / to the storage.
+  std::vector<float> to_floats() const;
+  void from_floats(const float* values);
 
  private:
   [[noreturn]] void throw_not_float() const;

@@ -182,39 +182,33 @@ void Trainer::appearance_to_host(const GaussianSet& init) {
   std::copy(init.sh_coeffs.begin(), init.sh_coeffs.end(), host_->sh.data());
 }
 
-void Trainer::appearance_to_host() {
-  // Moves opacity, SH and their moments off the device into fresh host arrays (all rows up to date).
+std::vector<float> Trainer::host_tensor(const std::string& name) const {
+  const HostAppearance& h = *host_;
+  if (name == "opacity_logits") return h.opacity.to_floats();
+  if (name == "opacity_exp_avg") return h.opacity_m.to_floats();
+  if (name == "opacity_exp_avg_sq") return h.opacity_v.to_floats();
+  if (name == "sh_coeffs") return h.sh.to_floats();
+  if (name == "sh_exp_avg") return h.sh_m.to_floats();
+  if (name == "sh_exp_avg_sq") return h.sh_v.to_floats();
+  throw Error("checkpoint: no host tensor named " + name);
+}
+
+void Trainer::appearance_from_checkpoint(const std::map<std::string, std::vector<float>>& tensors) {
   const size_t n = scene_.size(), K = scene_.params.K();
   host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
                                            AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
                                            config_.host_precision);
   host_->traffic = config_.host_adam_traffic;
-  scene_.params.opacity_logits.read(host_->opacity.data(), n * sizeof(float));
-  host_->opacity_m.read_from(scene_.opacity_adam.exp_avg);  // converted to the host storage
-  host_->opacity_v.read_from(scene_.opacity_adam.exp_avg_sq);
-  scene_.params.sh_coeffs.read(host_->sh.data(), n * 3 * K * sizeof(float));
-  host_->sh_m.read_from(scene_.sh_adam.exp_avg);
-  host_->sh_v.read_from(scene_.sh_adam.exp_avg_sq);
-  scene_.params.opacity_logits = Buffer();
-  scene_.opacity_adam = AdamState{};
-  scene_.params.sh_coeffs = Buffer();
-  scene_.sh_adam = AdamState{};
-}
-
-void Trainer::appearance_to_device() {
-  // The whole model on the device, for densification, evaluation and saving.
-  host_->sync();
-  const size_t n = host_->rows, w = size_t(3) * host_->K;
-  auto up = [&](const HostArray& a, const char* owner, size_t count) {
-    Buffer b(ctx_, owner, count * sizeof(float));
-    a.write_to(b);  // widened to float from a 16-bit host storage
-    return b;
-  };
-  scene_.params.opacity_logits = up(host_->opacity, "gaussians", n);
-  scene_.opacity_adam = AdamState{up(host_->opacity_m, "adam", n), up(host_->opacity_v, "adam", n)};
-  scene_.params.sh_coeffs = up(host_->sh, "gaussians", n * w);
-  scene_.sh_adam = AdamState{up(host_->sh_m, "adam", n * w), up(host_->sh_v, "adam", n * w)};
-  host_.reset();
+  const std::pair<const char*, HostArray*> arrays[] = {
+      {"opacity_logits", &host_->opacity}, {"opacity_exp_avg", &host_->opacity_m},
+      {"opacity_exp_avg_sq", &host_->opacity_v}, {"sh_coeffs", &host_->sh},
+      {"sh_exp_avg", &host_->sh_m}, {"sh_exp_avg_sq", &host_->sh_v}};
+  for (const auto& [name, array] : arrays) {
+    const auto it = tensors.find(name);
+    if (it == tensors.end() || it->second.size() != array->size())
+      throw Error(std::string("checkpoint: the appearance tensor ") + name + " is missing or of the wrong size");
+    array->from_floats(it->second.data());
+  }
 }
 
 }  // namespace gss

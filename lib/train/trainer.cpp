@@ -76,7 +76,6 @@ Trainer::Trainer(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), con
   if (config_.device_budget > 0) ctx_.ledger().set_device_budget(config_.device_budget);
   try {
     if (!(resume && load_checkpoint())) init_from_sfm();
-    if (config_.offload == TrainConfig::Offload::gsscale && !host_) appearance_to_host();
     if (config_.offload == TrainConfig::Offload::baseline) model_to_host();
   } catch (const OutOfDeviceMemory& e) {
     // Before the first step: nothing would fit, so say what the resident model needs.
@@ -107,7 +106,12 @@ bool Trainer::load_checkpoint() {
   const fs::path dir = fs::path(config_.out_dir) / "checkpoint";
   if (!fs::exists(dir / "state.json")) return false;
   CheckpointInfo info;
-  scene_ = gss::load_checkpoint(ctx_, dir.string(), dataset_fingerprint(*dataset_), info);
+  // gsscale: the appearance goes straight to host memory, as at initialisation.
+  const bool appearance_on_host = config_.offload == TrainConfig::Offload::gsscale;
+  std::map<std::string, std::vector<float>> host_tensors;
+  scene_ = gss::load_checkpoint(ctx_, dir.string(), dataset_fingerprint(*dataset_), info,
+                                appearance_on_host ? &host_tensors : nullptr);
+  if (appearance_on_host) appearance_from_checkpoint(host_tensors);
   if (scene_.params.sh_degree != config_.sh_degree)
     throw InputError("checkpoint " + dir.string() + " has SH degree " + std::to_string(scene_.params.sh_degree) +
                      ", the run asks for " + std::to_string(config_.sh_degree));
@@ -363,10 +367,14 @@ void Trainer::save_ply(const std::string& path) {
 
 void Trainer::save_checkpoint() {
   fs::create_directories(config_.out_dir);
-  with_full_model([this] {
-    gss::save_checkpoint((fs::path(config_.out_dir) / "checkpoint").string(), scene_,
-                         CheckpointInfo{step_, scene_scale_, dataset_fingerprint(*dataset_), checkpoint_splits()});
-  });
+  const std::string dir = (fs::path(config_.out_dir) / "checkpoint").string();
+  const CheckpointInfo info{step_, scene_scale_, dataset_fingerprint(*dataset_), checkpoint_splits()};
+  if (host_) {  // gsscale: the appearance tensors are written from host memory
+    host_->sync();
+    gss::save_checkpoint(dir, scene_, info, [this](const std::string& name) { return host_tensor(name); });
+    return;
+  }
+  with_full_model([&] { gss::save_checkpoint(dir, scene_, info); });
 }
 
 void Trainer::write_metrics(const EvalResult& r, double wall_seconds) const {

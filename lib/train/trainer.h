@@ -163,24 +163,19 @@ class GSS_API Trainer {
   // gsscale: the regions a view is rendered in (one empty region: whole), from its visible count.
   std::vector<PixelRect> split_regions(size_t view_index, uint32_t visible, const Camera& cam);
   std::vector<CheckpointSplit> checkpoint_splits() const;
-  void appearance_to_host();
   void appearance_to_host(const GaussianSet& init);  // from host arrays, zero moments
-  void appearance_to_device();
-  // Runs f with the whole model on the device (offload modes bring the appearance over and back).
+  // gsscale checkpoints: the appearance tensors by checkpoint name, to and from the host arrays.
+  std::vector<float> host_tensor(const std::string& name) const;
+  void appearance_from_checkpoint(const std::map<std::string, std::vector<float>>& tensors);
+  // Runs f with the whole model on the device (baseline mode brings it over and back; gsscale never needs it).
   template <typename F>
   auto with_full_model(F&& f) {
-    if (!host_ && !host_model_) return f();
-    const bool whole = host_model_ != nullptr;
-    if (whole) model_to_device();
-    else appearance_to_device();
+    if (!host_model_) return f();
+    model_to_device();
     struct Back {
       Trainer* t;
-      bool whole;
-      ~Back() {
-        if (whole) t->model_to_host();
-        else t->appearance_to_host();
-      }
-    } back{this, whole};
+      ~Back() { t->model_to_host(); }
+    } back{this};
     return f();
   }
   bool load_checkpoint();

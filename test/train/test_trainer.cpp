@@ -219,7 +219,7 @@ TEST_CASE("50 steps on the undistorted book capture lower the loss", "[train][e2
   CHECK(last < 0.8 * first);
 }
 
-TEST_CASE("--timeline records every recorded step's device commands, transfers and host optimizer", "[train][e2e]") {
+TEST_CASE("the step timeline records every recorded step's device commands, transfers and host optimizer", "[train][e2e]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
   const std::string data = writable_copy(src, "gss_trainer_timeline");
   TrainConfig c = small_config(data, data + "/out");
