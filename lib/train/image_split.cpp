@@ -1,6 +1,7 @@
 #include "train/image_split.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <string>
 
 #include "render/bin.h"
@@ -53,31 +54,39 @@ bool split_balanced(Context& ctx, const GaussianBuffers& geometry, const Camera&
   const int lo_px = columns ? region.x0 : region.y0, hi_px = columns ? region.x1 : region.y1;
   const int lines = (hi_px - lo_px + kTileSize - 1) / kTileSize;  // tiles across; cut after tile 1..lines-1
   if (lines < 2) return false;
-  auto halves = [&](int cut_tiles, PixelRect& a, PixelRect& b) {
-    const int cut = lo_px + cut_tiles * kTileSize;
-    a = region;
-    b = region;
-    (columns ? a.x1 : a.y1) = cut;
-    (columns ? b.x0 : b.y0) = cut;
-  };
-  // The first half's count grows with the cut and the second's shrinks: find the first cut where the first
-  // half sees at least as many as the second, then keep it or the one before, whichever is more even.
-  auto imbalance = [&](int cut_tiles) {
-    PixelRect a, b;
-    halves(cut_tiles, a, b);
-    const int64_t na = count_visible(ctx, geometry, cam, params, with_halo(a, cam));
-    const int64_t nb = count_visible(ctx, geometry, cam, params, with_halo(b, cam));
-    return na - nb;
-  };
-  int lo = 1, hi = lines - 1;
-  while (lo < hi) {
-    const int mid = (lo + hi) / 2;
-    if (imbalance(mid) >= 0) hi = mid;
-    else lo = mid + 1;
+  // For every cut k at once (one projection, cl/project.cl split_counts): how many Gaussians the first
+  // half's window sees from cut k on, and the second half's up to cut k.
+  const PixelRect outer = with_halo(region, cam);
+  check_window(outer, cam);
+  std::vector<uint32_t> first_cut(size_t(lines), 0), last_cut(size_t(lines), 0);
+  if (geometry.n > 0) {
+    Buffer first_buffer = make_buffer(ctx, "split counts", first_cut);
+    Buffer last_buffer = make_buffer(ctx, "split counts", last_cut);
+    cl_kernel k = ctx.kernel("project.cl", "split_counts");
+    set_kernel_args(k, geometry.means->mem(), geometry.quats->mem(), geometry.log_scales->mem(), cl_uint(geometry.n),
+                    viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d,
+                    params.near_plane, params.far_plane, rect_arg(outer), cl_int(columns ? 0 : 1), cl_int(lo_px),
+                    cl_int(kTileSize), cl_int(lines), first_buffer.mem(), last_buffer.mem());
+    const size_t global = geometry.n;
+    enqueue_kernel(ctx.compute_queue(), k, "split_counts", 1, &global, nullptr);
+    first_cut = first_buffer.download<uint32_t>(size_t(lines));
+    last_cut = last_buffer.download<uint32_t>(size_t(lines));
   }
-  int best = lo;
-  if (lo > 1 && std::llabs(imbalance(lo - 1)) < std::llabs(imbalance(lo))) best = lo - 1;
-  halves(best, first, second);
+  // imbalance[k]: the first half's count minus the second's at cut k (prefix minus suffix sums).
+  std::vector<int64_t> imbalance(size_t(lines), 0);
+  int64_t seen_first = 0, seen_second = 0;
+  for (int k = 1; k < lines; ++k) imbalance[size_t(k)] = (seen_first += first_cut[size_t(k)]);
+  for (int k = lines - 1; k >= 1; --k) imbalance[size_t(k)] -= (seen_second += last_cut[size_t(k)]);
+  // The first half's count grows with the cut and the second's shrinks: take the first cut where the first
+  // half sees at least as many as the second (the last cut if none), or the one before if more even.
+  int cut = 1;
+  while (cut < lines - 1 && imbalance[size_t(cut)] < 0) ++cut;
+  if (cut > 1 && std::llabs(imbalance[size_t(cut - 1)]) < std::llabs(imbalance[size_t(cut)])) --cut;
+  const int cut_px = lo_px + cut * kTileSize;
+  first = region;
+  second = region;
+  (columns ? first.x1 : first.y1) = cut_px;
+  (columns ? second.x0 : second.y0) = cut_px;
   return true;
 }
 

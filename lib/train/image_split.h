@@ -22,8 +22,9 @@ namespace gss {
 PixelRect with_halo(const PixelRect& region, const Camera& cam);
 
 // Splits `region` across its longer side at the tile line where the Gaussians its two halves see (with
-// their halos) are most even: a binary search over tile lines, two device culls per probe. Returns false
-// when the region is one tile across on that side.
+// their halos) are most even. One device pass over all Gaussians counts both halves at every tile line
+// (each count is count_visible of that half's halo window). Returns false when the region is one tile
+// across on that side.
 bool split_balanced(Context& ctx, const GaussianBuffers& geometry, const Camera& cam, const ProjectParams& params,
                     const PixelRect& region, PixelRect& first, PixelRect& second);
 

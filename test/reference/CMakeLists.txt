@@ -7,6 +7,7 @@ add_library(gss_reference STATIC
   render_ref.cpp
   loss_ref.cpp
   adam_ref.cpp
-  densify_ref.cpp)
+  densify_ref.cpp
+  split_ref.cpp)
 target_include_directories(gss_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(gss_reference PRIVATE gss_warnings)
