@@ -21,9 +21,10 @@ function(gss_add_tests name label lib)
   else()
     # Cases tagged [stability] elsewhere (e.g. the deferred-Adam drift tests) join that label too: registered
     # once, as stability:NAME with both labels, the rest as LABEL:NAME.
-    catch_discover_tests(${name} TEST_SPEC "~[stability]" TEST_PREFIX "${label}:" PROPERTIES LABELS ${label}
+    # A test spec lists hidden cases too, so they are excluded by name: [.] benchmarks never run in ctest.
+    catch_discover_tests(${name} TEST_SPEC "~[stability]~[.]" TEST_PREFIX "${label}:" PROPERTIES LABELS ${label}
                          WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
-    catch_discover_tests(${name} TEST_SPEC "[stability]" TEST_PREFIX "stability:"
+    catch_discover_tests(${name} TEST_SPEC "[stability]~[.]" TEST_PREFIX "stability:"
                          PROPERTIES LABELS "stability;${label}" WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   endif()
 endfunction()

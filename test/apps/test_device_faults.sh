@@ -30,7 +30,9 @@ grep -q "build log" "$tmp/log" || fail "the error does not include the build log
 no_outputs "$tmp/broken" "kernel build failure"
 echo "device faults: kernel build failure -> $(grep -m1 -o 'error: .*' "$tmp/log" | cut -c1-120)"
 
-if "$apps/gsscale-train" --help | grep -q -- "--device-budget"; then
+# The help text is read whole first: grep -q closing the pipe early would fail the test under pipefail.
+help_text="$("$apps/gsscale-train" --help)"
+if grep -q -- "--device-budget" <<<"$help_text"; then
   "${train[@]}" --out "$tmp/budget" --device-budget 64K >"$tmp/log" 2>&1
   rc=$?
   [ "$rc" -eq 1 ] || fail "device budget: exit status $rc, expected 1"
