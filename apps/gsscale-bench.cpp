@@ -372,6 +372,9 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
 
 void run_offload(const std::string& device, const OffloadOptions& o) {
   namespace fs = std::filesystem;
+  // As gsscale-train does for the offload modes: one generic PoCL build per kernel instead of one per
+  // launch size (set before the first OpenCL call; every row runs with the same setting).
+  setenv("POCL_WORK_GROUP_SPECIALIZATION", "0", 0);
   if (o.steps < 1 || o.warmup < 0 || o.stage_steps < 0) throw gss::InputError("bad --steps/--warmup/--stage-steps");
   std::vector<std::string> modes;
   {

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 
@@ -173,6 +174,10 @@ int main(int argc, char** argv) {
     if (!device_budget.empty()) cfg.device_budget = gss::parse_bytes(device_budget);
     // A file size limit (ulimit -f) must fail the write with EFBIG and its error message, not kill us.
     std::signal(SIGXFSZ, SIG_IGN);
+    // PoCL specializes every kernel on its launch size; the offload modes launch new sizes nearly every
+    // step (the visible count changes with the view), so by default they would build kernels most steps
+    // (0.2 against 15 it/s cold, docs/accuracy.md). One generic build per kernel, unless the user chose.
+    if (cfg.offload != gss::TrainConfig::Offload::none) setenv("POCL_WORK_GROUP_SPECIALIZATION", "0", 0);
     gss::Context ctx(device);
     gss::Trainer trainer(ctx, cfg, resume || eval_only);
     if (eval_only && !trainer.resumed())
