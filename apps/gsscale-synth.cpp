@@ -1,4 +1,5 @@
 // gsscale-synth: synthetic COLMAP captures (object, room, city-aerial) ray traced with Embree.
+#include <charconv>
 #include <cstdio>
 #include <string>
 
@@ -6,6 +7,20 @@
 #include <gsscale/synth.h>
 
 #include "app_common.h"
+
+namespace {
+
+// "WxH": two decimal integers that fit an int, nothing around them (sscanf's %d would take "+5", " 5" and
+// overflow silently, so a typo could reach the range check as a different number).
+bool parse_size(const std::string& s, int* w, int* h) {
+  const char* end = s.data() + s.size();
+  auto r = std::from_chars(s.data(), end, *w);
+  if (r.ec != std::errc() || r.ptr == end || *r.ptr != 'x') return false;
+  r = std::from_chars(r.ptr + 1, end, *h);
+  return r.ec == std::errc() && r.ptr == end;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Generate a synthetic COLMAP capture: images/, sparse/0 (PINHOLE, real tracks), scene.json",
@@ -35,10 +50,7 @@ int main(int argc, char** argv) {
     }
     if (o.scene.empty()) throw gss::InputError("a SCENE is required (object, room or city-aerial)");
     int w = 0, h = 0;
-    char tail = 0;
-    if (std::sscanf(size.c_str(), "%dx%d%c", &w, &h, &tail) != 2) {
-      throw gss::InputError("--size '" + size + "': expected WxH, e.g. 320x240");
-    }
+    if (!parse_size(size, &w, &h)) throw gss::InputError("--size '" + size + "': expected WxH, e.g. 320x240");
     o.width = w;
     o.height = h;
     o.progress = !quiet;

@@ -83,6 +83,10 @@ if(GSS_BUILD_APPS)
   add_test(NAME e2e:device_faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_device_faults.sh
                                           $<TARGET_FILE_DIR:gsscale-info> ${PROJECT_SOURCE_DIR}/cl)
   set_tests_properties(e2e:kill_resume e2e:full_disk e2e:device_faults PROPERTIES LABELS e2e)
+  # Bad captures (corrupt images, an image of another size) and malformed gsscale-synth options.
+  add_test(NAME e2e:bad_captures COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bad_captures.sh
+                                         $<TARGET_FILE_DIR:gsscale-info> ${GSS_SHARED_DATA})
+  set_tests_properties(e2e:bad_captures PROPERTIES LABELS e2e)
 endif()
 
 # Fuzz targets: libFuzzer executables with GSS_FUZZ=ON (clang), corpus replayers under ctest otherwise.

@@ -31,8 +31,12 @@ void validate(const SynthOptions& o) {
     throw InputError("--size " + std::to_string(o.width) + "x" + std::to_string(o.height) +
                      ": width and height must be in 1..16384");
   }
-  if (o.views < 0 || o.views > 100000) throw InputError("--views must be in 1..100000");
-  if (o.blocks < 1 || o.blocks > 10000) throw InputError("--blocks must be in 1..10000");
+  if (o.views < 0 || o.views > 100000) {
+    throw InputError("--views " + std::to_string(o.views) + ": must be in 1..100000 (0: the scene's default)");
+  }
+  if (o.blocks < 1 || o.blocks > 10000) {
+    throw InputError("--blocks " + std::to_string(o.blocks) + ": must be in 1..10000");
+  }
   if (o.out_dir.empty()) throw InputError("--out is required");
 }
 

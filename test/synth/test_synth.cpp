@@ -1,5 +1,6 @@
 // gsscale-synth: model round trip (binary and text), reprojection of every track, determinism, effect
-// toggles (an effect that is off costs nothing), visible fraction of a tiny city, and error cases.
+// toggles (an effect that is off costs nothing), visible fraction of a tiny city, and error cases (one per
+// malformed option: scene, effects, views, size, blocks, output folder).
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -277,5 +278,58 @@ TEST_CASE("synth: COLMAP itself reads the model, where it is installed", "[synth
                           (dir / "log.txt").string() + "' 2>&1";
   CHECK(std::system(cmd.c_str()) == 0);
   CHECK(slurp(dir / "log.txt").find("Points") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("synth: each malformed option gets one error naming it, and nothing is written", "[synth]") {
+  const fs::path dir = gss::test::scratch_dir("synth_bad_options");
+  auto refused = [&](const SynthOptions& o, const std::string& says) {
+    CHECK_THROWS_WITH(gss::synth::generate_capture(o), Catch::Contains(says));
+    CHECK(fs::is_empty(dir));
+  };
+  refused(tiny("castle", dir / "x"), "unknown scene 'castle' (known: object, room, city-aerial)");
+  refused(tiny("", dir / "x"), "unknown scene ''");
+
+  SynthOptions o = tiny("room", dir / "x");
+  o.effects = "+glitter";
+  refused(o, "unknown effect 'glitter' (known: direct, shadows");
+  o.effects = ",,";
+  refused(o, "--effects: empty list");
+  o.effects = "none,ao";
+  refused(o, "'none' must stand alone");
+  o.effects = "shadows=2";
+  refused(o, "only aa takes a value");
+  o.effects = "aa=x";
+  refused(o, "only aa takes a value");
+
+  o = tiny("object", dir / "x");
+  o.views = -1;
+  refused(o, "--views -1: must be in 1..100000");
+  o.views = 100001;
+  refused(o, "--views 100001: must be in 1..100000");
+  o = tiny("object", dir / "x");
+  o.width = 16385;
+  refused(o, "--size 16385x48: width and height must be in 1..16384");
+  o.width = 64;
+  o.height = -3;
+  refused(o, "--size 64x-3");
+  o = tiny("city-aerial", dir / "x");
+  o.blocks = 0;
+  refused(o, "--blocks 0: must be in 1..10000");
+
+  o = tiny("object", "");
+  refused(o, "--out is required");
+  o = tiny("object", "/");
+  refused(o, "bad output folder '/'");
+  // Unwritable outputs (chmod does not stop root, so these use places no one can write to): the error
+  // names the folder.
+  std::ofstream(dir / "afile") << "x";
+  CHECK_THROWS_WITH(gss::synth::generate_capture(tiny("object", dir / "afile")), Catch::Contains("is not a folder"));
+  CHECK_THROWS_WITH(gss::synth::generate_capture(tiny("object", dir / "afile" / "cap")),
+                    Catch::Contains("cannot create '" + (dir / "afile").string() + "'"));
+  CHECK_THROWS_WITH(gss::synth::generate_capture(tiny("object", "/proc/gsscale_synth_test/cap")),
+                    Catch::Contains("/proc/gsscale_synth_test"));
+  fs::remove(dir / "afile");
+  CHECK(fs::is_empty(dir));
   fs::remove_all(dir);
 }
