@@ -205,7 +205,8 @@ struct OffloadOptions {
   int grid = 8;
   double altitude = 90, tilt = 30;
   int sh_degree = 3;
-  std::string modes = "none,baseline,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-approx,gsscale-split";
+  std::string modes =
+      "none,baseline,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-no-split,gsscale-approx,gsscale-split";
   std::string device_budget;  // e.g. "2G": the trainer's device budget (TrainConfig::device_budget)
   std::string scene_dir;      // default: a fresh temp folder, removed at the end
   bool keep_scene = false;

@@ -96,6 +96,40 @@ fs::path user_cache_root() {
 }
 
 // Decodes `path` to float RGB [H, W, 3] (composite) or RGBA [H, W, 4] (mask).
+// libjpeg decodes a truncated file without an error (the missing rows come out grey), so a JPEG is
+// walked marker by marker: header segments by their lengths, entropy-coded data up to the next marker,
+// until the EOI marker. Data after EOI (e.g. an appended video) is allowed.
+void check_jpeg_complete(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  const std::vector<unsigned char> b((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  auto bad = [&](const std::string& what) { throw InputError("image '" + path + "': " + what); };
+  if (b.size() < 4 || b[0] != 0xFF || b[1] != 0xD8) bad("not a JPEG (no start-of-image marker)");
+  size_t i = 2;
+  while (true) {
+    while (i < b.size() && b[i] == 0xFF) ++i;  // fill bytes before a marker
+    if (i >= b.size()) bad("truncated JPEG (no end-of-image marker after byte " + std::to_string(i) + ")");
+    const unsigned char marker = b[i++];
+    if (marker == 0xD9) return;                          // EOI
+    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) continue;  // no length
+    if (i + 2 > b.size()) bad("truncated JPEG (segment header at byte " + std::to_string(i) + ")");
+    const size_t len = size_t(b[i]) << 8 | b[i + 1];
+    if (len < 2 || i + len > b.size()) bad("truncated JPEG (segment at byte " + std::to_string(i) + ")");
+    i += len;
+    if (marker != 0xDA) continue;  // SOS: entropy-coded data follows, up to the next real marker
+    while (true) {
+      while (i < b.size() && b[i] != 0xFF) ++i;
+      if (i + 1 >= b.size()) bad("truncated JPEG (image data ends at byte " + std::to_string(b.size()) + ")");
+      const unsigned char next = b[i + 1];
+      if (next == 0x00 || (next >= 0xD0 && next <= 0xD7) || next == 0xFF) {
+        i += next == 0xFF ? 1 : 2;  // stuffed byte, restart marker, or fill
+        continue;
+      }
+      ++i;  // at the marker's 0xFF: the outer loop reads it
+      break;
+    }
+  }
+}
+
 Image load_pixels(const std::string& path, const DatasetOptions& opt) {
   // Ask for straight (unassociated) colour where the format stores it (PNG, TIFF), so compositing is
   // exact; formats that store premultiplied colour (EXR) say so through the same attribute.
@@ -103,6 +137,7 @@ Image load_pixels(const std::string& path, const DatasetOptions& opt) {
   config.attribute("oiio:UnassociatedAlpha", 1);
   auto in = OIIO::ImageInput::open(path, &config);
   if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
+  if (std::string(in->format_name()) == "jpeg") check_jpeg_complete(path);
   const OIIO::ImageSpec& spec = in->spec();
   const int w = spec.width, h = spec.height, nch = spec.nchannels;
   if (w <= 0 || h <= 0 || nch <= 0) throw InputError("image '" + path + "': empty or invalid dimensions");
@@ -155,6 +190,8 @@ Image load_pixels(const std::string& path, const DatasetOptions& opt) {
 // Reads `src`, area-resizes it to w x h and writes it to `dst` in the same format (all channels kept,
 // so the reduced copy is a faithful stand-in for the original).
 void make_reduced(const std::string& src, const std::string& dst, int w, int h) {
+  const std::string ext = fs::path(src).extension().string();
+  if (ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".JPEG") check_jpeg_complete(src);
   Image full = read_image(src);
   Image small = resize_area(full, w, h);
   std::error_code ec;
@@ -595,6 +632,23 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
     const bool test = options.test_every > 0 && i % static_cast<size_t>(options.test_every) == 0;
     ds.views_[i].test = test;
     (test ? ds.test_ : ds.train_).push_back(i);
+  }
+
+  // Every image is decoded once now (and cached up to the cap), so an unreadable or truncated one is
+  // refused before training starts instead of in the step or evaluation that first needs it.
+  {
+    std::vector<std::string> errors(ds.views_.size());
+    const long long n = static_cast<long long>(ds.views_.size());
+#pragma omp parallel for schedule(dynamic)
+    for (long long i = 0; i < n; ++i) {
+      try {
+        ds.image_shared(size_t(i));
+      } catch (const std::exception& e) {
+        errors[size_t(i)] = e.what();
+      }
+    }
+    for (const std::string& e : errors)  // the first bad image by sorted name, whatever the thread timing
+      if (!e.empty()) throw InputError(e);
   }
 
   ds.points_.xyz.reserve(model.points.size());

@@ -119,6 +119,34 @@ DeviceScene visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet&
   return s;
 }
 
+std::vector<float> render_view(Context& ctx, const ViewInputs& in, const Camera& cam, const RenderSettings& settings) {
+  const GaussianBuffers geometry = in.geometry->geometry();
+  try {
+    return download_render(render_forward(ctx, visible_subset(ctx, in, *in.visible, nullptr), cam, settings));
+  } catch (const OutOfDeviceMemory&) {
+  }
+  std::vector<PixelRect> regions = {whole_view(cam)};
+  std::vector<float> out(size_t(cam.width) * cam.height * 3, 0.f);
+  for (size_t i = 0; i < regions.size();) {
+    const PixelRect region = regions[i];
+    try {
+      const VisibleSet part = cull_visible(ctx, geometry, cam, settings.projection, region);
+      const std::vector<uint32_t> rows = rows_in(in.visible->host, part.host);
+      RenderSettings part_settings = settings;
+      part_settings.window = region;  // no loss here, so no halo
+      const Frame frame = render_forward(ctx, visible_subset(ctx, in, part, &rows), cam, part_settings);
+      paste(out, cam.width, download_render(frame), region.width(), region, region.x0, region.y0);
+      ++i;
+    } catch (const OutOfDeviceMemory&) {
+      PixelRect a, b;
+      if (!split_balanced(ctx, geometry, cam, settings.projection, region, a, b)) throw;
+      regions[i] = b;
+      regions.insert(regions.begin() + std::ptrdiff_t(i), a);
+    }
+  }
+  return out;
+}
+
 ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, const RenderSettings& settings,
                          const Image& target, float ssim_lambda, std::vector<PixelRect> regions,
                          StageTimer* timer) {

@@ -58,6 +58,10 @@ struct ViewInputs {
 DeviceScene visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet& set,
                            const std::vector<uint32_t>* rows);
 
+// Forward only (evaluation): the view's render [H, W, 3], whole, or in parts when the device budget
+// refuses the whole view (the same windows and split rule as view_gradients).
+std::vector<float> render_view(Context& ctx, const ViewInputs& in, const Camera& cam, const RenderSettings& settings);
+
 // Renders `cam` in the given regions (one empty region: the whole view, which is the unsplit step, bit for
 // bit), computes the loss against `target` and back-propagates. A part refused by the ledger's device
 // budget is split in two and retried; OutOfDeviceMemory escapes only when a one-tile part does not fit.

@@ -153,7 +153,7 @@ std::vector<float> Trainer::render_offloaded(const Camera& cam, const RenderSett
   std::vector<float> opacity(visible.count), sh(size_t(visible.count) * 3 * scene_.params.K());
   host_->forward_rows(visible.host, opacity.data(), sh.data());
   const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree};
-  return download_render(render_forward(ctx_, visible_subset(ctx_, inputs, visible, nullptr), cam, settings));
+  return render_view(ctx_, inputs, cam, settings);
 }
 
 GaussianSet Trainer::gaussians_offloaded() {

@@ -233,7 +233,12 @@ StepStats Trainer::step() {
   if (Timeline* timeline = Timeline::active()) timeline->begin_step(step_ + 1);
   if (host_) return step_gsscale();
   if (host_model_) return step_baseline();
-  return step_device();
+  try {
+    return step_device();
+  } catch (const OutOfDeviceMemory& e) {
+    throw OutOfDeviceMemory(std::string(e.what()) + " (--offload none keeps the whole model, its Adam state and the "
+                            "step's buffers on the device; try --offload gsscale)");
+  }
 }
 
 StepStats Trainer::step_device() {

@@ -141,6 +141,17 @@ TEST_CASE("a device budget too small for the whole view splits it until the part
   CHECK(split.regions.size() >= 2);
   check_same(split, whole, m);
 
+  // Evaluation under the same budget renders in parts too: the same pixels.
+  RenderSettings settings;
+  settings.background = {0.1f, 0.2f, 0.3f};
+  const ViewInputs in{&s.device, &s.visible, &s.opacity, &s.sh, s.device.sh_degree};
+  CHECK(render_view(test::context(), in, s.cam, settings) == whole.render);
+  // A quarter of the whole step's working set: the render stays within it (in parts when refused whole).
+  ledger.reset_peaks();
+  ledger.set_device_budget(held_with_whole + uint64_t(0.25 * double(whole_peak)));
+  CHECK(render_view(test::context(), in, s.cam, settings) == whole.render);
+  CHECK(ledger.peak(Residency::device) <= held_with_whole + uint64_t(0.25 * double(whole_peak)));
+
   // Nothing fits: a budget below what one tile needs fails with the ledger's message.
   ledger.set_device_budget(ledger.current(Residency::device) + 4096);
   CHECK_THROWS_AS(grads_in(s, {PixelRect{}}), OutOfDeviceMemory);
