@@ -40,7 +40,7 @@ StepStats Trainer::step_gsscale() {
   // the host. A view rendered whole has its rows sent in ~32 MB chunks on the transfer queue as soon as
   // each chunk is staged, so the copy overlaps the staging of the next; the render waits on the events.
   const std::vector<PixelRect> regions = split_regions(view_index, m, cam);
-  const bool whole = regions.size() == 1 && regions[0].empty();
+  bool whole = regions.size() == 1 && regions[0].empty();
   std::vector<float> opacity(m), sh(size_t(m) * K3);
   struct TransfersDone {  // the staged rows outlive their uploads on every way out of this step
     Context& ctx;
@@ -50,8 +50,14 @@ StepStats Trainer::step_gsscale() {
   {
     HostSpan span(Lane::host, "forward rows");
     if (whole) {
-      uploaded_opacity = Buffer(ctx_, "visible appearance", size_t(m) * sizeof(float));
-      uploaded_sh = Buffer(ctx_, "visible appearance", size_t(m) * K3 * sizeof(float));
+      try {
+        uploaded_opacity = Buffer(ctx_, "visible appearance", size_t(m) * sizeof(float));
+        uploaded_sh = Buffer(ctx_, "visible appearance", size_t(m) * K3 * sizeof(float));
+      } catch (const OutOfDeviceMemory&) {  // the budget refuses even the rows: render in parts below
+        uploaded_opacity = Buffer();
+        uploaded_sh = Buffer();
+        whole = false;
+      }
     }
     std::vector<cl_event> uploads;
     const size_t chunk = std::max<size_t>(1, (size_t(32) << 20) / ((1 + size_t(K3)) * sizeof(float)));
@@ -92,7 +98,15 @@ StepStats Trainer::step_gsscale() {
   const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
   const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree,
                           whole ? &uploaded_opacity : nullptr, whole ? &uploaded_sh : nullptr};
-  ViewGrads grads = view_gradients(ctx_, inputs, cam, settings, *target, config_.ssim_lambda, regions, timer);
+  ViewGrads grads = [&] {
+    try {
+      return view_gradients(ctx_, inputs, cam, settings, *target, config_.ssim_lambda, regions, timer);
+    } catch (const OutOfDeviceMemory& e) {
+      throw OutOfDeviceMemory("view " + dataset_->view(view_index).name +
+                              " does not fit the device budget, even rendered in parts (raise --device-budget): " +
+                              e.what());
+    }
+  }();
   if (grads.regions != regions) split_plans_[view_index] = SplitPlan{grads.regions, true};
   check_loss(grads.loss, view_index, t);
   stats.parts = uint32_t(grads.regions.size());
