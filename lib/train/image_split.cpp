@@ -41,6 +41,16 @@ void paste(std::vector<float>& view, int view_width, const std::vector<float>& w
                 view.begin() + (size_t(y) * view_width + r.x0) * 3);
 }
 
+// Replaces regions[i] by its two balanced halves (first at i); false when it is one tile across.
+bool split_region(Context& ctx, const GaussianBuffers& geometry, const Camera& cam, const ProjectParams& params,
+                  std::vector<PixelRect>& regions, size_t i) {
+  PixelRect a, b;
+  if (!split_balanced(ctx, geometry, cam, params, regions[i], a, b)) return false;
+  regions[i] = b;
+  regions.insert(regions.begin() + std::ptrdiff_t(i), a);
+  return true;
+}
+
 }  // namespace
 
 PixelRect with_halo(const PixelRect& r, const Camera& cam) {
@@ -121,11 +131,13 @@ DeviceScene visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet&
 
 std::vector<float> render_view(Context& ctx, const ViewInputs& in, const Camera& cam, const RenderSettings& settings) {
   const GaussianBuffers geometry = in.geometry->geometry();
+  std::vector<PixelRect> regions = {whole_view(cam)};
   try {
     return download_render(render_forward(ctx, visible_subset(ctx, in, *in.visible, nullptr), cam, settings));
   } catch (const OutOfDeviceMemory&) {
+    // Refused whole: two halves, each split again while refused.
+    if (!split_region(ctx, geometry, cam, settings.projection, regions, 0)) throw;
   }
-  std::vector<PixelRect> regions = {whole_view(cam)};
   std::vector<float> out(size_t(cam.width) * cam.height * 3, 0.f);
   for (size_t i = 0; i < regions.size();) {
     const PixelRect region = regions[i];
@@ -138,10 +150,7 @@ std::vector<float> render_view(Context& ctx, const ViewInputs& in, const Camera&
       paste(out, cam.width, download_render(frame), region.width(), region, region.x0, region.y0);
       ++i;
     } catch (const OutOfDeviceMemory&) {
-      PixelRect a, b;
-      if (!split_balanced(ctx, geometry, cam, settings.projection, region, a, b)) throw;
-      regions[i] = b;
-      regions.insert(regions.begin() + std::ptrdiff_t(i), a);
+      if (!split_region(ctx, geometry, cam, settings.projection, regions, i)) throw;
     }
   }
   return out;
@@ -183,9 +192,8 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
       out.regions = regions;
       return out;
     } catch (const OutOfDeviceMemory&) {
-      PixelRect a, b;
-      if (!split_balanced(ctx, geometry, cam, settings.projection, whole_view(cam), a, b)) throw;
-      regions = {a, b};
+      regions = {whole_view(cam)};
+      if (!split_region(ctx, geometry, cam, settings.projection, regions, 0)) throw;
     }
   }
 
@@ -237,10 +245,7 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
       stage_stop(timer, ctx, "part");
       ++i;
     } catch (const OutOfDeviceMemory&) {
-      PixelRect a, b;
-      if (!split_balanced(ctx, geometry, cam, settings.projection, region, a, b)) throw;
-      regions[i] = b;
-      regions.insert(regions.begin() + std::ptrdiff_t(i), a);
+      if (!split_region(ctx, geometry, cam, settings.projection, regions, i)) throw;
     }
   }
   out.regions = std::move(regions);

@@ -172,55 +172,53 @@ std::vector<float> Trainer::render_offloaded(const Camera& cam, const RenderSett
 
 GaussianSet Trainer::gaussians_offloaded() {
   host_->sync();
-  const size_t n = scene_.size(), K3 = 3 * size_t(scene_.params.K());
+  const size_t n = scene_.size();
   GaussianSet g;
   g.sh_degree = scene_.params.sh_degree;
   g.means = scene_.params.means.download<float>(3 * n);
   g.quats = scene_.params.quats.download<float>(4 * n);
   g.log_scales = scene_.params.log_scales.download<float>(3 * n);
-  std::vector<uint32_t> all(n);
-  for (size_t i = 0; i < n; ++i) all[i] = uint32_t(i);
-  g.opacity_logits.resize(n);
-  g.sh_coeffs.resize(n * K3);
-  host_->forward_rows(all, g.opacity_logits.data(), g.sh_coeffs.data());  // nothing pending: a plain read
+  g.opacity_logits = host_->opacity.to_floats();
+  g.sh_coeffs = host_->sh.to_floats();
   return g;
 }
 
+std::unique_ptr<HostAppearance> Trainer::new_host_appearance(size_t rows) const {
+  auto h = std::make_unique<HostAppearance>(ctx_, rows, scene_.params.K(), config_.deferred,
+                                            AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
+                                            config_.host_precision);
+  h->traffic = config_.host_adam_traffic;
+  return h;
+}
+
 void Trainer::appearance_to_host(const GaussianSet& init) {
-  const size_t n = init.size(), K = sh_coeff_count(init.sh_degree);
-  host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
-                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
-                                           config_.host_precision);
-  host_->traffic = config_.host_adam_traffic;
+  host_ = new_host_appearance(init.size());
   std::copy(init.opacity_logits.begin(), init.opacity_logits.end(), host_->opacity.data());
   std::copy(init.sh_coeffs.begin(), init.sh_coeffs.end(), host_->sh.data());
 }
 
+namespace {
+
+// The host arrays behind the checkpoint's appearance tensors, by tensor name.
+std::vector<std::pair<std::string, HostArray*>> checkpoint_arrays(HostAppearance& h) {
+  return {{"opacity_logits", &h.opacity}, {"opacity_exp_avg", &h.opacity_m}, {"opacity_exp_avg_sq", &h.opacity_v},
+          {"sh_coeffs", &h.sh},           {"sh_exp_avg", &h.sh_m},           {"sh_exp_avg_sq", &h.sh_v}};
+}
+
+}  // namespace
+
 std::vector<float> Trainer::host_tensor(const std::string& name) const {
-  const HostAppearance& h = *host_;
-  if (name == "opacity_logits") return h.opacity.to_floats();
-  if (name == "opacity_exp_avg") return h.opacity_m.to_floats();
-  if (name == "opacity_exp_avg_sq") return h.opacity_v.to_floats();
-  if (name == "sh_coeffs") return h.sh.to_floats();
-  if (name == "sh_exp_avg") return h.sh_m.to_floats();
-  if (name == "sh_exp_avg_sq") return h.sh_v.to_floats();
+  for (const auto& [tensor, array] : checkpoint_arrays(*host_))
+    if (tensor == name) return array->to_floats();
   throw Error("checkpoint: no host tensor named " + name);
 }
 
 void Trainer::appearance_from_checkpoint(const std::map<std::string, std::vector<float>>& tensors) {
-  const size_t n = scene_.size(), K = scene_.params.K();
-  host_ = std::make_unique<HostAppearance>(ctx_, n, int(K), config_.deferred,
-                                           AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
-                                           config_.host_precision);
-  host_->traffic = config_.host_adam_traffic;
-  const std::pair<const char*, HostArray*> arrays[] = {
-      {"opacity_logits", &host_->opacity}, {"opacity_exp_avg", &host_->opacity_m},
-      {"opacity_exp_avg_sq", &host_->opacity_v}, {"sh_coeffs", &host_->sh},
-      {"sh_exp_avg", &host_->sh_m}, {"sh_exp_avg_sq", &host_->sh_v}};
-  for (const auto& [name, array] : arrays) {
+  host_ = new_host_appearance(scene_.size());
+  for (const auto& [name, array] : checkpoint_arrays(*host_)) {
     const auto it = tensors.find(name);
     if (it == tensors.end() || it->second.size() != array->size())
-      throw Error(std::string("checkpoint: the appearance tensor ") + name + " is missing or of the wrong size");
+      throw Error("checkpoint: the appearance tensor " + name + " is missing or of the wrong size");
     array->from_floats(it->second.data());
   }
 }

@@ -163,6 +163,7 @@ class GSS_API Trainer {
   // gsscale: the regions a view is rendered in (one empty region: whole), from its visible count.
   std::vector<PixelRect> split_regions(size_t view_index, uint32_t visible, const Camera& cam);
   std::vector<CheckpointSplit> checkpoint_splits() const;
+  std::unique_ptr<HostAppearance> new_host_appearance(size_t rows) const;  // zero rows, this run's settings
   void appearance_to_host(const GaussianSet& init);  // from host arrays, zero moments
   // gsscale checkpoints: the appearance tensors by checkpoint name, to and from the host arrays.
   std::vector<float> host_tensor(const std::string& name) const;
