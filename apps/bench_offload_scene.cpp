@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "core/colmap_write.h"
-#include "core/error.h"
-#include "core/image_io.h"
+#include "gsscale/errors.h"
+#include "gsscale/image.h"
 
 namespace gss::bench {
 namespace {

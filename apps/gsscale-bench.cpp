@@ -23,14 +23,14 @@
 #include <vector>
 
 #include "app_common.h"
-#include "core/error.h"
-#include "core/orbit.h"
-#include "core/ply.h"
-#include "core/procedural.h"
+#include "gsscale/errors.h"
+#include "gsscale/orbit.h"
+#include "gsscale/ply.h"
+#include "gsscale/procedural.h"
 #include "bench_offload_scene.h"
 #include "render/renderer.h"
 #include "render/stage_timer.h"
-#include "runtime/ledger.h"
+#include "gsscale/ledger.h"
 #include "train/trainer.h"
 
 namespace {
@@ -77,7 +77,7 @@ LimitResult run_limit(gss::Context& ctx, int k, int repeats) {
   }
   gss::Buffer a = gss::make_buffer(ctx, "bench", xy_ab), b = gss::make_buffer(ctx, "bench", c_rest);
   gss::Buffer out(ctx, "bench", size_t(W) * H * sizeof(float));
-  cl_kernel kern = ctx.kernel("raster_limit.cl", "raster_limit");
+  cl_kernel kern = ctx.impl().kernel("raster_limit.cl", "raster_limit");
   gss::set_kernel_args(kern, a.mem(), b.mem(), cl_int(k), cl_int(W), out.mem());
   const size_t global[2] = {W, H}, local[2] = {gss::kTileSize, gss::kTileSize};
   std::vector<double> times;
@@ -117,7 +117,7 @@ void run_raster(const std::string& device, const RasterOptions& o) {
   const gss::Camera cam = gss::orbit_cameras(gss::scene_bounds(set), 1, o.width, o.height, 60.f)[0];
 
   gss::Context ctx(device);
-  const gss::DeviceScene scene = gss::upload_scene(ctx, set);
+  const gss::SceneBuffers scene = gss::upload_scene_buffers(ctx, set);
   const gss::RenderSettings settings;
   // A fixed, dense cotangent on the image: every pixel's backward does full work.
   std::vector<float> v_render_host(size_t(o.width) * o.height * 3);
@@ -267,8 +267,6 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
   cfg.deferred = mode == "gsscale-no-deferred" ? gss::DeferredMode::dense
                  : mode == "gsscale-approx"    ? gss::DeferredMode::approx
                                                : gss::DeferredMode::exact;
-  gss::HostAdamTraffic traffic;
-  cfg.host_adam_traffic = &traffic;
 
   nlohmann::json row;
   row["mode"] = mode;
@@ -276,6 +274,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
 
   gss::Context ctx(device);
   const auto t_init = Clock::now();
+  gss::HostAdamTraffic traffic;  // before the trainer, which may still count into it as it is destroyed
   std::unique_ptr<gss::Trainer> owned;
   try {
     owned = std::make_unique<gss::Trainer>(ctx, cfg);
@@ -285,6 +284,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     return row;
   }
   gss::Trainer& trainer = *owned;
+  trainer.impl().set_host_adam_traffic(&traffic);
   row["init_s"] = ms_since(t_init) * 1e-3;
   row["num_gaussians"] = trainer.gaussian_count();
   row["peak_device_bytes_init"] = ctx.ledger().peak(gss::Residency::device);
@@ -336,9 +336,9 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     traffic.clear();
     for (int i = 0; i < o.stage_steps; ++i) {
       timer.clear();
-      trainer.set_stage_timer(&timer);
+      trainer.impl().set_stage_timer(&timer);
       const gss::StepStats s = trainer.step();
-      trainer.set_stage_timer(nullptr);
+      trainer.impl().set_stage_timer(nullptr);
       timed_ms.push_back(s.seconds * 1e3);
       for (const auto& [name, ms] : timer.ms()) stage_ms[name].push_back(ms);
     }

@@ -1,6 +1,6 @@
 # libgsscale: core (math, scene types, I/O; no OpenCL) -> runtime (the only code touching cl_*) ->
 # render (host side of each kernel stage) -> optim, train; api (the public entry points with no other home).
-# Includes are rooted here: #include "core/ply.h". The public headers are include/gsscale/*.h (docs/api.md).
+# Includes are rooted here: #include "gsscale/ply.h". The public headers are include/gsscale/*.h (docs/api.md).
 #
 # Every object file is compiled once, position independent, with only the GSS_API declarations visible
 # (-fvisibility=hidden -fvisibility-inlines-hidden), into two OBJECT libraries: gss_core and gss_objects.
@@ -28,7 +28,8 @@ add_library(gss_core OBJECT
   core/colmap_write.cpp
   train/checkpoint_files.cpp  # the checkpoint's files, readable without a device (fuzzed)
 )
-target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                           $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
                                            $<BUILD_INTERFACE:${GSS_GENERATED_INCLUDE}>)
 target_link_libraries(gss_core PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)
 
@@ -69,6 +70,7 @@ add_library(gss_objects OBJECT
   train/densify.cpp
   train/checkpoint.cpp
   train/trainer.cpp
+  train/trainer_handle.cpp
   train/step_gsscale.cpp
   train/image_split.cpp
   train/step_baseline.cpp
@@ -109,10 +111,8 @@ function(gss_setup_library target)
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
     $<BUILD_INTERFACE:${GSS_GENERATED_INCLUDE}>
-    # Installed: <gsscale/gsscale.h> from include/, and the internal headers the public ones include
-    # ("core/ply.h", ...) from include/gsscale/.
-    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/gsscale>)
+    # Installed: only the public headers, <gsscale/...> from include/.
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_compile_features(${target} PUBLIC cxx_std_17)
   # nlohmann_json is header-only and used only inside: not part of the installed interface.
   target_link_libraries(${target} PUBLIC gss_opencl OpenMP::OpenMP_CXX Threads::Threads
@@ -147,8 +147,7 @@ set_target_properties(gss_opencl PROPERTIES EXPORT_NAME opencl)
 # Installation: cmake --install <build> [--prefix <dir>] gives
 #   lib/libgsscale.{a,so}                      the library (kernels embedded)
 #   include/gsscale/gsscale.h, <part>.h        the public headers, export.h and version_config.h
-#   include/gsscale/{core,runtime,render,optim,train}/*.h   internal headers the public ones include
-#   lib/libgsscale_synth.a, include/gsscale/synth.h (+ synth/synth.h)   the synth component (gsscale::synth)
+#   lib/libgsscale_synth.a (its header include/gsscale/synth.h)   the synth component (gsscale::synth)
 #   lib/cmake/gsscale/                         gsscaleConfig.cmake, gsscaleConfigVersion.cmake, targets
 #                                              (gsscaleTargets.cmake, gsscaleSynthTargets.cmake)
 #   bin/gsscale-*                              the apps (root CMakeLists.txt)
@@ -160,8 +159,6 @@ install(TARGETS ${GSS_PACKAGE_TARGET} gss_opencl EXPORT gsscaleTargets
 install(DIRECTORY include/gsscale DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
 install(FILES "${GSS_GENERATED_INCLUDE}/gsscale/export.h" "${GSS_GENERATED_INCLUDE}/gsscale/version_config.h"
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gsscale)
-install(DIRECTORY core runtime render optim train DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gsscale
-        FILES_MATCHING PATTERN "*.h")
 install(EXPORT gsscaleTargets NAMESPACE gsscale:: FILE gsscaleTargets.cmake DESTINATION ${GSS_CMAKE_DIR})
 
 set(GSS_PACKAGE_SHARED ${BUILD_SHARED_LIBS})
@@ -187,5 +184,4 @@ set_target_properties(gsscale_synth PROPERTIES EXPORT_NAME synth POSITION_INDEPE
 target_link_libraries(gsscale_synth INTERFACE $<INSTALL_INTERFACE:gsscale::gsscale>
                                               $<INSTALL_INTERFACE:$<LINK_ONLY:OpenImageIO::OpenImageIO>>)
 install(TARGETS gsscale_synth EXPORT gsscaleSynthTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(FILES synth/synth.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gsscale/synth)
 install(EXPORT gsscaleSynthTargets NAMESPACE gsscale:: FILE gsscaleSynthTargets.cmake DESTINATION ${GSS_CMAKE_DIR})

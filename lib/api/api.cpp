@@ -6,7 +6,7 @@
 #include "gsscale/dataset.h"
 #include "gsscale/devices.h"
 #include "gsscale/version.h"
-#include "runtime/device.h"
+#include "gsscale/devices.h"
 
 namespace gss {
 

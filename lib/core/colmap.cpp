@@ -22,7 +22,7 @@
 #include <unordered_map>
 #include <vector>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

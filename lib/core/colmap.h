@@ -9,7 +9,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/camera.h"
+#include "gsscale/camera.h"
 
 namespace gss {
 

@@ -13,7 +13,7 @@
 
 #include <unistd.h>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

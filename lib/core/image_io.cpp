@@ -1,4 +1,4 @@
-#include "core/image_io.h"
+#include "gsscale/image.h"
 
 #include <OpenImageIO/imageio.h>
 
@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <memory>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 

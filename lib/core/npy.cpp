@@ -9,7 +9,7 @@
 #include <limits>
 #include <sstream>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

@@ -1,10 +1,10 @@
-#include "core/orbit.h"
+#include "gsscale/orbit.h"
 
 #include <algorithm>
 #include <cmath>
 #include <string>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

@@ -1,7 +1,7 @@
 // PLY reader/writer for the Inria 3DGS layout. The reader parses the header itself (no PLY library) so
 // that every failure can say which file and which property is at fault, and so that the element count
 // is checked against the file size before anything is allocated.
-#include "core/ply.h"
+#include "gsscale/ply.h"
 
 #include <algorithm>
 #include <cerrno>
@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

@@ -1,10 +1,10 @@
-#include "core/procedural.h"
+#include "gsscale/procedural.h"
 
 #include <cmath>
 #include <random>
 #include <string>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <limits>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 
@@ -46,7 +46,7 @@ void adam_step(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq,
   if (p.period == 0 || p.head > p.period) throw Error("adam_step: period must be > 0 and head <= period");
   const float bc2_sqrt = float(std::sqrt(bc2));
 
-  cl_kernel k = ctx.kernel("adam.cl", "adam_step");
+  cl_kernel k = ctx.impl().kernel("adam.cl", "adam_step");
   set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), cl_uint(count), p.beta1,
                   float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, bc2_sqrt, p.eps, cl_uint(p.period),
                   cl_uint(p.head), tail_step_size);
@@ -68,7 +68,7 @@ void adam_step_slots(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_a
   const double b1 = p.beta1, b2 = p.beta2;
   const float step_size = float(double(p.lr) / (1.0 - std::pow(b1, step)));
   const float bc2_sqrt = float(std::sqrt(1.0 - std::pow(b2, step)));
-  cl_kernel k = ctx.kernel("adam.cl", "adam_step_slots");
+  cl_kernel k = ctx.impl().kernel("adam.cl", "adam_step_slots");
   set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), slot.mem(), cl_uint(count),
                   cl_uint(width), p.beta1, float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, bc2_sqrt, p.eps);
   const size_t global = count;

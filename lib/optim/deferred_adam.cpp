@@ -32,7 +32,7 @@
 #include <limits>
 #include <string>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 #if defined(__x86_64__) || defined(_M_X64)
 #define GSS_HADAM_X86 1

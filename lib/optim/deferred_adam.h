@@ -48,8 +48,6 @@
 
 namespace gss {
 
-enum class DeferredMode { dense, exact, approx };
-
 struct HostAdamConfig {
   float beta1 = 0.9f, beta2 = 0.999f, eps = 1e-15f;  // eps must be > 0 (a never-touched row has m = v = 0)
   uint32_t width = 1;                                // floats per row, >= 1

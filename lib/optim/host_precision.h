@@ -15,9 +15,9 @@
 #include <cstdint>
 #include <cstring>
 
-namespace gss {
+#include "gsscale/train_config.h"
 
-enum class HostPrecision { fp32, fp16, bf16 };
+namespace gss {
 
 inline const char* host_precision_name(HostPrecision p) {
   return p == HostPrecision::fp16 ? "fp16" : p == HostPrecision::bf16 ? "bf16" : "fp32";

@@ -49,7 +49,7 @@ TileBins bin_gaussians(Context& ctx, const BinInputs& in, int width, int height,
 
   Buffer tile_counts(ctx, "bin", size_t(n) * sizeof(cl_uint));
   bins.offsets = Buffer(ctx, "bin", (size_t(n) + 1) * sizeof(cl_uint));
-  cl_kernel count = ctx.kernel("bin.cl", "bin_count_tiles");
+  cl_kernel count = ctx.impl().kernel("bin.cl", "bin_count_tiles");
   set_kernel_args(count, means2d.mem(), radii.mem(), conics, opacities, n, tx, ty, cull, tile_counts.mem());
   launch(ctx, count, "bin_count_tiles", n);
   exclusive_scan(ctx, tile_counts, bins.offsets, n);
@@ -66,7 +66,7 @@ TileBins bin_gaussians(Context& ctx, const BinInputs& in, int width, int height,
     return bins;
   }
 
-  cl_kernel emit = ctx.kernel("bin.cl", "bin_emit");
+  cl_kernel emit = ctx.impl().kernel("bin.cl", "bin_emit");
   set_kernel_args(emit, means2d.mem(), radii.mem(), depths.mem(), conics, opacities, n, tx, ty, cull, bins.offsets.mem(),
                   bins.sorted_keys.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem());
   launch(ctx, emit, "bin_emit", n);
@@ -74,7 +74,7 @@ TileBins bin_gaussians(Context& ctx, const BinInputs& in, int width, int height,
   radix_sort(ctx, bins.sorted_keys, bins.sorted_slots, m, 32 + bits_needed(n_tiles));
   stage_stop(timer, ctx, "sort");
 
-  cl_kernel ranges = ctx.kernel("bin.cl", "bin_tile_ranges");
+  cl_kernel ranges = ctx.impl().kernel("bin.cl", "bin_tile_ranges");
   const uint32_t m32 = uint32_t(m);
   set_kernel_args(ranges, bins.sorted_keys.mem(), m32, bins.tile_ranges.mem());
   launch(ctx, ranges, "bin_tile_ranges", m);

@@ -4,6 +4,7 @@
 #pragma once
 #include <cstdint>
 
+#include "gsscale/render.h"
 #include "render/stage_timer.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
@@ -22,11 +23,6 @@ struct TileBins {
   Buffer sorted_slots;   // [M] uint, emission slot of each sorted intersection
   Buffer tile_ranges;    // [tiles_y * tiles_x, 2] uint, [start, end) into the sorted arrays
 };
-
-// Which tiles of a Gaussian's radius box get an intersection. radius_box is gsplat's rule (what the golden
-// sets record); alpha_reach also drops the tiles where no pixel centre can reach alpha >= 1/255, which
-// the rasterizer would skip anyway: same image and gradients, fewer (tile, Gaussian) pairs.
-enum class TileCulling { radius_box, alpha_reach };
 
 struct BinInputs {
   const Buffer* means2d = nullptr;    // [N, 2] float

@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/camera.h"
+#include "gsscale/camera.h"
 #include "render/project.h"
 #include "render/window.h"
 #include "runtime/buffer.h"

@@ -8,9 +8,9 @@
 #include <fstream>
 #include <set>
 
-#include "core/camera.h"
-#include "core/error.h"
-#include "core/gaussians.h"
+#include "gsscale/camera.h"
+#include "gsscale/errors.h"
+#include "gsscale/gaussians.h"
 #include "render/renderer.h"
 #include "render/sh.h"
 #include "render/sort.h"
@@ -100,7 +100,7 @@ class GoldenRun {
     const NpyArray logits = input("opacity_logits", false);
     g.opacity_logits = logits.bytes.empty() ? std::vector<float>(n_, 0.f) : logits.to_float();
     if (g.opacity_logits.size() != n_) fail(m_, "opacity_logits must be [N]");
-    scene_ = upload_scene(ctx_, g);
+    scene_ = upload_scene_buffers(ctx_, g);
 
     const size_t C = viewmats.shape.empty() ? 0 : viewmats.shape[0];
     if (viewmats.shape != std::vector<size_t>{C, 4, 4}) fail(m_, "viewmats must be [C, 4, 4]");
@@ -271,7 +271,7 @@ class GoldenRun {
   const GoldenManifest& m_;
   size_t n_ = 0;
   int K_ = 1, degree_ = 0;
-  DeviceScene scene_;
+  SceneBuffers scene_;
   std::vector<Camera> cameras_;
   RenderSettings settings_;
   std::map<std::string, std::vector<float>> cotangents_;

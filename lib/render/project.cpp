@@ -40,7 +40,7 @@ Projection project_fwd(Context& ctx, const GaussianBuffers& g, const Camera& cam
   p.radii = Buffer(ctx, "projection", g.n * 2 * sizeof(int));
   p.opacities = Buffer(ctx, "projection", g.n * sizeof(float));
   if (g.n == 0) return p;
-  cl_kernel k = ctx.kernel("project.cl", "project_fwd");
+  cl_kernel k = ctx.impl().kernel("project.cl", "project_fwd");
   set_kernel_args(k, g.means->mem(), g.quats->mem(), g.log_scales->mem(), g.opacity_logits->mem(), cl_uint(g.n),
                   viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d,
                   params.near_plane, params.far_plane, p.means2d.mem(), p.depths.mem(), p.conics.mem(),
@@ -59,7 +59,7 @@ ProjectGrads project_bwd(Context& ctx, const GaussianBuffers& g, const Projectio
   r.v_log_scales = Buffer(ctx, "gradients", g.n * 3 * sizeof(float));
   r.v_opacity_logits = Buffer(ctx, "gradients", g.n * sizeof(float));
   if (g.n == 0) return r;
-  cl_kernel k = ctx.kernel("project.cl", "project_bwd");
+  cl_kernel k = ctx.impl().kernel("project.cl", "project_bwd");
   const cl_mem no_buffer = nullptr;
   set_kernel_args(k, g.means->mem(), g.quats->mem(), g.log_scales->mem(), proj.opacities.mem(), proj.radii.mem(),
                   cl_uint(g.n), viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height),
@@ -74,7 +74,7 @@ ProjectGrads project_bwd(Context& ctx, const GaussianBuffers& g, const Projectio
 Buffer covariance_fwd(Context& ctx, const GaussianBuffers& g) {
   Buffer covars(ctx, "covariances", size_t(g.n) * 9 * sizeof(float));
   if (g.n == 0) return covars;
-  cl_kernel k = ctx.kernel("project.cl", "covariance_fwd");
+  cl_kernel k = ctx.impl().kernel("project.cl", "covariance_fwd");
   set_kernel_args(k, g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), covars.mem());
   const size_t global = g.n;
   enqueue_kernel(ctx.compute_queue(), k, "covariance_fwd", 1, &global, nullptr);

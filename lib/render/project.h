@@ -2,17 +2,12 @@
 #pragma once
 #include <cstdint>
 
-#include "core/camera.h"
+#include "gsscale/camera.h"
+#include "gsscale/render.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
 
 namespace gss {
-
-struct ProjectParams {
-  float eps2d = 0.3f;
-  float near_plane = 0.01f;
-  float far_plane = 1e10f;
-};
 
 struct Projection {
   uint32_t n = 0;

@@ -3,7 +3,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {
@@ -65,7 +65,7 @@ RasterImage raster_fwd(Context& ctx, const Splats& s, const TileBins& bins, int 
   img.T_final = Buffer(ctx, "raster state", pixels * sizeof(float));
   img.last_pos = Buffer(ctx, "raster state", pixels * sizeof(int));
   if (pixels == 0) return img;
-  cl_kernel k = ctx.kernel("raster_fwd.cl", "raster_fwd", raster_options(pix));
+  cl_kernel k = ctx.impl().kernel("raster_fwd.cl", "raster_fwd", raster_options(pix));
   set_kernel_args(k, bins.tile_ranges.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem(), s.means2d->mem(),
                   s.conics->mem(), s.colors->mem(), s.opacities->mem(), background_arg(background), cl_int(width),
                   cl_int(height), cl_int(bins.tiles_x), img.render.mem(), img.alphas.mem(), img.T_final.mem(),
@@ -91,7 +91,7 @@ RasterGrads raster_bwd(Context& ctx, const Splats& s, const TileBins& bins, cons
   if (n == 0) return r;
   Buffer partials(ctx, "raster partials", size_t(bins.n_isects) * kGradsPerIsect * sizeof(float));
   if (size_t(img.width) * img.height > 0 && bins.n_isects > 0) {
-    cl_kernel k = ctx.kernel("raster_bwd.cl", "raster_bwd", options);
+    cl_kernel k = ctx.impl().kernel("raster_bwd.cl", "raster_bwd", options);
     const cl_mem no_buffer = nullptr;
     set_kernel_args(k, bins.tile_ranges.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem(), s.means2d->mem(),
                     s.conics->mem(), s.colors->mem(), s.opacities->mem(), background_arg(background),
@@ -101,7 +101,7 @@ RasterGrads raster_bwd(Context& ctx, const Splats& s, const TileBins& bins, cons
     const size_t local[2] = {size_t(kTileSize / pix), kTileSize};
     enqueue_kernel(ctx.compute_queue(), k, "raster_bwd", 2, global, local);
   }
-  cl_kernel reduce = ctx.kernel("raster_bwd.cl", "raster_reduce", options);
+  cl_kernel reduce = ctx.impl().kernel("raster_bwd.cl", "raster_reduce", options);
   set_kernel_args(reduce, bins.offsets.mem(), partials.mem(), cl_uint(n), r.v_means2d.mem(), r.v_conics.mem(),
                   r.v_colors.mem(), r.v_opacities.mem(), r.v_means2d_abs.mem());
   const size_t global = n;

@@ -17,7 +17,7 @@ void check_finite(const std::vector<float>& v, size_t per_gaussian, const char* 
 
 }  // namespace
 
-DeviceScene upload_scene(Context& ctx, const GaussianSet& gs) {
+SceneBuffers upload_scene_buffers(Context& ctx, const GaussianSet& gs) {
   const size_t n = gs.size();
   const size_t K = sh_coeff_count(gs.sh_degree);
   if (gs.sh_degree < 0 || gs.sh_degree > 3) throw InputError("SH degree " + std::to_string(gs.sh_degree) + " is not in 0..3");
@@ -29,7 +29,7 @@ DeviceScene upload_scene(Context& ctx, const GaussianSet& gs) {
   check_finite(gs.quats, 4, "quaternion");
   check_finite(gs.opacity_logits, 1, "opacity logit");
   check_finite(gs.sh_coeffs, 3 * K, "SH coefficient");
-  DeviceScene s;
+  SceneBuffers s;
   s.n = static_cast<uint32_t>(n);
   s.sh_degree = gs.sh_degree;
   s.means = make_buffer(ctx, "gaussians", gs.means);
@@ -40,7 +40,7 @@ DeviceScene upload_scene(Context& ctx, const GaussianSet& gs) {
   return s;
 }
 
-Frame render_forward(Context& ctx, const DeviceScene& scene, const Camera& cam, const RenderSettings& settings,
+Frame render_forward(Context& ctx, const SceneBuffers& scene, const Camera& cam, const RenderSettings& settings,
                      StageTimer* timer) {
   Frame f;
   f.camera = cam;
@@ -68,7 +68,7 @@ Frame render_forward(Context& ctx, const DeviceScene& scene, const Camera& cam, 
   return f;
 }
 
-SceneGrads render_backward(Context& ctx, const DeviceScene& scene, const Frame& f, const Buffer& v_render,
+SceneGrads render_backward(Context& ctx, const SceneBuffers& scene, const Frame& f, const Buffer& v_render,
                            const Buffer* v_alphas, const Buffer* v_depths, StageTimer* timer) {
   SceneGrads g;
   const int degree = f.settings.sh_degree < 0 ? scene.sh_degree : std::min(f.settings.sh_degree, scene.sh_degree);

@@ -6,8 +6,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/camera.h"
-#include "core/gaussians.h"
+#include "gsscale/camera.h"
+#include "gsscale/gaussians.h"
 #include "render/bin.h"
 #include "render/project.h"
 #include "render/raster.h"
@@ -15,11 +15,10 @@
 #include "render/window.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
-#include "gsscale/export.h"
 
 namespace gss {
 
-struct DeviceScene {  // the free parameters, device-resident
+struct SceneBuffers {  // the free parameters, device-resident (what a public gss::DeviceScene holds)
   uint32_t n = 0;
   int sh_degree = 0;  // coefficients stored: K = (sh_degree + 1)^2
   Buffer means;           // [N, 3]
@@ -34,15 +33,7 @@ struct DeviceScene {  // the free parameters, device-resident
 
 // Uploads a scene; throws gss::InputError when a value is NaN or infinite (naming the Gaussian and field)
 // or the arrays disagree in size.
-GSS_API DeviceScene upload_scene(Context& ctx, const GaussianSet& gaussians);
-
-struct RenderSettings {
-  std::array<float, 3> background = {0.f, 0.f, 0.f};
-  int sh_degree = -1;  // degree evaluated; -1 = all the scene has
-  ProjectParams projection;
-  TileCulling tile_culling = TileCulling::alpha_reach;  // radius_box reproduces gsplat's intersection lists
-  PixelRect window;  // empty: the whole view; else only this tile-aligned window (the image is its size)
-};
+SceneBuffers upload_scene_buffers(Context& ctx, const GaussianSet& gaussians);
 
 struct Frame {  // everything the forward pass produced, kept for the backward pass
   Camera camera;
@@ -53,7 +44,7 @@ struct Frame {  // everything the forward pass produced, kept for the backward p
   RasterImage image;
 };
 
-Frame render_forward(Context& ctx, const DeviceScene& scene, const Camera& cam, const RenderSettings& settings,
+Frame render_forward(Context& ctx, const SceneBuffers& scene, const Camera& cam, const RenderSettings& settings,
                      StageTimer* timer = nullptr);
 
 struct SceneGrads {
@@ -63,7 +54,7 @@ struct SceneGrads {
 };
 
 // v_render [H, W, 3]; v_alphas [H, W] or null; v_depths [N] or null (extra cotangent on the depths).
-SceneGrads render_backward(Context& ctx, const DeviceScene& scene, const Frame& frame, const Buffer& v_render,
+SceneGrads render_backward(Context& ctx, const SceneBuffers& scene, const Frame& frame, const Buffer& v_render,
                            const Buffer* v_alphas = nullptr, const Buffer* v_depths = nullptr,
                            StageTimer* timer = nullptr);
 

@@ -31,8 +31,8 @@ uint32_t items_per_work_item(Context& ctx, size_t n, size_t local) {
 
 void exclusive_scan(Context& ctx, const Buffer& in, Buffer& out, size_t n) {
   if (n >= 0xffffffffu) throw Error("exclusive_scan: n = " + std::to_string(n) + " does not fit uint32 indices");
-  cl_kernel sums = ctx.kernel("scan.cl", "scan_block_sums");
-  cl_kernel apply = ctx.kernel("scan.cl", "scan_block_apply");
+  cl_kernel sums = ctx.impl().kernel("scan.cl", "scan_block_sums");
+  cl_kernel apply = ctx.impl().kernel("scan.cl", "scan_block_apply");
   const size_t local = std::min(group_size(ctx, sums), group_size(ctx, apply));
   const uint32_t per_item = items_per_work_item(ctx, n, local);
   const size_t block = local * per_item;

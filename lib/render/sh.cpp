@@ -8,7 +8,7 @@ Buffer sh_fwd(Context& ctx, const Buffer& means, const Buffer& sh_coeffs, uint32
               const Camera& cam) {
   Buffer colors(ctx, "colors", n * 3 * sizeof(float));
   if (n == 0) return colors;
-  cl_kernel k = ctx.kernel("sh.cl", "sh_fwd");
+  cl_kernel k = ctx.impl().kernel("sh.cl", "sh_fwd");
   set_kernel_args(k, means.mem(), sh_coeffs.mem(), cl_uint(n), cl_int(K), cl_int(degree), camera_center_arg(cam),
                   colors.mem());
   const size_t global = n;
@@ -20,7 +20,7 @@ Buffer sh_bwd(Context& ctx, const Buffer& means, const Buffer& sh_coeffs, const 
               int degree, const Camera& cam, const Buffer& v_colors, Buffer& v_means) {
   Buffer v_sh(ctx, "gradients", size_t(n) * K * 3 * sizeof(float));
   if (n == 0) return v_sh;
-  cl_kernel k = ctx.kernel("sh.cl", "sh_bwd");
+  cl_kernel k = ctx.impl().kernel("sh.cl", "sh_bwd");
   set_kernel_args(k, means.mem(), sh_coeffs.mem(), radii.mem(), cl_uint(n), cl_int(K), cl_int(degree),
                   camera_center_arg(cam), v_colors.mem(), v_sh.mem(), v_means.mem());
   const size_t global = n;

@@ -2,7 +2,7 @@
 #pragma once
 #include <cstdint>
 
-#include "core/camera.h"
+#include "gsscale/camera.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
 

@@ -26,8 +26,8 @@ void radix_sort(Context& ctx, Buffer& keys, Buffer& values, size_t n, int key_bi
   if (n <= 1 || key_bits == 0) return;
   const int passes = (key_bits + kDigitBits - 1) / kDigitBits;
   const std::string options = "-DRADIX_BITS=" + std::to_string(kDigitBits);
-  cl_kernel histogram = ctx.kernel("sort.cl", "radix_histogram", options);
-  cl_kernel scatter = ctx.kernel("sort.cl", "radix_scatter", options);
+  cl_kernel histogram = ctx.impl().kernel("sort.cl", "radix_histogram", options);
+  cl_kernel scatter = ctx.impl().kernel("sort.cl", "radix_scatter", options);
 
   // One work-item per segment. The group size is the kernel's preferred multiple (the SIMD width or
   // warp), within what the device allows. A CPU compute unit is one thread walking its work-items in

@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "render/bin.h"
 
 namespace gss {
@@ -19,7 +19,7 @@ void check_window(const PixelRect& w, const Camera& cam) {
 
 void clip_to_window(Context& ctx, Projection& p, const PixelRect& window) {
   if (p.n == 0) return;
-  cl_kernel k = ctx.kernel("window.cl", "window_clip");
+  cl_kernel k = ctx.impl().kernel("window.cl", "window_clip");
   set_kernel_args(k, cl_uint(p.n), rect_arg(window), p.means2d.mem(), p.radii.mem());
   const size_t global = p.n;
   enqueue_kernel(ctx.compute_queue(), k, "window_clip", 1, &global, nullptr);

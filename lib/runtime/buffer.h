@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "runtime/cl_handle.h"
-#include "runtime/ledger.h"
+#include "gsscale/ledger.h"
 #include "gsscale/export.h"
 
 namespace gss {

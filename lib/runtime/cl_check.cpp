@@ -4,7 +4,7 @@
 
 namespace gss {
 
-std::string cl_error_name(cl_int code) {
+std::string cl_error_name(int32_t code) {
   switch (code) {
 #define GSS_CASE(x) \
   case x:           \

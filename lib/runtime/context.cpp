@@ -5,7 +5,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {
@@ -31,36 +31,36 @@ KernelPrecision kernel_precision_from_env() {
   return p;
 }
 
-Context::Context(const std::string& device_spec) {
+Context::Impl::Impl(const std::string& device_spec) {
   DeviceChoice choice = choose_device(device_spec);
-  device_ = choice.device;
-  reason_ = choice.reason;
+  device = choice.device;
+  reason = choice.reason;
   cl_int err = CL_SUCCESS;
   const cl_context_properties props[] = {CL_CONTEXT_PLATFORM,
-                                         reinterpret_cast<cl_context_properties>(device_.platform), 0};
-  cl_device_id dev = device_.id;
-  context_ = ClContext(clCreateContext(props, 1, &dev, nullptr, nullptr, &err));
+                                         reinterpret_cast<cl_context_properties>(device.platform), 0};
+  cl_device_id dev = device.id;
+  context = ClContext(clCreateContext(props, 1, &dev, nullptr, nullptr, &err));
   GSS_CL_CHECK(err);
   // OpenCL 1.2 entry point: available on every driver, including ones that report 3.0 (PoCL).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wdeprecated-declarations"
   // Profiling on: the step timeline reads command times (a timestamp pair per command, negligible).
-  compute_ = ClQueue(clCreateCommandQueue(context_.get(), dev, CL_QUEUE_PROFILING_ENABLE, &err));
+  compute = ClQueue(clCreateCommandQueue(context.get(), dev, CL_QUEUE_PROFILING_ENABLE, &err));
   GSS_CL_CHECK(err);
-  transfer_ = ClQueue(clCreateCommandQueue(context_.get(), dev, CL_QUEUE_PROFILING_ENABLE, &err));
+  transfer = ClQueue(clCreateCommandQueue(context.get(), dev, CL_QUEUE_PROFILING_ENABLE, &err));
   GSS_CL_CHECK(err);
 #pragma GCC diagnostic pop
-  programs_ = std::make_unique<ProgramCache>(context_.get(), device_);
+  programs_ = std::make_unique<ProgramCache>(context.get(), device);
   set_precision(kernel_precision_from_env());
 }
 
-void Context::set_precision(const KernelPrecision& precision) {
-  if (precision.fp64 && !device_.fp64)
-    throw Error("fp64 kernels (GSS_FP64) need cl_khr_fp64, which device " + device_.label + " does not report");
+void Context::Impl::set_precision(const KernelPrecision& precision) {
+  if (precision.fp64 && !device.fp64)
+    throw Error("fp64 kernels (GSS_FP64) need cl_khr_fp64, which device " + device.label + " does not report");
   precision_ = precision;
 }
 
-cl_kernel Context::kernel(const std::string& file, const std::string& name, const std::string& options) {
+cl_kernel Context::Impl::kernel(const std::string& file, const std::string& name, const std::string& options) {
   const std::string build_options = options + precision_options(precision_);
   const std::string key = file + "\n" + build_options + "\n" + name;
   if (auto it = kernels_.find(key); it != kernels_.end()) return it->second.get();
@@ -74,9 +74,20 @@ cl_kernel Context::kernel(const std::string& file, const std::string& name, cons
   return raw;
 }
 
+Context::Context(const std::string& device_spec) : impl_(std::make_unique<Impl>(device_spec)) {}
+Context::~Context() = default;
+
+const DeviceInfo& Context::device() const { return impl_->device; }
+const std::string& Context::choice_reason() const { return impl_->reason; }
+Ledger& Context::ledger() { return impl_->ledger; }
+const Ledger& Context::ledger() const { return impl_->ledger; }
+cl_context Context::cl() const { return impl_->context.get(); }
+cl_command_queue Context::compute_queue() const { return impl_->compute.get(); }
+cl_command_queue Context::transfer_queue() const { return impl_->transfer.get(); }
+
 void Context::finish() const {
-  GSS_CL_CHECK(clFinish(transfer_.get()));
-  GSS_CL_CHECK(clFinish(compute_.get()));
+  GSS_CL_CHECK(clFinish(impl_->transfer.get()));
+  GSS_CL_CHECK(clFinish(impl_->compute.get()));
 }
 
 void wait_on_compute(Context& ctx, std::vector<cl_event>& events) {

@@ -1,6 +1,7 @@
-// The OpenCL context gsscale runs on: one device, a compute queue and a transfer queue (so copies can overlap
-// kernels; events order them), the memory ledger and the program cache. Not copyable; buffers and kernels
-// made from it must not outlive it. One thread enqueues at a time.
+// The library's side of gss::Context (gsscale/context.h): one device, a compute queue and a transfer queue
+// (so copies can overlap kernels; events order them), the memory ledger, the program cache and the kernel
+// table; the launch helpers every stage uses. Buffers and kernels made from it must not outlive it. One
+// thread enqueues at a time.
 #pragma once
 #include <CL/cl.h>
 
@@ -10,12 +11,10 @@
 #include <type_traits>
 #include <vector>
 
+#include "gsscale/context.h"
 #include "runtime/cl_check.h"
 #include "runtime/cl_handle.h"
-#include "runtime/device.h"
-#include "runtime/ledger.h"
 #include "runtime/program_cache.h"
-#include "gsscale/export.h"
 
 namespace gss {
 
@@ -29,21 +28,9 @@ struct KernelPrecision {
 // GSS_FAST_MATH=1 / GSS_FP64=1 (unset or 0: off).
 KernelPrecision kernel_precision_from_env();
 
-class GSS_API Context {
- public:
-  // device_spec: "" (default rule, then GSS_DEVICE), an index or a substring of "platform: device".
-  explicit Context(const std::string& device_spec = "");
-  Context(const Context&) = delete;
-  Context& operator=(const Context&) = delete;
-
-  const DeviceInfo& device() const { return device_; }
-  const std::string& choice_reason() const { return reason_; }
-  cl_context cl() const { return context_.get(); }
-  cl_command_queue compute_queue() const { return compute_.get(); }
-  cl_command_queue transfer_queue() const { return transfer_.get(); }
-  Ledger& ledger() { return ledger_; }
-  const Ledger& ledger() const { return ledger_; }
-  ProgramCache& programs() { return *programs_; }
+// The library's side of a Context: everything a stage needs to launch its kernels.
+struct Context::Impl {
+  explicit Impl(const std::string& device_spec);
 
   // Applies to kernels fetched after the call (each variant is cached on its own). Starts from
   // kernel_precision_from_env(). Throws gss::Error for fp64 on a device without cl_khr_fp64.
@@ -53,16 +40,15 @@ class GSS_API Context {
   // Kernel `name` from cl/<file> built with `options` (e.g. "-DTILE=16") plus the precision's options;
   // cached per (file, options, precision, name).
   cl_kernel kernel(const std::string& file, const std::string& name, const std::string& options = "");
+  ProgramCache& programs() { return *programs_; }
 
-  // Wait for all enqueued work on both queues.
-  void finish() const;
+  DeviceInfo device;
+  std::string reason;
+  ClContext context;
+  ClQueue compute, transfer;
+  Ledger ledger;
 
  private:
-  DeviceInfo device_;
-  std::string reason_;
-  ClContext context_;
-  ClQueue compute_, transfer_;
-  Ledger ledger_;
   std::unique_ptr<ProgramCache> programs_;
   KernelPrecision precision_;
   std::map<std::string, ClKernel> kernels_;

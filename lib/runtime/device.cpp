@@ -1,10 +1,10 @@
-#include "runtime/device.h"
+#include "gsscale/devices.h"
 
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "runtime/cl_check.h"
 
 namespace gss {

@@ -1,4 +1,4 @@
-#include "runtime/ledger.h"
+#include "gsscale/ledger.h"
 
 #include <algorithm>
 #include <cctype>

@@ -11,7 +11,7 @@
 #include <string>
 
 #include "runtime/cl_handle.h"
-#include "runtime/device.h"
+#include "gsscale/devices.h"
 
 namespace gss {
 

@@ -10,7 +10,7 @@
 #include <fstream>
 #include <map>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

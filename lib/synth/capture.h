@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/camera.h"
+#include "gsscale/camera.h"
 #include "synth/scene.h"
 #include "synth/vec.h"
 

@@ -3,7 +3,7 @@
 #include <cstdlib>
 #include <sstream>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss::synth {
 

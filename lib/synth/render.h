@@ -3,7 +3,7 @@
 #pragma once
 #include <cstdint>
 
-#include "core/image_io.h"
+#include "gsscale/image.h"
 #include "synth/capture.h"
 #include "synth/effects.h"
 #include "synth/scene.h"

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "synth/rng.h"
 #include "synth/scene.h"
 

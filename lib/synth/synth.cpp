@@ -1,4 +1,4 @@
-#include "synth/synth.h"
+#include "gsscale/synth.h"
 
 #include <omp.h>
 #include <unistd.h>
@@ -12,8 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "core/colmap_write.h"
-#include "core/error.h"
-#include "core/image_io.h"
+#include "gsscale/errors.h"
+#include "gsscale/image.h"
 #include "synth/capture.h"
 #include "synth/render.h"
 #include "synth/tracks.h"

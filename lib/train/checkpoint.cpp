@@ -10,7 +10,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "core/npy.h"
 
 namespace gss {

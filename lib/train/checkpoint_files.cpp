@@ -8,8 +8,8 @@
 #include <fstream>
 #include <limits>
 
-#include "core/error.h"
-#include "core/gaussians.h"
+#include "gsscale/errors.h"
+#include "gsscale/gaussians.h"
 
 namespace gss {
 namespace {

@@ -25,7 +25,7 @@
 #include <unistd.h>
 
 #include "core/colmap.h"
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

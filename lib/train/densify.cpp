@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "render/scan.h"
 
 namespace gss {
@@ -64,7 +64,7 @@ Plan classify(Context& ctx, TrainableScene& s, bool prune_big, float scene_scale
   Buffer tally(ctx, "densify scratch", 3 * sizeof(uint32_t));
   tally.fill_zero();
 
-  cl_kernel k = ctx.kernel("densify.cl", "densify_classify");
+  cl_kernel k = ctx.impl().kernel("densify.cl", "densify_classify");
   set_kernel_args(k, s.grad2d_sum.mem(), s.grad2d_count.mem(), s.params.log_scales.mem(), s.params.opacity_logits.mem(),
                   cl_uint(n), c.grow_grad2d, c.grow_scale3d * scene_scale, c.prune_opacity,
                   c.prune_scale3d * scene_scale, cl_uint(prune_big ? 1 : 0), cl_uint(limit.key_min),
@@ -89,7 +89,7 @@ Plan classify(Context& ctx, TrainableScene& s, bool prune_big, float scene_scale
 Buffer scatter(Context& ctx, const Plan& p, uint32_t n, const Buffer& src, uint32_t w, bool zero_new) {
   Buffer dst(ctx, src.owner(), size_t(p.m) * w * sizeof(float));
   if (p.m == 0 || w == 0) return dst;
-  cl_kernel k = ctx.kernel("densify.cl", "densify_scatter");
+  cl_kernel k = ctx.impl().kernel("densify.cl", "densify_scatter");
   set_kernel_args(k, src.mem(), p.codes.mem(), p.offsets.mem(), cl_uint(n), cl_uint(w), cl_uint(zero_new ? 1 : 0),
                   dst.mem());
   const size_t global = n;
@@ -124,7 +124,7 @@ void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const 
   }
   const uint32_t K3 = uint32_t(3 * s.params.K());
 
-  DeviceScene& d = s.params;
+  SceneBuffers& d = s.params;
   if (host) {
     // The plan crosses to the host (8 B per Gaussian), which rebuilds the appearance rows there.
     host->refine(p.codes.download<uint32_t>(n), p.offsets.download<uint32_t>(size_t(n) + 1), p.m);
@@ -144,7 +144,7 @@ void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const 
   Buffer means = scatter(ctx, p, n, d.means, 3, false);
   Buffer log_scales = scatter(ctx, p, n, d.log_scales, 3, false);
   if (p.split > 0 && p.m > 0) {
-    cl_kernel k = ctx.kernel("densify.cl", "densify_split_children");
+    cl_kernel k = ctx.impl().kernel("densify.cl", "densify_split_children");
     set_kernel_args(k, d.means.mem(), d.quats.mem(), d.log_scales.mem(), p.codes.mem(), p.offsets.mem(), cl_uint(n),
                     cl_uint(seed), cl_uint(step), means.mem(), log_scales.mem());
     const size_t global = n;
@@ -170,7 +170,7 @@ void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const 
 void reset_opacity(Context& ctx, TrainableScene& s, float max_logit) {
   const uint32_t n = s.size();
   if (n == 0) return;
-  cl_kernel k = ctx.kernel("densify.cl", "densify_reset_opacity");
+  cl_kernel k = ctx.impl().kernel("densify.cl", "densify_reset_opacity");
   set_kernel_args(k, s.params.opacity_logits.mem(), s.opacity_adam.exp_avg.mem(), s.opacity_adam.exp_avg_sq.mem(),
                   cl_uint(n), max_logit);
   const size_t global = n;
@@ -187,7 +187,7 @@ void accumulate_grad_stats(Context& ctx, TrainableScene& s, const Buffer& v_mean
   check_rows(radii, "radii", n, 2 * sizeof(int32_t));
   check_rows(s.grad2d_sum, "grad2d_sum", n, sizeof(float));
   check_rows(s.grad2d_count, "grad2d_count", n, sizeof(uint32_t));
-  cl_kernel k = ctx.kernel("densify.cl", "densify_accumulate");
+  cl_kernel k = ctx.impl().kernel("densify.cl", "densify_accumulate");
   set_kernel_args(k, v_means2d.mem(), radii.mem(), cl_uint(n), 0.5f * float(width), 0.5f * float(height),
                   s.grad2d_sum.mem(), s.grad2d_count.mem());
   const size_t global = n;
@@ -200,7 +200,7 @@ void accumulate_grad_stats_subset(Context& ctx, TrainableScene& s, const Buffer&
   check_rows(v_means2d, "v_means2d", m, 2 * sizeof(float));
   check_rows(radii, "radii", m, 2 * sizeof(int32_t));
   check_rows(ids, "ids", m, sizeof(uint32_t));
-  cl_kernel k = ctx.kernel("densify.cl", "densify_accumulate_subset");
+  cl_kernel k = ctx.impl().kernel("densify.cl", "densify_accumulate_subset");
   set_kernel_args(k, v_means2d.mem(), radii.mem(), ids.mem(), cl_uint(m), 0.5f * float(width), 0.5f * float(height),
                   s.grad2d_sum.mem(), s.grad2d_count.mem());
   const size_t global = m;
@@ -243,7 +243,7 @@ DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scen
 Buffer densify_split_normals(Context& ctx, uint32_t n, int step, uint32_t seed) {
   Buffer out(ctx, "test", size_t(n) * 6 * sizeof(float));
   if (n == 0) return out;
-  cl_kernel k = ctx.kernel("densify.cl", "densify_normals");
+  cl_kernel k = ctx.impl().kernel("densify.cl", "densify_normals");
   set_kernel_args(k, cl_uint(n), cl_uint(seed), cl_uint(step), out.mem());
   const size_t global = n;
   enqueue_kernel(ctx.compute_queue(), k, "densify_normals", 1, &global, nullptr);

@@ -29,21 +29,13 @@
 #include <functional>
 #include <vector>
 
+#include "gsscale/train_config.h"
+#include "gsscale/train_stats.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
 #include "train/model.h"
 
 namespace gss {
-
-struct DensifyConfig {
-  int refine_start = 500, refine_stop = 15000, refine_every = 100, reset_every = 3000;
-  float grow_grad2d = 2e-4f, grow_scale3d = 0.01f, prune_opacity = 0.005f, prune_scale3d = 0.1f;
-  // Cap on the model size (--max-gaussians), 0 = none. A refine of N Gaussians grows at most
-  // max(0, max_gaussians - N) of its candidates (each clone or split adds one row, before pruning), those
-  // with the largest mean 2D gradient, ties broken by the lower index. So a refine never takes the model
-  // past the cap (nor, when it is above it already, e.g. from the initial points, any larger).
-  uint32_t max_gaussians = 0;
-};
 
 // After each backward pass: for each Gaussian visible in the view (both radii > 0),
 // grad2d_sum[g] += |(v_means2d[g].x * W/2, v_means2d[g].y * H/2)| and grad2d_count[g] += 1.
@@ -55,11 +47,6 @@ void accumulate_grad_stats(Context& ctx, TrainableScene& scene, const Buffer& v_
 // The same from a visible subset: row j of v_means2d [M, 2] and radii [M, 2] belongs to Gaussian ids[j].
 void accumulate_grad_stats_subset(Context& ctx, TrainableScene& scene, const Buffer& v_means2d, const Buffer& radii,
                                   const Buffer& ids, uint32_t m, int width, int height);
-
-struct DensifyReport {
-  uint32_t cloned = 0, split = 0, pruned = 0;  // pruned counts rows of the grown set (children included)
-  uint32_t before = 0, after = 0;              // Gaussian counts; after = before + cloned + split - pruned
-};
 
 // The whole post-backward strategy for `step` (see the top of this file); a no-op (buffers untouched)
 // outside the refine and reset steps. scene_scale > 0. Throws gss::Error for step < 1, a non-positive

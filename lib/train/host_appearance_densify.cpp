@@ -4,7 +4,7 @@
 #include <cmath>
 #include <cstring>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "train/host_appearance.h"
 
 namespace gss {

@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/camera.h"
+#include "gsscale/camera.h"
 #include "optim/deferred_adam.h"
 #include "train/host_appearance.h"
 

@@ -5,7 +5,7 @@
 #include <string>
 
 #include "render/bin.h"
-#include "runtime/ledger.h"
+#include "gsscale/ledger.h"
 
 namespace gss {
 namespace {
@@ -72,7 +72,7 @@ bool split_balanced(Context& ctx, const GaussianBuffers& geometry, const Camera&
   if (geometry.n > 0) {
     Buffer first_buffer = make_buffer(ctx, "split counts", first_cut);
     Buffer last_buffer = make_buffer(ctx, "split counts", last_cut);
-    cl_kernel k = ctx.kernel("project.cl", "split_counts");
+    cl_kernel k = ctx.impl().kernel("project.cl", "split_counts");
     set_kernel_args(k, geometry.means->mem(), geometry.quats->mem(), geometry.log_scales->mem(), cl_uint(geometry.n),
                     viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d,
                     params.near_plane, params.far_plane, rect_arg(outer), cl_int(columns ? 0 : 1), cl_int(lo_px),
@@ -100,10 +100,10 @@ bool split_balanced(Context& ctx, const GaussianBuffers& geometry, const Camera&
   return true;
 }
 
-DeviceScene visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet& set,
+SceneBuffers visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet& set,
                            const std::vector<uint32_t>* rows) {
   const size_t K3 = 3 * size_t(sh_coeff_count(in.sh_degree));
-  DeviceScene s;
+  SceneBuffers s;
   s.n = set.count;
   s.sh_degree = in.sh_degree;
   s.means = gather_rows(ctx, in.geometry->means, set, 3, "visible geometry");
@@ -169,7 +169,7 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
   // The unsplit step: the whole view at once. A budget refusal falls through to two parts.
   if (regions.size() == 1 && regions[0].empty()) {
     try {
-      const DeviceScene subset = visible_subset(ctx, in, visible, nullptr);
+      const SceneBuffers subset = visible_subset(ctx, in, visible, nullptr);
       stage_stop(timer, ctx, "gather");
       Frame frame = render_forward(ctx, subset, cam, settings);
       stage_stop(timer, ctx, "render");
@@ -215,7 +215,7 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
     try {
       const VisibleSet part = cull_visible(ctx, geometry, cam, settings.projection, window);
       const std::vector<uint32_t> rows = rows_in(visible.host, part.host);
-      const DeviceScene subset = visible_subset(ctx, in, part, &rows);
+      const SceneBuffers subset = visible_subset(ctx, in, part, &rows);
       RenderSettings part_settings = settings;
       part_settings.window = window;
       const Frame frame = render_forward(ctx, subset, cam, part_settings);

@@ -7,9 +7,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/camera.h"
-#include "core/gaussians.h"
-#include "core/image_io.h"
+#include "gsscale/camera.h"
+#include "gsscale/gaussians.h"
+#include "gsscale/image.h"
 #include "render/gather.h"
 #include "render/renderer.h"
 #include "render/window.h"
@@ -41,7 +41,7 @@ struct ViewGrads {
 // What a view is rendered from: the device geometry of every Gaussian, and the appearance of the visible
 // rows (already gathered on the host, row j for Gaussian visible.host[j]).
 struct ViewInputs {
-  const DeviceScene* geometry = nullptr;  // means, quats, log_scales of all N Gaussians (appearance unused)
+  const SceneBuffers* geometry = nullptr;  // means, quats, log_scales of all N Gaussians (appearance unused)
   const VisibleSet* visible = nullptr;    // the whole view's visible set
   const std::vector<float>* opacity = nullptr;  // [M] opacity logits of the visible rows
   const std::vector<float>* sh = nullptr;       // [M, 3K]
@@ -55,7 +55,7 @@ struct ViewInputs {
 // The device scene a render of `set` (the view's visible set or a part's, whose rows in the view's set
 // are `rows`; null when `set` is the view's set) needs: geometry gathered on the device, the appearance
 // rows uploaded from the host arrays of `in`.
-DeviceScene visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet& set,
+SceneBuffers visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet& set,
                            const std::vector<uint32_t>* rows);
 
 // Forward only (evaluation): the view's render [H, W, 3], whole, or in parts when the device budget

@@ -9,7 +9,7 @@
 #include <random>
 #include <string>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/camera.h"
-#include "core/gaussians.h"
+#include "gsscale/camera.h"
+#include "gsscale/gaussians.h"
 
 namespace gss {
 

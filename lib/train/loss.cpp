@@ -3,7 +3,7 @@
 #include <cmath>
 #include <vector>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss {
 namespace {
@@ -58,16 +58,16 @@ LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, 
   // Every SSIM map entry enters the loss as -lambda / count (L = ... + lambda (1 - mean S)).
   const float ssim_scale = float(-double(ssim_lambda) / view_values);
 
-  cl_kernel kh = ctx.kernel("loss.cl", "loss_blur_h");
+  cl_kernel kh = ctx.impl().kernel("loss.cl", "loss_blur_h");
   set_kernel_args(kh, render.mem(), target.mem(), win.mem(), w, h, stats.mem());
   enqueue_kernel(ctx.compute_queue(), kh, "loss_blur_h", 2, global2, nullptr);
 
-  cl_kernel km = ctx.kernel("loss.cl", "loss_ssim_map");
+  cl_kernel km = ctx.impl().kernel("loss.cl", "loss_ssim_map");
   set_kernel_args(km, stats.mem(), win.mem(), w, h, cl_int(want_grad ? 1 : 0), ssim_scale, ssim_map.mem(),
                   partials.mem());
   enqueue_kernel(ctx.compute_queue(), km, "loss_ssim_map", 2, global2, nullptr);
 
-  cl_kernel kr = ctx.kernel("loss.cl", "loss_row_sums");
+  cl_kernel kr = ctx.impl().kernel("loss.cl", "loss_row_sums");
   set_kernel_args(kr, ssim_map.mem(), render.mem(), target.mem(), w, h, roi, row_sums.mem());
   const size_t rows = size_t(height);
   enqueue_kernel(ctx.compute_queue(), kr, "loss_row_sums", 1, &rows, nullptr);
@@ -75,13 +75,13 @@ LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, 
   LossResult out;
   if (want_grad) {
     // The horizontal adjoint pass reuses the statistics buffer's first three planes as scratch.
-    cl_kernel gh = ctx.kernel("loss.cl", "loss_grad_h");
+    cl_kernel gh = ctx.impl().kernel("loss.cl", "loss_grad_h");
     set_kernel_args(gh, partials.mem(), win.mem(), w, h, stats.mem());
     enqueue_kernel(ctx.compute_queue(), gh, "loss_grad_h", 2, global2, nullptr);
 
     out.v_render = Buffer(ctx, "gradients", values * sizeof(float));
     const float l1_scale = float((1.0 - double(ssim_lambda)) / view_values);
-    cl_kernel gv = ctx.kernel("loss.cl", "loss_grad_v");
+    cl_kernel gv = ctx.impl().kernel("loss.cl", "loss_grad_v");
     set_kernel_args(gv, stats.mem(), render.mem(), target.mem(), win.mem(), w, h, roi, l1_scale, out.v_render.mem());
     enqueue_kernel(ctx.compute_queue(), gv, "loss_grad_v", 2, global2, nullptr);
   }

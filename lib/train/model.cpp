@@ -5,7 +5,7 @@ namespace gss {
 TrainableScene make_trainable_scene(Context& ctx, const GaussianSet& gaussians, bool with_appearance) {
   TrainableScene s;
   if (with_appearance) {
-    s.params = upload_scene(ctx, gaussians);
+    s.params = upload_scene_buffers(ctx, gaussians);
   } else {
     // Checked and uploaded with a degree-0 stand-in for the SH (3 floats a row, not 3K), then dropped.
     GaussianSet geometry;
@@ -15,7 +15,7 @@ TrainableScene make_trainable_scene(Context& ctx, const GaussianSet& gaussians, 
     geometry.log_scales = gaussians.log_scales;
     geometry.opacity_logits = gaussians.opacity_logits;
     geometry.sh_coeffs.assign(3 * gaussians.size(), 0.f);
-    s.params = upload_scene(ctx, geometry);
+    s.params = upload_scene_buffers(ctx, geometry);
     s.params.sh_degree = gaussians.sh_degree;
     s.params.opacity_logits = Buffer();
     s.params.sh_coeffs = Buffer();

@@ -3,7 +3,7 @@
 #pragma once
 #include <cstdint>
 
-#include "core/gaussians.h"
+#include "gsscale/gaussians.h"
 #include "optim/adam.h"
 #include "render/renderer.h"
 #include "runtime/context.h"
@@ -11,7 +11,7 @@
 namespace gss {
 
 struct TrainableScene {
-  DeviceScene params;  // means [N,3], quats [N,4], log_scales [N,3], opacity_logits [N], sh_coeffs [N,K,3]
+  SceneBuffers params;  // means [N,3], quats [N,4], log_scales [N,3], opacity_logits [N], sh_coeffs [N,K,3]
   AdamState means_adam, quats_adam, log_scales_adam, opacity_adam, sh_adam;  // same shapes as the params
   Buffer grad2d_sum;   // [N] float: sum over steps of |dL/dmean2d| in NDC-normalized units (gsplat)
   Buffer grad2d_count; // [N] uint: steps in which the Gaussian was visible

@@ -29,7 +29,7 @@ void dense_adam(HostModel::Group& g, const std::vector<uint32_t>& ids, const Buf
 
 }  // namespace
 
-StepStats Trainer::step_baseline() {
+StepStats Trainer::Impl::step_baseline() {
   const auto t0 = std::chrono::steady_clock::now();
   StepStats stats;
   const int step = step_, t = step + 1;
@@ -46,7 +46,7 @@ StepStats Trainer::step_baseline() {
   const uint32_t m = uint32_t(ids.size());
 
   // 2. Every parameter of those rows goes to the device.
-  DeviceScene subset;
+  SceneBuffers subset;
   subset.n = m;
   subset.sh_degree = config_.sh_degree;
   subset.means = make_buffer(ctx_, "visible model", gather(hm.means, ids));
@@ -95,7 +95,7 @@ StepStats Trainer::step_baseline() {
   return stats;
 }
 
-void Trainer::model_to_host() {
+void Trainer::Impl::model_to_host() {
   const size_t n = scene_.size();
   const int K = scene_.params.K();
   host_model_ = std::make_unique<HostModel>(ctx_, n, K, double(config_.shN_lr) / double(config_.sh0_lr));
@@ -118,7 +118,7 @@ void Trainer::model_to_host() {
   scene_.grad2d_count = Buffer();
 }
 
-void Trainer::model_to_device() {
+void Trainer::Impl::model_to_device() {
   HostModel& hm = *host_model_;
   const size_t n = hm.rows;
   auto up = [&](const float* data, size_t count, const char* owner) {

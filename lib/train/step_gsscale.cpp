@@ -19,7 +19,7 @@
 
 namespace gss {
 
-StepStats Trainer::step_gsscale() {
+StepStats Trainer::Impl::step_gsscale() {
   const auto t0 = std::chrono::steady_clock::now();
   StepStats stats;
   const int step = step_, t = step + 1;
@@ -28,7 +28,7 @@ StepStats Trainer::step_gsscale() {
   const RenderSettings settings = train_settings(step);
   const uint32_t n = scene_.size();
   const uint32_t K3 = 3 * uint32_t(scene_.params.K());
-  StageTimer* timer = config_.stage_timer;
+  StageTimer* timer = stage_timer_;
   stage_start(timer);
 
   // 1. Cull on the device from the resident geometry; only the visible ids come to the host.
@@ -162,7 +162,7 @@ StepStats Trainer::step_gsscale() {
   return stats;
 }
 
-std::vector<float> Trainer::render_offloaded(const Camera& cam, const RenderSettings& settings) {
+std::vector<float> Trainer::Impl::render_offloaded(const Camera& cam, const RenderSettings& settings) {
   const VisibleSet visible = cull_visible(ctx_, scene_.params.geometry(), cam, settings.projection);
   std::vector<float> opacity(visible.count), sh(size_t(visible.count) * 3 * scene_.params.K());
   host_->forward_rows(visible.host, opacity.data(), sh.data());
@@ -170,7 +170,7 @@ std::vector<float> Trainer::render_offloaded(const Camera& cam, const RenderSett
   return render_view(ctx_, inputs, cam, settings);
 }
 
-GaussianSet Trainer::gaussians_offloaded() {
+GaussianSet Trainer::Impl::gaussians_offloaded() {
   host_->sync();
   const size_t n = scene_.size();
   GaussianSet g;
@@ -183,15 +183,15 @@ GaussianSet Trainer::gaussians_offloaded() {
   return g;
 }
 
-std::unique_ptr<HostAppearance> Trainer::new_host_appearance(size_t rows) const {
+std::unique_ptr<HostAppearance> Trainer::Impl::new_host_appearance(size_t rows) const {
   auto h = std::make_unique<HostAppearance>(ctx_, rows, scene_.params.K(), config_.deferred,
                                             AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
                                             config_.host_precision);
-  h->traffic = config_.host_adam_traffic;
+  h->traffic = host_adam_traffic_;
   return h;
 }
 
-void Trainer::appearance_to_host(const GaussianSet& init) {
+void Trainer::Impl::appearance_to_host(const GaussianSet& init) {
   host_ = new_host_appearance(init.size());
   std::copy(init.opacity_logits.begin(), init.opacity_logits.end(), host_->opacity.data());
   std::copy(init.sh_coeffs.begin(), init.sh_coeffs.end(), host_->sh.data());
@@ -207,13 +207,13 @@ std::vector<std::pair<std::string, HostArray*>> checkpoint_arrays(HostAppearance
 
 }  // namespace
 
-std::vector<float> Trainer::host_tensor(const std::string& name) const {
+std::vector<float> Trainer::Impl::host_tensor(const std::string& name) const {
   for (const auto& [tensor, array] : checkpoint_arrays(*host_))
     if (tensor == name) return array->to_floats();
   throw Error("checkpoint: no host tensor named " + name);
 }
 
-void Trainer::appearance_from_checkpoint(const std::map<std::string, std::vector<float>>& tensors) {
+void Trainer::Impl::appearance_from_checkpoint(const std::map<std::string, std::vector<float>>& tensors) {
   host_ = new_host_appearance(scene_.size());
   for (const auto& [name, array] : checkpoint_arrays(*host_)) {
     const auto it = tensors.find(name);

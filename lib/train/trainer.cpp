@@ -12,9 +12,9 @@
 #include <numeric>
 #include <sstream>
 
-#include "core/error.h"
-#include "core/image_io.h"
-#include "core/ply.h"
+#include "gsscale/errors.h"
+#include "gsscale/image.h"
+#include "gsscale/ply.h"
 #include "optim/adam.h"
 #include "render/renderer.h"
 #include "render/bin.h"
@@ -22,7 +22,7 @@
 #include "train/checkpoint.h"
 #include "train/init.h"
 #include "train/loss.h"
-#include "runtime/ledger.h"
+#include "gsscale/ledger.h"
 #include "runtime/timeline.h"
 
 namespace gss {
@@ -60,7 +60,7 @@ double psnr(const std::vector<float>& a, const std::vector<float>& b) {
   return mse > 0 ? -10.0 * std::log10(mse) : INFINITY;
 }
 
-Trainer::Trainer(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), config_(std::move(config)) {
+Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), config_(std::move(config)) {
   if (config_.iterations < 0) throw InputError("--iterations must be >= 0");
   if (config_.sh_degree < 0 || config_.sh_degree > 3) throw InputError("--sh-degree must be in 0..3");
   DatasetOptions options;
@@ -87,9 +87,9 @@ Trainer::Trainer(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), con
   }
 }
 
-Trainer::~Trainer() = default;
+Trainer::Impl::~Impl() = default;
 
-void Trainer::init_from_sfm() {
+void Trainer::Impl::init_from_sfm() {
   std::vector<Camera> cams;
   for (size_t i = 0; i < dataset_->size(); ++i) cams.push_back(dataset_->view(i).camera);
   scene_scale_ = gss::scene_scale(cams);
@@ -102,7 +102,7 @@ void Trainer::init_from_sfm() {
   step_ = 0;
 }
 
-bool Trainer::load_checkpoint() {
+bool Trainer::Impl::load_checkpoint() {
   const fs::path dir = fs::path(config_.out_dir) / "checkpoint";
   if (!fs::exists(dir / "state.json")) return false;
   CheckpointInfo info;
@@ -138,7 +138,7 @@ bool Trainer::load_checkpoint() {
   return true;
 }
 
-size_t Trainer::pick_view(int step) const {
+size_t Trainer::Impl::pick_view(int step) const {
   // A fresh permutation of the training views every epoch, from (seed, epoch): Fisher-Yates on hashes.
   const size_t n = train_views_.size();
   const uint64_t epoch = uint64_t(step) / n;
@@ -148,34 +148,34 @@ size_t Trainer::pick_view(int step) const {
   return train_views_[order[uint64_t(step) % n]];
 }
 
-std::array<float, 3> Trainer::background_for(int step) const {
+std::array<float, 3> Trainer::Impl::background_for(int step) const {
   if (!config_.random_background) return config_.background;
   std::array<float, 3> bg;
   for (int c = 0; c < 3; ++c) bg[c] = float(mix(mix(config_.seed + 7) ^ (uint64_t(step) * 3 + c)) >> 40) / float(1 << 24);
   return bg;
 }
 
-float Trainer::means_lr_at(int step) const {
+float Trainer::Impl::means_lr_at(int step) const {
   // gsplat: ExponentialLR with gamma = final_factor^(1 / iterations), stepped once per step.
   const double t = config_.iterations > 0 ? double(step) / config_.iterations : 0.0;
   return float(config_.means_lr * scene_scale_ * std::pow(double(config_.means_lr_final_factor), t));
 }
 
-bool Trainer::densify_may_change(int t) const {
+bool Trainer::Impl::densify_may_change(int t) const {
   // Never on the run's last step: its model is evaluated and saved right after, and a refine or opacity
   // reset would be measured before it could settle (gsplat's 0-based schedule never does it either when
   // the step count is a multiple of refine_every).
   return t < config_.iterations && densify_due(t, config_.densify);
 }
 
-RenderSettings Trainer::train_settings(int step) const {
+RenderSettings Trainer::Impl::train_settings(int step) const {
   RenderSettings settings;
   settings.background = background_for(step);
   settings.sh_degree = std::min(config_.sh_degree, step / std::max(config_.sh_degree_interval, 1));
   return settings;
 }
 
-void Trainer::finish_step(StepStats& stats, const LossResult& loss, std::vector<float> render, const Image& target,
+void Trainer::Impl::finish_step(StepStats& stats, const LossResult& loss, std::vector<float> render, const Image& target,
                           uint32_t visible, std::chrono::steady_clock::time_point start) {
   // PSNR of the view just trained on (from the image the loss saw; cheap next to the step).
   for (float& v : render) v = std::clamp(v, 0.f, 1.f);
@@ -192,7 +192,7 @@ void Trainer::finish_step(StepStats& stats, const LossResult& loss, std::vector<
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-LossResult Trainer::training_loss(const Frame& frame, size_t view_index, const Image& target, int t) {
+LossResult Trainer::Impl::training_loss(const Frame& frame, size_t view_index, const Image& target, int t) {
   const Buffer target_buffer = make_buffer(ctx_, "target image", target.pixels);
   LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, frame.camera.width, frame.camera.height,
                                config_.ssim_lambda);
@@ -200,13 +200,13 @@ LossResult Trainer::training_loss(const Frame& frame, size_t view_index, const I
   return loss;
 }
 
-void Trainer::check_loss(const LossResult& loss, size_t view_index, int t) const {
+void Trainer::Impl::check_loss(const LossResult& loss, size_t view_index, int t) const {
   if (!std::isfinite(loss.loss))
     throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
                 " on view " + dataset_->view(view_index).name);
 }
 
-std::vector<CheckpointSplit> Trainer::checkpoint_splits() const {
+std::vector<CheckpointSplit> Trainer::Impl::checkpoint_splits() const {
   std::vector<CheckpointSplit> out;
   for (const auto& [view, plan] : split_plans_) {
     CheckpointSplit s{uint32_t(view), plan.forced, {}};
@@ -216,7 +216,7 @@ std::vector<CheckpointSplit> Trainer::checkpoint_splits() const {
   return out;
 }
 
-std::vector<PixelRect> Trainer::split_regions(size_t view_index, uint32_t visible, const Camera& cam) {
+std::vector<PixelRect> Trainer::Impl::split_regions(size_t view_index, uint32_t visible, const Camera& cam) {
   const bool over = config_.split_threshold > 0 && double(visible) > double(config_.split_threshold) * scene_.size();
   const auto it = split_plans_.find(view_index);
   if (it != split_plans_.end() && (over || it->second.forced)) return it->second.regions;
@@ -229,7 +229,7 @@ std::vector<PixelRect> Trainer::split_regions(size_t view_index, uint32_t visibl
   return {a, b};
 }
 
-StepStats Trainer::step() {
+StepStats Trainer::Impl::step() {
   if (Timeline* timeline = Timeline::active()) timeline->begin_step(step_ + 1);
   if (host_) return step_gsscale();
   if (host_model_) return step_baseline();
@@ -241,13 +241,13 @@ StepStats Trainer::step() {
   }
 }
 
-StepStats Trainer::step_device() {
+StepStats Trainer::Impl::step_device() {
   const auto t0 = std::chrono::steady_clock::now();
   StepStats stats;
   const int step = step_;  // 0-based index of the step being taken
   const size_t view_index = pick_view(step);
   const Camera& cam = dataset_->view(view_index).camera;
-  StageTimer* timer = config_.stage_timer;
+  StageTimer* timer = stage_timer_;
   stage_start(timer);
 
   // Forward: render the view with the SH degree reached so far.
@@ -296,7 +296,7 @@ StepStats Trainer::step_device() {
   return stats;
 }
 
-EvalResult Trainer::evaluate() {
+EvalResult Trainer::Impl::evaluate() {
   // gsscale: each test view is rendered from its visible rows, as in training (the device never holds the
   // whole model); the other modes render the resident model.
   if (host_) {
@@ -310,7 +310,7 @@ EvalResult Trainer::evaluate() {
   });
 }
 
-EvalResult Trainer::evaluate_views(const std::function<std::vector<float>(const Camera&, const RenderSettings&)>& render_view) {
+EvalResult Trainer::Impl::evaluate_views(const std::function<std::vector<float>(const Camera&, const RenderSettings&)>& render_view) {
   EvalResult r;
   r.step = step_;
   r.gaussians = scene_.size();
@@ -337,7 +337,7 @@ EvalResult Trainer::evaluate_views(const std::function<std::vector<float>(const 
   return r;
 }
 
-void Trainer::write_comparison(const Dataset::View& view, const Image& truth, const std::vector<float>& render) const {
+void Trainer::Impl::write_comparison(const Dataset::View& view, const Image& truth, const std::vector<float>& render) const {
   // Side by side: ground truth | render | absolute error (x4, so small errors are visible).
   const int w = view.camera.width, h = view.camera.height;
   Image out;
@@ -360,17 +360,17 @@ void Trainer::write_comparison(const Dataset::View& view, const Image& truth, co
   write_image(path.string(), out);
 }
 
-GaussianSet Trainer::gaussians() {
+GaussianSet Trainer::Impl::gaussians() {
   if (host_) return gaussians_offloaded();
   return with_full_model([this] { return download_gaussians(scene_); });
 }
 
-void Trainer::save_ply(const std::string& path) {
+void Trainer::Impl::save_ply(const std::string& path) {
   fs::create_directories(fs::path(path).parent_path());
   write_ply(path, gaussians());
 }
 
-void Trainer::save_checkpoint() {
+void Trainer::Impl::save_checkpoint() {
   fs::create_directories(config_.out_dir);
   const std::string dir = (fs::path(config_.out_dir) / "checkpoint").string();
   const CheckpointInfo info{step_, scene_scale_, dataset_fingerprint(*dataset_), checkpoint_splits()};
@@ -382,7 +382,7 @@ void Trainer::save_checkpoint() {
   with_full_model([&] { gss::save_checkpoint(dir, scene_, info); });
 }
 
-void Trainer::write_metrics(const EvalResult& r, double wall_seconds) const {
+void Trainer::Impl::write_metrics(const EvalResult& r, double wall_seconds) const {
   nlohmann::json j = {{"psnr", r.psnr},
                       {"ssim", r.ssim},
                       {"lpips", nullptr},
@@ -415,7 +415,7 @@ void Trainer::write_metrics(const EvalResult& r, double wall_seconds) const {
   fs::rename(tmp, path);
 }
 
-void Trainer::open_train_log() {
+void Trainer::Impl::open_train_log() {
   // train.csv holds one row per step. A resumed run keeps the rows up to its checkpoint and continues,
   // so the file reads as if the run had never stopped.
   fs::create_directories(config_.out_dir);
@@ -441,14 +441,14 @@ void Trainer::open_train_log() {
   if (!*train_log_) throw Error("cannot write " + path.string());
 }
 
-void Trainer::log_step(const StepStats& s, double wall_seconds) {
+void Trainer::Impl::log_step(const StepStats& s, double wall_seconds) {
   char row[160];
   std::snprintf(row, sizeof row, "%d,%.6f,%.4f,%u,%llu,%.3f\n", s.step, s.loss, s.psnr, s.gaussians,
                 static_cast<unsigned long long>(s.device_bytes), wall_seconds);
   *train_log_ << row;
 }
 
-TrainOutcome Trainer::train(const TrainCallbacks& cb) {
+TrainOutcome Trainer::Impl::train(const TrainCallbacks& cb) {
   open_train_log();
   // The timeline records while this run lasts and is written on every way out (also after an error).
   std::unique_ptr<Timeline> timeline;

@@ -1,6 +1,7 @@
-// gss::Trainer: trains a COLMAP capture to a 3DGS model with the gsplat/Inria recipe (DESIGN.md §5).
-// This is the device-resident mode (--offload none): parameters, Adam moments and gradient statistics all
-// live on the OpenCL device; the host only picks views, uploads target images and reads loss values.
+// gss::Trainer::Impl: trains a COLMAP capture to a 3DGS model with the gsplat/Inria recipe (DESIGN.md §5).
+// In the device-resident mode (--offload none) parameters, Adam moments and gradient statistics all live
+// on the OpenCL device; the host only picks views, uploads target images and reads loss values. The
+// offload modes are in step_gsscale.cpp and step_baseline.cpp.
 #pragma once
 #include <array>
 #include <atomic>
@@ -22,98 +23,17 @@
 #include "train/image_split.h"
 #include "train/loss.h"
 #include "train/model.h"
-#include "gsscale/export.h"
+#include "gsscale/trainer.h"
 
 namespace gss {
 
 class StageTimer;
 
-struct TrainConfig {
-  std::string data_dir;    // COLMAP capture (sparse/0 or sparse, images/)
-  std::string images_dir;  // default data_dir/images
-  std::string out_dir;
-  int iterations = 30000;
-  int test_every = 8;  // every n-th image by sorted name is held out; 0 = none
-  int downscale = 1;
-  bool undistort = false;  // undistort SIMPLE_RADIAL / RADIAL / OPENCV cameras on load (else they are refused)
-  int sh_degree = 3;
-  int sh_degree_interval = 1000;  // the active degree grows by one every this many steps
-  float ssim_lambda = 0.2f;
-  uint32_t seed = 42;
-  int save_every = 0;  // also write ply/step_<N>.ply and a checkpoint every this many steps; 0 = only at the end
-  bool random_background = false;
-  std::array<float, 3> background = {0.f, 0.f, 0.f};
-  size_t image_cache_bytes = size_t(2) << 30;
-  // Learning rates (gsplat defaults); the means' rate is scaled by the scene scale and decays
-  // exponentially to means_lr_final_factor of itself at the last step.
-  float means_lr = 1.6e-4f, means_lr_final_factor = 0.01f;
-  float scales_lr = 5e-3f, quats_lr = 1e-3f, opacities_lr = 5e-2f;
-  float sh0_lr = 2.5e-3f, shN_lr = 2.5e-3f / 20.f;
-  float init_opacity = 0.1f;
-  bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
-  DensifyConfig densify;
-  // Where the model lives (DESIGN.md §2): none = everything on the device; gsscale = geometry on the device,
-  // appearance and its Adam in host memory, only the visible rows per step.
-  enum class Offload { none, baseline, gsscale } offload = Offload::none;
-  bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
-  DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
-  // gsscale: storage of the host appearance's Adam moments (fp16/bf16 halve their bytes; arithmetic stays
-  // fp32; optim/host_precision.h).
-  HostPrecision host_precision = HostPrecision::fp32;
-  // gsscale: a view that sees more than this fraction of the Gaussians is rendered in two balanced parts
-  // (GS-Scale's mem_limit); 0 = never by count. A part the device budget refuses is split further.
-  float split_threshold = 0.3f;
-  uint64_t device_budget = 0;  // bytes of device memory the run may hold (the ledger's budget); 0 = no limit
-  // train(): per-step start/end of every device command and host stage of the first timeline_steps steps,
-  // written as JSON to timeline_path (empty = off); scripts/plot-timeline draws it.
-  std::string timeline_path;
-  int timeline_steps = 50;
-  // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
-  // device, which serializes the pipeline) and the host Adam's time and bytes. Not owned; null = off.
-  StageTimer* stage_timer = nullptr;
-  HostAdamTraffic* host_adam_traffic = nullptr;
-};
-
-struct StepStats {
-  int step = 0;  // steps completed
-  double loss = 0, l1 = 0, ssim = 0;
-  double psnr = 0;  // of the training view just rendered
-  uint64_t device_bytes = 0;  // ledger: device bytes held after the step
-  uint32_t gaussians = 0;
-  uint32_t visible = 0;  // Gaussians the view sees (offload modes; all of them otherwise)
-  uint32_t parts = 1;    // gsscale: parts the view was rendered in (image splitting)
-  int sh_degree = 0;
-  DensifyReport densify;
-  double seconds = 0;  // wall time of this step
-};
-
-struct ViewMetrics {
-  std::string name;
-  double psnr = 0, ssim = 0;
-};
-
-struct EvalResult {
-  int step = 0;
-  double psnr = 0, ssim = 0;  // means over the test views
-  std::vector<ViewMetrics> views;
-  uint32_t gaussians = 0;
-};
-
-// What train() reports to its caller while it runs, and how the caller asks it to stop.
-struct TrainCallbacks {
-  std::function<void(const StepStats&)> on_step;
-  std::function<void(const EvalResult&)> on_eval;
-  const std::atomic<bool>* stop = nullptr;  // set (e.g. from a signal handler) to checkpoint and return
-};
-
-enum class TrainOutcome { finished, interrupted };
-
-class GSS_API Trainer {
+// The library's side of gss::Trainer (gsscale/trainer.h documents the public members, which forward here).
+class Trainer::Impl {
  public:
-  // Opens the dataset and initialises from the SfM points, or continues from out_dir's checkpoint when
-  // `resume` is set and one exists. Throws gss::InputError for bad input, naming the file.
-  Trainer(Context& ctx, TrainConfig config, bool resume = false);
-  ~Trainer();
+  Impl(Context& ctx, TrainConfig config, bool resume);
+  ~Impl();
 
   const TrainConfig& config() const { return config_; }
   const Dataset& dataset() const { return *dataset_; }
@@ -121,8 +41,11 @@ class GSS_API Trainer {
   float scene_scale() const { return scene_scale_; }
   uint32_t gaussian_count() const { return scene_.size(); }
   bool resumed() const { return resumed_; }
-  // Benchmarks: switch the per-stage timer (TrainConfig::stage_timer) on or off between steps.
-  void set_stage_timer(StageTimer* timer) { config_.stage_timer = timer; }
+  // Benchmarks only (gsscale-bench offload): per-stage wall times of step() (each stage waits for the
+  // device, which serializes the pipeline; switch it on or off between steps) and the host Adam's time and
+  // bytes. Not owned; null = off.
+  void set_stage_timer(StageTimer* timer) { stage_timer_ = timer; }
+  void set_host_adam_traffic(HostAdamTraffic* traffic) { host_adam_traffic_ = traffic; }
 
   // The whole run: steps up to config().iterations with the periodic outputs (ply/step_<N>.ply and the
   // checkpoint every save_every steps, train.csv every step), then the final point_cloud.ply, checkpoint,
@@ -174,7 +97,7 @@ class GSS_API Trainer {
     if (!host_model_) return f();
     model_to_device();
     struct Back {
-      Trainer* t;
+      Impl* t;
       ~Back() { t->model_to_host(); }
     } back{this};
     return f();
@@ -205,9 +128,8 @@ class GSS_API Trainer {
   bool resumed_ = false;
   double wall_before_ = 0;  // training seconds of the run before a resume
   std::unique_ptr<std::ofstream> train_log_;
+  StageTimer* stage_timer_ = nullptr;
+  HostAdamTraffic* host_adam_traffic_ = nullptr;
 };
-
-// Peak signal-to-noise ratio of two [H, W, C] images in [0, 1].
-GSS_API double psnr(const std::vector<float>& a, const std::vector<float>& b);
 
 }  // namespace gss

@@ -1,6 +1,7 @@
-# ctest package:headers (cmake -P): every header that `cmake --install` puts under include/gsscale/ is free
-# of `using namespace` at namespace scope, and compiles on its own (the target gss_header_check: one
-# generated .cpp per header, built here on demand). Arguments: HEADERS (paths separated by |), BUILD_DIR, CONFIG.
+# ctest package:headers (cmake -P): every header of the library, public or private, is free of
+# `using namespace` at namespace scope and compiles on its own (the target gss_header_check: one generated
+# .cpp per header, built here on demand); the public ones include no private ones. Arguments: HEADERS (paths separated by |),
+# PUBLIC_HEADERS (the subset under lib/include), BUILD_DIR, CONFIG.
 string(REPLACE "|" ";" HEADERS "${HEADERS}")
 set(bad "")
 foreach(h IN LISTS HEADERS)
@@ -13,6 +14,22 @@ if(bad)
   string(REPLACE ";" "\n  " bad "${bad}")
   message(FATAL_ERROR "headers with `using namespace`:\n  ${bad}")
 endif()
+# The public headers (PUBLIC_HEADERS) include only each other and system headers, so the install needs
+# nothing else.
+string(REPLACE "|" ";" PUBLIC_HEADERS "${PUBLIC_HEADERS}")
+foreach(h IN LISTS PUBLIC_HEADERS)
+  file(STRINGS "${h}" includes REGEX "^[ \t]*#[ \t]*include[ \t]*\"")
+  foreach(line IN LISTS includes)
+    if(NOT line MATCHES "#[ \t]*include[ \t]*\"gsscale/[a-z_0-9]+\\.h\"")
+      list(APPEND bad "${h}: ${line}")
+    endif()
+  endforeach()
+endforeach()
+if(bad)
+  string(REPLACE ";" "\n  " bad "${bad}")
+  message(FATAL_ERROR "public headers that include private ones:\n  ${bad}")
+endif()
+
 list(LENGTH HEADERS n)
 message(STATUS "${n} headers without `using namespace`")
 

@@ -1,5 +1,5 @@
 # The library as a package (docs/api.md), included from test/CMakeLists.txt. Label "package".
-#   package:headers   every installed header compiles alone and has no `using namespace`
+#   package:headers   every header compiles alone and has no `using namespace`; public ones include no private ones
 #   package:consumer  install this build to a temporary prefix, build test/consumer against it, run it
 #   package:docs-example  docs/api.md shows test/consumer/train_and_render.cpp (which package:consumer runs)
 #   package:app-includes  the user-facing apps include only <gsscale/...> of the library's headers
@@ -11,7 +11,7 @@ set(_gss_lib "${PROJECT_SOURCE_DIR}/lib")
 file(GLOB _gss_hc_public CONFIGURE_DEPENDS RELATIVE "${_gss_lib}/include" "${_gss_lib}/include/gsscale/*.h")
 file(GLOB _gss_hc_internal CONFIGURE_DEPENDS RELATIVE "${_gss_lib}"
      "${_gss_lib}/core/*.h" "${_gss_lib}/runtime/*.h" "${_gss_lib}/render/*.h" "${_gss_lib}/optim/*.h"
-     "${_gss_lib}/train/*.h" "${_gss_lib}/synth/synth.h")
+     "${_gss_lib}/train/*.h")
 set(_gss_hc_sources "")
 set(_gss_hc_paths "")
 foreach(_h IN LISTS _gss_hc_public _gss_hc_internal ITEMS gsscale/export.h gsscale/version_config.h)
@@ -25,11 +25,17 @@ endforeach()
 foreach(_h IN LISTS _gss_hc_internal)
   list(APPEND _gss_hc_paths "${_gss_lib}/${_h}")
 endforeach()
+set(_gss_hc_public_paths "")
+foreach(_h IN LISTS _gss_hc_public)
+  list(APPEND _gss_hc_public_paths "${_gss_lib}/include/${_h}")
+endforeach()
 string(REPLACE ";" "|" _gss_hc_paths "${_gss_hc_paths}")  # one ctest argument
+string(REPLACE ";" "|" _gss_hc_public_paths "${_gss_hc_public_paths}")
 add_library(gss_header_check OBJECT EXCLUDE_FROM_ALL ${_gss_hc_sources})
 target_link_libraries(gss_header_check PRIVATE gsscale::gsscale gss_warnings)
 add_test(NAME package:headers
-         COMMAND ${CMAKE_COMMAND} "-DHEADERS=${_gss_hc_paths}" "-DBUILD_DIR=${CMAKE_BINARY_DIR}" "-DCONFIG=$<CONFIG>"
+         COMMAND ${CMAKE_COMMAND} "-DHEADERS=${_gss_hc_paths}" "-DPUBLIC_HEADERS=${_gss_hc_public_paths}"
+                 "-DBUILD_DIR=${CMAKE_BINARY_DIR}" "-DCONFIG=$<CONFIG>"
                  -P "${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_headers.cmake")
 set_tests_properties(package:headers PROPERTIES LABELS package TIMEOUT 600)
 

@@ -32,7 +32,7 @@ run("install to ${prefix}" "${CMAKE_COMMAND}" --install "${BUILD_DIR}" --prefix 
 foreach(f lib/cmake/gsscale/gsscaleConfig.cmake lib/cmake/gsscale/gsscaleConfigVersion.cmake
           lib/cmake/gsscale/gsscaleTargets.cmake include/gsscale/gsscale.h include/gsscale/export.h
           include/gsscale/version_config.h bin/gsscale-info bin/gsscale-train
-          lib/cmake/gsscale/gsscaleSynthTargets.cmake include/gsscale/synth.h include/gsscale/synth/synth.h)
+          lib/cmake/gsscale/gsscaleSynthTargets.cmake include/gsscale/synth.h)
   if((f MATCHES "^bin/" AND NOT EXPECT_APPS) OR (f MATCHES "[Ss]ynth" AND NOT EXPECT_SYNTH))
     continue()
   endif()
@@ -40,6 +40,16 @@ foreach(f lib/cmake/gsscale/gsscaleConfig.cmake lib/cmake/gsscale/gsscaleConfigV
     message(FATAL_ERROR "the install lacks ${f}")
   endif()
 endforeach()
+
+# Only the public headers are installed: include/gsscale/*.h, nothing below it and nothing beside it.
+file(GLOB_RECURSE installed_headers RELATIVE "${prefix}/include" "${prefix}/include/*")
+foreach(h IN LISTS installed_headers)
+  if(NOT h MATCHES "^gsscale/[a-z_0-9]+\\.h$")
+    message(FATAL_ERROR "the install holds a header outside the public API: include/${h}")
+  endif()
+endforeach()
+list(LENGTH installed_headers n_headers)
+message(STATUS "${n_headers} public headers installed, no others")
 
 file(COPY "${CONSUMER_SOURCE}/CMakeLists.txt" "${CONSUMER_SOURCE}/main.cpp" "${CONSUMER_SOURCE}/train_and_render.cpp"
           "${CONSUMER_SOURCE}/make_capture.cpp" DESTINATION "${src}")

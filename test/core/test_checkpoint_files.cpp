@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "core/npy.h"
 #include "support/test_data.h"
 #include "train/checkpoint_files.h"

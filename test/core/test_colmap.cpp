@@ -17,7 +17,7 @@
 #include <unistd.h>
 
 #include "core/colmap.h"
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "support/test_data.h"
 
 namespace fs = std::filesystem;

@@ -8,8 +8,8 @@
 #include <unistd.h>
 
 #include "support/test_data.h"
-#include "core/error.h"
-#include "core/image_io.h"
+#include "gsscale/errors.h"
+#include "gsscale/image.h"
 
 namespace fs = std::filesystem;
 

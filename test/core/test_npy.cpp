@@ -11,7 +11,7 @@
 #include <unistd.h>
 
 #include "support/test_data.h"
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "core/npy.h"
 
 namespace fs = std::filesystem;

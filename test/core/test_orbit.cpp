@@ -3,9 +3,9 @@
 #include <cmath>
 #include <cstring>
 
-#include "core/error.h"
-#include "core/orbit.h"
-#include "core/procedural.h"
+#include "gsscale/errors.h"
+#include "gsscale/orbit.h"
+#include "gsscale/procedural.h"
 
 namespace {
 

@@ -14,9 +14,9 @@
 #include <unistd.h>
 
 #include "support/test_data.h"
-#include "core/error.h"
-#include "core/ply.h"
-#include "core/procedural.h"
+#include "gsscale/errors.h"
+#include "gsscale/ply.h"
+#include "gsscale/procedural.h"
 #include "support/test_data.h"
 
 namespace fs = std::filesystem;

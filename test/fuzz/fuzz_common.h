@@ -17,7 +17,7 @@
 #include <exception>
 #include <string>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 
 namespace gss::fuzz {
 

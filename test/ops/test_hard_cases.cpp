@@ -20,7 +20,7 @@ struct Result {
 // Renders, back-propagates a random cotangent, returns the image and all gradients concatenated.
 Result render_and_grad(const GaussianSet& gs, const Camera& cam) {
   Context& ctx = test::context();
-  const DeviceScene scene = upload_scene(ctx, gs);
+  const SceneBuffers scene = upload_scene_buffers(ctx, gs);
   const Frame f = render_forward(ctx, scene, cam, RenderSettings{});
   const size_t n = gs.size(), pixels = size_t(cam.width) * cam.height;
   const Buffer v = make_buffer(ctx, "test", test::random_normal(3 * pixels, 5));
@@ -138,7 +138,7 @@ TEST_CASE("an empty scene and a one-pixel-wide image render the background", "[k
 TEST_CASE("NaN parameters are rejected with a clear error", "[kernel][stability]") {
   GaussianSet g = test::random_scene(10, 0, 1, test::make_camera(32, 32));
   g.log_scales[7] = std::nanf("");
-  REQUIRE_THROWS_WITH(upload_scene(test::context(), g), Catch::Contains("Gaussian 2") && Catch::Contains("NaN"));
+  REQUIRE_THROWS_WITH(upload_scene_buffers(test::context(), g), Catch::Contains("Gaussian 2") && Catch::Contains("NaN"));
 }
 
 TEST_CASE("a camera centre exactly at a Gaussian's mean (zero SH view direction) stays finite", "[kernel][stability]") {
@@ -179,7 +179,7 @@ TEST_CASE("1500 layers in one pixel: T underflow and the backward's T restoratio
     for (int c = 0; c < 3; ++c) g.sh_coeffs[3 * i + c] = 0.3f * float((i + c) % 5) - 0.6f;
   }
   Context& ctx = test::context();
-  const DeviceScene scene = upload_scene(ctx, g);
+  const SceneBuffers scene = upload_scene_buffers(ctx, g);
   const Frame f = render_forward(ctx, scene, cam, RenderSettings{});
   const size_t pixels = 256;
   const std::vector<float> cot = test::random_normal(3 * pixels, 6);

@@ -27,7 +27,7 @@ TEST_CASE("project_fwd matches the float64 reference", "[kernel]") {
   Context& ctx = test::context();
   const Camera cam = test::make_camera(320, 200);
   const GaussianSet gs = test::random_scene(3000, 0, 7, cam, -5.f, -1.5f);
-  const DeviceScene scene = upload_scene(ctx, gs);
+  const SceneBuffers scene = upload_scene_buffers(ctx, gs);
   const Projection proj = project_fwd(ctx, scene.geometry(), cam);
   const DeviceProjection d = download(proj);
   const ref::Projection r = ref::project_fwd(test::to_double(gs.means), test::to_double(gs.quats),
@@ -63,7 +63,7 @@ TEST_CASE("project_bwd matches the float64 reference VJP", "[kernel]") {
   Context& ctx = test::context();
   const Camera cam = test::make_camera(320, 200);
   const GaussianSet gs = test::random_scene(2000, 0, 11, cam, -5.f, -1.5f);
-  const DeviceScene scene = upload_scene(ctx, gs);
+  const SceneBuffers scene = upload_scene_buffers(ctx, gs);
   const Projection proj = project_fwd(ctx, scene.geometry(), cam);
   const size_t n = gs.size();
   const std::vector<float> v_means2d = test::random_normal(2 * n, 1), v_conics = test::random_normal(3 * n, 2),

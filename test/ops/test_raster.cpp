@@ -22,7 +22,7 @@ Run run_device(const GaussianSet& gs, const Camera& cam, const std::vector<float
                const std::vector<float>& v_alpha, TileCulling culling = TileCulling::alpha_reach,
                uint32_t* n_isects = nullptr) {
   Context& ctx = test::context();
-  const DeviceScene scene = upload_scene(ctx, gs);
+  const SceneBuffers scene = upload_scene_buffers(ctx, gs);
   RenderSettings settings;
   settings.background = kBackground;
   settings.tile_culling = culling;

@@ -15,7 +15,7 @@ TEST_CASE("sh_fwd and sh_bwd match the float64 reference", "[kernel]") {
   Context& ctx = test::context();
   const Camera cam = test::make_camera(160, 120);
   const GaussianSet gs = test::random_scene(1500, 3, 5, cam);
-  const DeviceScene scene = upload_scene(ctx, gs);
+  const SceneBuffers scene = upload_scene_buffers(ctx, gs);
   const size_t n = gs.size();
   const int K = scene.K();
   const Projection proj = project_fwd(ctx, scene.geometry(), cam);

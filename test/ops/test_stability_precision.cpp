@@ -37,7 +37,7 @@ struct Errors {
 
 Errors errors_vs_reference(const KernelPrecision& p, const GaussianSet& g, const Camera& cam) {
   Context ctx;
-  ctx.set_precision(p);
+  ctx.impl().set_precision(p);
   const size_t pixels = size_t(cam.width) * cam.height;
   const std::vector<float> cot = test::random_normal(3 * pixels, 61);
   const test::RenderRun dev = test::run_device(ctx, g, cam, cot), ref = test::run_reference(g, cam, cot);
@@ -78,18 +78,18 @@ TEST_CASE("fp64 rasterizer is closer to float64 than fp32, fast-math stays withi
 
 TEST_CASE("each kernel precision is a program of its own in the cache", "[kernel][stability]") {
   Context ctx;
-  ctx.set_precision({});
-  const int before = ctx.programs().source_builds() + ctx.programs().binary_loads();
-  cl_kernel plain = ctx.kernel("raster_fwd.cl", "raster_fwd", "-DGSS_PIX=16");
-  ctx.set_precision({true, false});
-  cl_kernel fast = ctx.kernel("raster_fwd.cl", "raster_fwd", "-DGSS_PIX=16");
+  ctx.impl().set_precision({});
+  const int before = ctx.impl().programs().source_builds() + ctx.impl().programs().binary_loads();
+  cl_kernel plain = ctx.impl().kernel("raster_fwd.cl", "raster_fwd", "-DGSS_PIX=16");
+  ctx.impl().set_precision({true, false});
+  cl_kernel fast = ctx.impl().kernel("raster_fwd.cl", "raster_fwd", "-DGSS_PIX=16");
   CHECK(plain != fast);
-  CHECK(ctx.programs().source_builds() + ctx.programs().binary_loads() == before + 2);
-  ctx.set_precision({});
-  CHECK(ctx.kernel("raster_fwd.cl", "raster_fwd", "-DGSS_PIX=16") == plain);  // back to the first one
+  CHECK(ctx.impl().programs().source_builds() + ctx.impl().programs().binary_loads() == before + 2);
+  ctx.impl().set_precision({});
+  CHECK(ctx.impl().kernel("raster_fwd.cl", "raster_fwd", "-DGSS_PIX=16") == plain);  // back to the first one
   if (!ctx.device().fp64) {
     KernelPrecision p;
     p.fp64 = true;
-    CHECK_THROWS_WITH(ctx.set_precision(p), Catch::Contains("cl_khr_fp64"));
+    CHECK_THROWS_WITH(ctx.impl().set_precision(p), Catch::Contains("cl_khr_fp64"));
   }
 }

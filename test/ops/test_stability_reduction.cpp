@@ -39,7 +39,7 @@ TEST_CASE("gradient reduction: two runs give identical bits and match a float64 
   }
   const size_t n = g.size(), pixels = size_t(width) * height;
   const std::vector<float> cot = test::random_normal(3 * pixels, 51);
-  const DeviceScene scene = upload_scene(ctx, g);
+  const SceneBuffers scene = upload_scene_buffers(ctx, g);
   const Buffer v = make_buffer(ctx, "test", cot);
   auto run = [&] {
     const Frame f = render_forward(ctx, scene, cam, RenderSettings{});

@@ -4,8 +4,8 @@
 #include <array>
 #include <vector>
 
-#include "core/camera.h"
-#include "core/gaussians.h"
+#include "gsscale/camera.h"
+#include "gsscale/gaussians.h"
 #include "reference/render_ref.h"
 #include "render/renderer.h"
 #include "runtime/context.h"
@@ -27,7 +27,7 @@ inline const char* const kGradNames[5] = {"v_means", "v_quats", "v_log_scales", 
 // Background black; cotangents v_render [H, W, 3] and v_alpha [H, W] (empty: zero).
 inline RenderRun run_device(Context& ctx, const GaussianSet& gs, const Camera& cam, const std::vector<float>& v_render,
                             const std::vector<float>& v_alpha = {}) {
-  const DeviceScene scene = upload_scene(ctx, gs);
+  const SceneBuffers scene = upload_scene_buffers(ctx, gs);
   const Frame f = render_forward(ctx, scene, cam, RenderSettings{});
   const size_t n = gs.size(), pixels = size_t(cam.width) * cam.height;
   const Buffer bvr = make_buffer(ctx, "test", v_render);

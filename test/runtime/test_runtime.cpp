@@ -7,8 +7,8 @@
 
 #include "runtime/buffer.h"
 #include "runtime/context.h"
-#include "runtime/device.h"
-#include "runtime/ledger.h"
+#include "gsscale/devices.h"
+#include "gsscale/ledger.h"
 #include "support/device.h"
 #include "support/test_data.h"
 
@@ -131,24 +131,24 @@ TEST_CASE("program binaries are cached on disk and a corrupt entry is rebuilt", 
   ScopedEnv env("GSS_CACHE_DIR", cache.string());
   {
     Context ctx;
-    ctx.kernel("sh.cl", "sh_fwd");
-    CHECK(ctx.programs().source_builds() == 1);
-    CHECK(ctx.programs().binary_loads() == 0);
+    ctx.impl().kernel("sh.cl", "sh_fwd");
+    CHECK(ctx.impl().programs().source_builds() == 1);
+    CHECK(ctx.impl().programs().binary_loads() == 0);
   }
   std::vector<fs::path> entries;
   for (const auto& e : fs::directory_iterator(cache)) entries.push_back(e.path());
   REQUIRE(entries.size() == 1);
   {
     Context ctx;  // a second start loads the binary
-    ctx.kernel("sh.cl", "sh_fwd");
-    CHECK(ctx.programs().source_builds() == 0);
-    CHECK(ctx.programs().binary_loads() == 1);
+    ctx.impl().kernel("sh.cl", "sh_fwd");
+    CHECK(ctx.impl().programs().source_builds() == 0);
+    CHECK(ctx.impl().programs().binary_loads() == 1);
   }
   std::ofstream(entries[0], std::ios::binary | std::ios::trunc) << "not a program binary";
   {
     Context ctx;  // the corrupt entry is ignored and rebuilt
-    CHECK(ctx.kernel("sh.cl", "sh_fwd") != nullptr);
-    CHECK(ctx.programs().source_builds() == 1);
+    CHECK(ctx.impl().kernel("sh.cl", "sh_fwd") != nullptr);
+    CHECK(ctx.impl().programs().source_builds() == 1);
   }
   CHECK(fs::file_size(entries[0]) > 100);
   fs::remove_all(cache);
@@ -162,12 +162,12 @@ TEST_CASE("a kernel that does not compile reports the build log with file and li
   ScopedEnv nocache("GSS_NO_KERNEL_CACHE", "1");
   Context ctx;
   try {
-    ctx.kernel("broken.cl", "f");
+    ctx.impl().kernel("broken.cl", "f");
     FAIL("no exception");
   } catch (const ClError& e) {
     CHECK(e.code() == CL_BUILD_PROGRAM_FAILURE);
     CHECK_THAT(e.what(), Catch::Contains("broken.cl:3") && Catch::Contains("build log"));
   }
-  CHECK_THROWS_WITH(ctx.kernel("missing.cl", "f"), Catch::Contains("cannot read missing.cl"));
+  CHECK_THROWS_WITH(ctx.impl().kernel("missing.cl", "f"), Catch::Contains("cannot read missing.cl"));
   fs::remove_all(dir);
 }

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/camera.h"
-#include "core/gaussians.h"
+#include "gsscale/camera.h"
+#include "gsscale/gaussians.h"
 #include "reference/camera_ref.h"
 #include "reference/render_ref.h"
 

@@ -14,9 +14,9 @@
 
 #include "core/colmap.h"
 #include "core/colmap_write.h"
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "support/test_data.h"
-#include "synth/synth.h"
+#include "gsscale/synth.h"
 
 namespace fs = std::filesystem;
 using gss::synth::SynthOptions;

@@ -15,8 +15,8 @@
 
 #include "core/colmap.h"
 #include "core/colmap_write.h"
-#include "core/error.h"
-#include "core/image_io.h"
+#include "gsscale/errors.h"
+#include "gsscale/image.h"
 #include "support/test_data.h"
 #include "train/dataset.h"
 #include "train/init.h"

@@ -13,7 +13,7 @@
 #include <random>
 #include <vector>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "optim/deferred_adam.h"
 #include "reference/adam_ref.h"
 

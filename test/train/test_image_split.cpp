@@ -14,7 +14,7 @@
 #include "reference/split_ref.h"
 #include "render/bin.h"
 #include "render/gather.h"
-#include "runtime/ledger.h"
+#include "gsscale/ledger.h"
 #include "support/device.h"
 #include "support/scenes.h"
 #include "train/image_split.h"
@@ -26,7 +26,7 @@ namespace {
 struct SplitScene {
   Camera cam;
   GaussianSet gaussians;
-  DeviceScene device;
+  SceneBuffers device;
   VisibleSet visible;
   std::vector<float> opacity, sh;  // rows of the visible set
   Image target;
@@ -36,7 +36,7 @@ SplitScene make_split_scene(int width, int height, size_t n, uint32_t seed) {
   SplitScene s;
   s.cam = test::make_camera(width, height);
   s.gaussians = test::random_scene(n, 2, seed, s.cam, -3.5f, -2.f);
-  s.device = upload_scene(test::context(), s.gaussians);
+  s.device = upload_scene_buffers(test::context(), s.gaussians);
   s.visible = cull_visible(test::context(), s.device.geometry(), s.cam);
   const size_t K3 = 3 * size_t(s.device.K());
   for (uint32_t g : s.visible.host) {
@@ -209,7 +209,7 @@ CutCounts device_cut_counts(const GaussianBuffers& geometry, const Camera& cam, 
   const ProjectParams params;
   Buffer first_buffer = make_buffer(ctx, "test", std::vector<uint32_t>(size_t(lines), 0));
   Buffer last_buffer = make_buffer(ctx, "test", std::vector<uint32_t>(size_t(lines), 0));
-  cl_kernel k = ctx.kernel("project.cl", "split_counts");
+  cl_kernel k = ctx.impl().kernel("project.cl", "split_counts");
   set_kernel_args(k, geometry.means->mem(), geometry.quats->mem(), geometry.log_scales->mem(), cl_uint(geometry.n),
                   viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d,
                   params.near_plane, params.far_plane, rect_arg(with_halo(region, cam)), cl_int(columns ? 0 : 1),
@@ -236,7 +236,7 @@ TEST_CASE("split_balanced counts every cut in one pass as count_visible does and
   const auto log_scales = GENERATE(std::make_pair(-3.5f, -2.f), std::make_pair(-2.f, -0.5f));
   const Camera cam = test::make_camera(200, 120);
   const GaussianSet gs = test::random_scene(4000, 0, 21, cam, log_scales.first, log_scales.second);
-  const DeviceScene device = upload_scene(test::context(), gs);
+  const SceneBuffers device = upload_scene_buffers(test::context(), gs);
   const GaussianBuffers geometry = device.geometry();
   // count_visible is what the counts must equal; the float64 reference (split_ref, from the reference
   // projection) checks both against the definition, up to Gaussians on a window edge within float error.
@@ -295,7 +295,7 @@ TEST_CASE("split_balanced counts every cut in one pass as count_visible does and
 TEST_CASE("split_balanced timing at 1M Gaussians", "[.bench]") {
   using Clock = std::chrono::steady_clock;
   const Camera cam = test::make_camera(1280, 720);
-  const DeviceScene device = upload_scene(test::context(), test::random_scene(1000000, 0, 5, cam, -5.f, -3.f));
+  const SceneBuffers device = upload_scene_buffers(test::context(), test::random_scene(1000000, 0, 5, cam, -5.f, -3.f));
   const GaussianBuffers geometry = device.geometry();
   const PixelRect view = whole_view(cam);
   PixelRect a, b, search_a, search_b;

@@ -12,7 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "support/device.h"
 #include "support/test_data.h"
 #include "train/trainer.h"

@@ -3,9 +3,9 @@
 // (gss::make_torus_scene / gss::make_random_scene) and camera placement (gss::Camera, gss::look_at,
 // gss::scene_bounds, gss::orbit_cameras).
 #pragma once
-#include "core/camera.h"
-#include "core/gaussians.h"
-#include "core/orbit.h"
-#include "core/ply.h"
-#include "core/procedural.h"
+#include "gsscale/camera.h"
 #include "gsscale/errors.h"
+#include "gsscale/gaussians.h"
+#include "gsscale/orbit.h"
+#include "gsscale/ply.h"
+#include "gsscale/procedural.h"

@@ -7,8 +7,8 @@
 #include <array>
 #include <vector>
 
-#include "core/camera.h"
-#include "core/gaussians.h"
+#include "gsscale/camera.h"
+#include "gsscale/gaussians.h"
 #include "gsscale/export.h"
 
 namespace gss {

@@ -1,6 +1,7 @@
 // The memory ledger: every buffer allocation is recorded here, by residency and by named owner, with
 // current and peak bytes and an optional device budget. It is the source of "peak device bytes", exact
-// even on PoCL where "device" memory is host RAM.
+// even on PoCL where "device" memory is host RAM. Every Context has one (Context::ledger()); it is
+// internally locked, so another thread may read it while the context works.
 #pragma once
 #include <cstdint>
 #include <map>
@@ -9,19 +10,13 @@
 #include <utility>
 #include <vector>
 
-#include "core/error.h"
+#include "gsscale/errors.h"
 #include "gsscale/export.h"
 
 namespace gss {
 
 enum class Residency { device, mapped_host };
 GSS_API const char* residency_name(Residency r);
-
-// A device allocation that would exceed the ledger's budget.
-class GSS_API OutOfDeviceMemory : public Error {
- public:
-  explicit OutOfDeviceMemory(const std::string& what) : Error(what) {}
-};
 
 class GSS_API Ledger {
  public:

@@ -4,7 +4,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "core/gaussians.h"
+#include "gsscale/gaussians.h"
 #include "gsscale/export.h"
 
 namespace gss {

@@ -4,7 +4,7 @@
 #pragma once
 #include <string>
 
-#include "core/gaussians.h"
+#include "gsscale/gaussians.h"
 #include "gsscale/export.h"
 
 namespace gss {

@@ -1,0 +1,73 @@
+// gss::TrainConfig: the settings of one training run (gsplat/Inria recipe, DESIGN.md §5), with the
+// densification schedule (gss::DensifyConfig) and the offload mode and its host optimizer settings.
+#pragma once
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+namespace gss {
+
+// Adaptive density control: gsplat 1.5's DefaultStrategy (absgrad off, revised opacity off, no 2D-scale
+// rules). Steps count completed optimizer steps, 1-based; the schedule is in the library's densify.h.
+struct DensifyConfig {
+  int refine_start = 500, refine_stop = 15000, refine_every = 100, reset_every = 3000;
+  float grow_grad2d = 2e-4f, grow_scale3d = 0.01f, prune_opacity = 0.005f, prune_scale3d = 0.1f;
+  // Cap on the model size (--max-gaussians), 0 = none. A refine of N Gaussians grows at most
+  // max(0, max_gaussians - N) of its candidates (each clone or split adds one row, before pruning), those
+  // with the largest mean 2D gradient, ties broken by the lower index. So a refine never takes the model
+  // past the cap (nor, when it is above it already, e.g. from the initial points, any larger).
+  uint32_t max_gaussians = 0;
+};
+
+// gsscale mode's host Adam: dense (every row every step), exact (rows without a gradient are skipped and
+// caught up exactly when next touched) or approx (the GS-Scale paper's closed form, which ignores eps).
+enum class DeferredMode { dense, exact, approx };
+
+// Storage of the host appearance's Adam moments: fp32, or 16-bit fp16 (m and sqrt(v) scaled by 2^22) /
+// bf16; the arithmetic stays fp32 (docs/numerics.md).
+enum class HostPrecision { fp32, fp16, bf16 };
+
+struct TrainConfig {
+  std::string data_dir;    // COLMAP capture (sparse/0 or sparse, images/)
+  std::string images_dir;  // default data_dir/images
+  std::string out_dir;
+  int iterations = 30000;
+  int test_every = 8;  // every n-th image by sorted name is held out; 0 = none
+  int downscale = 1;
+  bool undistort = false;  // undistort SIMPLE_RADIAL / RADIAL / OPENCV cameras on load (else they are refused)
+  int sh_degree = 3;
+  int sh_degree_interval = 1000;  // the active degree grows by one every this many steps
+  float ssim_lambda = 0.2f;
+  uint32_t seed = 42;
+  int save_every = 0;  // also write ply/step_<N>.ply and a checkpoint every this many steps; 0 = only at the end
+  bool random_background = false;
+  std::array<float, 3> background = {0.f, 0.f, 0.f};
+  size_t image_cache_bytes = size_t(2) << 30;
+  // Learning rates (gsplat defaults); the means' rate is scaled by the scene scale and decays
+  // exponentially to means_lr_final_factor of itself at the last step.
+  float means_lr = 1.6e-4f, means_lr_final_factor = 0.01f;
+  float scales_lr = 5e-3f, quats_lr = 1e-3f, opacities_lr = 5e-2f;
+  float sh0_lr = 2.5e-3f, shN_lr = 2.5e-3f / 20.f;
+  float init_opacity = 0.1f;
+  bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
+  DensifyConfig densify;
+  // Where the model lives (DESIGN.md §2): none = everything on the device; gsscale = geometry on the device,
+  // appearance and its Adam in host memory, only the visible rows per step.
+  enum class Offload { none, baseline, gsscale } offload = Offload::none;
+  bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
+  DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
+  // gsscale: storage of the host appearance's Adam moments (fp16/bf16 halve their bytes; arithmetic stays
+  // fp32; optim/host_precision.h).
+  HostPrecision host_precision = HostPrecision::fp32;
+  // gsscale: a view that sees more than this fraction of the Gaussians is rendered in two balanced parts
+  // (GS-Scale's mem_limit); 0 = never by count. A part the device budget refuses is split further.
+  float split_threshold = 0.3f;
+  uint64_t device_budget = 0;  // bytes of device memory the run may hold (the ledger's budget); 0 = no limit
+  // train(): per-step start/end of every device command and host stage of the first timeline_steps steps,
+  // written as JSON to timeline_path (empty = off); scripts/plot-timeline draws it.
+  std::string timeline_path;
+  int timeline_steps = 50;
+};
+
+}  // namespace gss
