@@ -9,13 +9,12 @@
 
 #include "runtime/cl_handle.h"
 #include "gsscale/ledger.h"
-#include "gsscale/export.h"
 
 namespace gss {
 
 class Context;
 
-class GSS_API Buffer {
+class Buffer {
  public:
   Buffer() = default;
   // A zero-byte buffer holds no cl_mem (kernels see a null pointer) but is still valid.

@@ -1,4 +1,4 @@
-// Fuzz target: gss::read_ply (lib/core/ply.h) on one file.
+// Fuzz target: gss::read_ply (gsscale/ply.h) on one file.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
