@@ -1,5 +1,6 @@
 #include "train/loss.h"
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -101,8 +102,29 @@ LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, 
   return out;
 }
 
-double ssim(Context& ctx, const Buffer& a, const Buffer& b, int width, int height) {
-  return image_loss(ctx, a, b, width, height, 0.2f, false).ssim;
+double ssim(Context& ctx, const std::vector<float>& a, const std::vector<float>& b, int width, int height) {
+  const size_t row = size_t(width) * 3;
+  if (width <= 0 || height <= 0 || a.size() != row * height || b.size() != a.size())
+    throw Error("ssim: the images are not both " + std::to_string(width) + "x" + std::to_string(height) + "x3");
+  const auto rows = [&](const std::vector<float>& image, int lo, int hi) {
+    return std::vector<float>(image.begin() + lo * row, image.begin() + hi * row);
+  };
+  for (int bands = 1;; bands *= 2) {
+    const int band_rows = (height + bands - 1) / bands;
+    try {
+      double sum = 0;
+      for (int y0 = 0; y0 < height; y0 += band_rows) {
+        const int y1 = std::min(height, y0 + band_rows);
+        const int lo = std::max(0, y0 - kLossHalo), hi = std::min(height, y1 + kLossHalo);
+        const Buffer band_a = make_buffer(ctx, "eval", rows(a, lo, hi)), band_b = make_buffer(ctx, "eval", rows(b, lo, hi));
+        const LossRegion region{0, y0 - lo, width, y1 - lo, double(width) * height};
+        sum += image_loss(ctx, band_a, band_b, width, hi - lo, 0.2f, false, &region).ssim;
+      }
+      return sum;
+    } catch (const OutOfDeviceMemory&) {
+      if (band_rows <= 1) throw;
+    }
+  }
 }
 
 }  // namespace gss

@@ -3,6 +3,8 @@
 // and backward on the device. Means are reduced per row on the device and over rows on the host in
 // double, in a fixed order, so two runs give the same bits.
 #pragma once
+#include <vector>
+
 #include "runtime/buffer.h"
 #include "runtime/context.h"
 
@@ -29,7 +31,10 @@ constexpr int kLossHalo = 10;
 LossResult image_loss(Context& ctx, const Buffer& render, const Buffer& target, int width, int height,
                       float ssim_lambda = 0.2f, bool want_grad = true, const LossRegion* region = nullptr);
 
-// Mean SSIM of two [H, W, 3] images (evaluation; no gradient).
-double ssim(Context& ctx, const Buffer& a, const Buffer& b, int width, int height);
+// Mean SSIM of two host images [H, W, 3] (evaluation; no gradient). When the device budget refuses the
+// whole image's loss planes, the mean is taken over horizontal bands instead (2, 4, ... of them, each
+// uploaded with kLossHalo rows of context, so every SSIM map value is the whole image's); only the
+// order of the double sum over rows changes. Throws OutOfDeviceMemory when even one-row bands are refused.
+double ssim(Context& ctx, const std::vector<float>& a, const std::vector<float>& b, int width, int height);
 
 }  // namespace gss

@@ -323,8 +323,8 @@ EvalResult Trainer::Impl::evaluate_views(const std::function<std::vector<float>(
     std::vector<float> render = render_view(view.camera, settings);
     for (float& v : render) v = std::clamp(v, 0.f, 1.f);
     const Image target = dataset_->image(i);
-    const Buffer a = make_buffer(ctx_, "eval", render), b = make_buffer(ctx_, "eval", target.pixels);
-    ViewMetrics m{view.name, psnr(render, target.pixels), ssim(ctx_, a, b, view.camera.width, view.camera.height)};
+    ViewMetrics m{view.name, psnr(render, target.pixels), ssim(ctx_, render, target.pixels, view.camera.width,
+                                                              view.camera.height)};
     if (config_.save_eval_images) write_comparison(view, target, render);
     r.psnr += m.psnr;
     r.ssim += m.ssim;

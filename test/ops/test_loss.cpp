@@ -43,7 +43,7 @@ void check_against_reference(Context& ctx, const std::vector<float>& x, const st
   CHECK(std::abs(dev.ssim - r.ssim) <= 1e-5 * std::abs(r.ssim));
   const std::vector<float> g = dev.v_render.download<float>(x.size());
   CHECK(test::rel_error(test::to_double(g), r.v_render) <= 1e-4);
-  CHECK(std::abs(ssim(ctx, bx, by, w, h) - r.ssim) <= 1e-5 * std::abs(r.ssim));
+  CHECK(std::abs(ssim(ctx, x, y, w, h) - r.ssim) <= 1e-5 * std::abs(r.ssim));
 }
 
 }  // namespace
@@ -62,6 +62,34 @@ TEST_CASE("image_loss matches the float64 reference", "[kernel]") {
       check_against_reference(ctx, near_image(y, 14), y, w, h, 1.0f);
     }
   }
+}
+
+TEST_CASE("evaluation SSIM under a device budget is taken over bands and equals the whole image's", "[kernel]") {
+  Context& ctx = test::context();
+  const int w = 64, h = 48;
+  const std::vector<float> y = random_image(w, h, 21), x = near_image(y, 22);
+  Ledger& ledger = ctx.ledger();
+  ledger.reset_peaks();
+  const double whole = ssim(ctx, x, y, w, h);
+  const uint64_t held = ledger.current(Residency::device);
+  const uint64_t need = ledger.peak(Residency::device) - held;
+  struct NoBudget {
+    Ledger& l;
+    ~NoBudget() { l.set_device_budget(0); }
+  } restore{ledger};
+  ledger.set_device_budget(held + need / 2);
+  {  // the whole image's planes no longer fit
+    const Buffer bx = make_buffer(ctx, "test", x), by = make_buffer(ctx, "test", y);
+    CHECK_THROWS_AS(image_loss(ctx, bx, by, w, h, 0.2f, false), OutOfDeviceMemory);
+  }
+  ledger.reset_peaks();
+  const double banded = ssim(ctx, x, y, w, h);
+  CHECK(ledger.peak(Residency::device) <= held + need / 2);
+  CHECK(std::abs(banded - whole) <= 1e-12 * std::abs(whole));
+  const ref::Loss r = ref::image_loss(test::to_double(x), test::to_double(y), w, h, 0.2f, false);
+  CHECK(std::abs(banded - r.ssim) <= 1e-5 * std::abs(r.ssim));
+  ledger.set_device_budget(held + 1024);  // not even one-row bands fit: the budget error
+  CHECK_THROWS_AS(ssim(ctx, x, y, w, h), OutOfDeviceMemory);
 }
 
 TEST_CASE("image_loss stays finite on flat and saturated images", "[kernel]") {
