@@ -68,7 +68,7 @@ class GSS_API Dataset {
   // Images on disk the model does not list are ignored with a one-line warning on stderr.
   static Dataset open(const std::string& dir, const DatasetOptions& options = {});
 
-  struct Lens;  // a distorted COLMAP camera and the pinhole camera it is undistorted to (dataset.cpp)
+  struct Lens;  // a distorted COLMAP camera and the pinhole camera it is undistorted to (library-side)
 
   Dataset(Dataset&&) noexcept;
   Dataset& operator=(Dataset&&) noexcept;

@@ -1,4 +1,4 @@
-// gss::TrainConfig: the settings of one training run (gsplat/Inria recipe, DESIGN.md §5), with the
+// gss::TrainConfig: the settings of one training run (the gsplat/Inria recipe), with the
 // densification schedule (gss::DensifyConfig) and the offload mode and its host optimizer settings.
 #pragma once
 #include <array>
@@ -52,13 +52,13 @@ struct TrainConfig {
   float init_opacity = 0.1f;
   bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
   DensifyConfig densify;
-  // Where the model lives (DESIGN.md §2): none = everything on the device; gsscale = geometry on the device,
+  // Where the model lives (docs/offload.md): none = everything on the device; gsscale = geometry on the device,
   // appearance and its Adam in host memory, only the visible rows per step.
   enum class Offload { none, baseline, gsscale } offload = Offload::none;
   bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
   DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
   // gsscale: storage of the host appearance's Adam moments (fp16/bf16 halve their bytes; arithmetic stays
-  // fp32; optim/host_precision.h).
+  // fp32; docs/numerics.md).
   HostPrecision host_precision = HostPrecision::fp32;
   // gsscale: a view that sees more than this fraction of the Gaussians is rendered in two balanced parts
   // (GS-Scale's mem_limit); 0 = never by count. A part the device budget refuses is split further.
