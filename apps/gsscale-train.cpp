@@ -10,6 +10,8 @@
 
 #include <gsscale/context.h>
 #include <gsscale/errors.h>
+#include <gsscale/evaluate.h>
+#include <gsscale/ply.h>
 #include <gsscale/trainer.h>
 
 #include "app_common.h"
@@ -86,6 +88,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--resume", resume, "continue from OUT/checkpoint when it exists");
   app.add_flag("--eval-only", eval_only, "evaluate OUT/checkpoint on the test views and write metrics.json");
+  std::string eval_ply;
+  app.add_option("--eval-ply", eval_ply,
+                 "score this 3DGS PLY (Inria layout, from any trainer) on the test views of --data instead of "
+                 "training, and write OUT/metrics.json")
+      ->check(CLI::ExistingFile)
+      ->excludes("--eval-only")
+      ->excludes("--resume");
   app.add_flag("--random-background", cfg.random_background, "a random background colour every step");
   app.add_flag("--save-eval-images", cfg.save_eval_images,
                "write OUT/eval/<view>.png for every test view: ground truth | render | error x4");
@@ -179,6 +188,18 @@ int main(int argc, char** argv) {
     // (0.2 against 15 it/s cold, docs/accuracy.md). One generic build per kernel, unless the user chose.
     if (cfg.offload != gss::TrainConfig::Offload::none) setenv("POCL_WORK_GROUP_SPECIALIZATION", "0", 0);
     gss::Context ctx(device);
+    if (!eval_ply.empty()) {  // another model on this capture's split: no training, no checkpoint
+      const gss::Dataset data = gss::Dataset::open(cfg.data_dir, gss::dataset_options(cfg));
+      gss::EvalOptions options;
+      options.background = cfg.background;
+      options.sh_degree = cfg.sh_degree;
+      if (cfg.save_eval_images) options.comparison_dir = (fs::path(cfg.out_dir) / "eval").string();
+      const gss::EvalResult r = gss::evaluate_model(ctx, data, gss::read_ply(eval_ply), options);
+      fs::create_directories(cfg.out_dir);
+      gss::write_metrics((fs::path(cfg.out_dir) / "metrics.json").string(), ctx, r, 0.0);
+      std::printf("%s: %s\n", eval_ply.c_str(), eval_summary(r).c_str());
+      return;
+    }
     gss::Trainer trainer(ctx, cfg, resume || eval_only);
     if (eval_only && !trainer.resumed())
       throw gss::InputError("--eval-only: " + (fs::path(cfg.out_dir) / "checkpoint").string() + " does not exist");

@@ -71,6 +71,7 @@ add_library(gss_objects OBJECT
   train/checkpoint.cpp
   train/trainer.cpp
   train/trainer_handle.cpp
+  train/evaluate.cpp
   train/step_gsscale.cpp
   train/image_split.cpp
   train/step_baseline.cpp

@@ -1,5 +1,7 @@
 #include "train/trainer.h"
 
+#include "train/evaluate.h"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -53,6 +55,17 @@ std::string dataset_fingerprint(const Dataset& d) {
 
 }  // namespace
 
+DatasetOptions dataset_options(const TrainConfig& config) {
+  DatasetOptions options;
+  options.images_dir = config.images_dir;
+  options.downscale = config.downscale;
+  options.test_every = config.test_every;
+  options.cache_bytes = config.image_cache_bytes;
+  options.background = config.background;
+  options.undistort = config.undistort;
+  return options;
+}
+
 double psnr(const std::vector<float>& a, const std::vector<float>& b) {
   double se = 0;
   for (size_t i = 0; i < a.size(); ++i) se += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
@@ -63,14 +76,7 @@ double psnr(const std::vector<float>& a, const std::vector<float>& b) {
 Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), config_(std::move(config)) {
   if (config_.iterations < 0) throw InputError("--iterations must be >= 0");
   if (config_.sh_degree < 0 || config_.sh_degree > 3) throw InputError("--sh-degree must be in 0..3");
-  DatasetOptions options;
-  options.images_dir = config_.images_dir;
-  options.downscale = config_.downscale;
-  options.test_every = config_.test_every;
-  options.cache_bytes = config_.image_cache_bytes;
-  options.background = config_.background;
-  options.undistort = config_.undistort;
-  dataset_ = std::make_unique<Dataset>(Dataset::open(config_.data_dir, options));
+  dataset_ = std::make_unique<Dataset>(Dataset::open(config_.data_dir, dataset_options(config_)));
   train_views_ = dataset_->train_views();
   if (train_views_.empty()) throw InputError(config_.data_dir + ": no training views (all held out by --test-every)");
   if (config_.device_budget > 0) ctx_.ledger().set_device_budget(config_.device_budget);
@@ -299,65 +305,26 @@ StepStats Trainer::Impl::step_device() {
 EvalResult Trainer::Impl::evaluate() {
   // gsscale: each test view is rendered from its visible rows, as in training (the device never holds the
   // whole model); the other modes render the resident model.
+  EvalOptions options;
+  options.background = config_.background;
+  options.sh_degree = config_.sh_degree;
+  if (config_.save_eval_images) options.comparison_dir = (fs::path(config_.out_dir) / "eval").string();
+  EvalResult r;
   if (host_) {
     host_->sync();
-    return evaluate_views([this](const Camera& cam, const RenderSettings& s) { return render_offloaded(cam, s); });
-  }
-  return with_full_model([this] {
-    return evaluate_views([this](const Camera& cam, const RenderSettings& s) {
-      return download_render(render_forward(ctx_, scene_.params, cam, s));
+    r = evaluate_test_views(ctx_, *dataset_, [this](const Camera& cam, const RenderSettings& s) {
+      return render_offloaded(cam, s);
+    }, options);
+  } else {
+    r = with_full_model([&] {
+      return evaluate_test_views(ctx_, *dataset_, [this](const Camera& cam, const RenderSettings& s) {
+        return download_render(render_forward(ctx_, scene_.params, cam, s));
+      }, options);
     });
-  });
-}
-
-EvalResult Trainer::Impl::evaluate_views(const std::function<std::vector<float>(const Camera&, const RenderSettings&)>& render_view) {
-  EvalResult r;
+  }
   r.step = step_;
   r.gaussians = scene_.size();
-  const std::vector<size_t> test = dataset_->test_views();
-  for (size_t i : test) {
-    const Dataset::View& view = dataset_->view(i);
-    RenderSettings settings;
-    settings.background = config_.background;
-    settings.sh_degree = config_.sh_degree;
-    std::vector<float> render = render_view(view.camera, settings);
-    for (float& v : render) v = std::clamp(v, 0.f, 1.f);
-    const Image target = dataset_->image(i);
-    ViewMetrics m{view.name, psnr(render, target.pixels), ssim(ctx_, render, target.pixels, view.camera.width,
-                                                              view.camera.height)};
-    if (config_.save_eval_images) write_comparison(view, target, render);
-    r.psnr += m.psnr;
-    r.ssim += m.ssim;
-    r.views.push_back(m);
-  }
-  if (!test.empty()) {
-    r.psnr /= double(test.size());
-    r.ssim /= double(test.size());
-  }
   return r;
-}
-
-void Trainer::Impl::write_comparison(const Dataset::View& view, const Image& truth, const std::vector<float>& render) const {
-  // Side by side: ground truth | render | absolute error (x4, so small errors are visible).
-  const int w = view.camera.width, h = view.camera.height;
-  Image out;
-  out.width = 3 * w;
-  out.height = h;
-  out.channels = 3;
-  out.pixels.assign(size_t(out.width) * h * 3, 0.f);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x)
-      for (int c = 0; c < 3; ++c) {
-        const size_t src = (size_t(y) * w + x) * 3 + c;
-        const float t = truth.pixels[src], r = render[src];
-        out.pixels[(size_t(y) * out.width + x) * 3 + c] = t;
-        out.pixels[(size_t(y) * out.width + w + x) * 3 + c] = r;
-        out.pixels[(size_t(y) * out.width + 2 * w + x) * 3 + c] = std::min(1.f, 4.f * std::abs(t - r));
-      }
-  std::string name = fs::path(view.name).stem().string();
-  const fs::path path = fs::path(config_.out_dir) / "eval" / (name + ".png");
-  fs::create_directories(path.parent_path());
-  write_image(path.string(), out);
 }
 
 GaussianSet Trainer::Impl::gaussians() {
@@ -383,36 +350,7 @@ void Trainer::Impl::save_checkpoint() {
 }
 
 void Trainer::Impl::write_metrics(const EvalResult& r, double wall_seconds) const {
-  nlohmann::json j = {{"psnr", r.psnr},
-                      {"ssim", r.ssim},
-                      {"lpips", nullptr},
-                      {"num_gaussians", r.gaussians},
-                      {"steps", r.step},
-                      {"wall_s", wall_seconds},
-                      {"peak_device_bytes", ctx_.ledger().peak(Residency::device)},
-                      {"peak_mapped_host_bytes", ctx_.ledger().peak(Residency::mapped_host)},
-                      {"test_views", r.views.size()},
-                      {"per_image", nlohmann::json::array()}};
-  for (const ViewMetrics& v : r.views)
-    j["per_image"].push_back({{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}});
-  // Each owner's own peak (they need not coincide with the total's peak).
-  j["peak_device_bytes_by_owner"] = nlohmann::json::object();
-  for (const Ledger::Holder& h : ctx_.ledger().peak_holders(Residency::device))
-    j["peak_device_bytes_by_owner"][h.owner] = h.bytes;
-  const fs::path path = fs::path(config_.out_dir) / "metrics.json";
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp);
-    out << j.dump(2) << "\n";
-    out.close();
-    if (!out) {
-      const int err = errno;  // the failed write's reason (ENOSPC, EFBIG, ...)
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw Error("cannot write " + tmp.string() + ": " + std::strerror(err));
-    }
-  }
-  fs::rename(tmp, path);
+  gss::write_metrics((fs::path(config_.out_dir) / "metrics.json").string(), ctx_, r, wall_seconds);
 }
 
 void Trainer::Impl::open_train_log() {

@@ -66,7 +66,6 @@ class Trainer::Impl {
  private:
   void init_from_sfm();
   StepStats step_device();
-  EvalResult evaluate_views(const std::function<std::vector<float>(const Camera&, const RenderSettings&)>& render_view);
   // gsscale: a view rendered from its visible rows; the model with the appearance read from the host.
   std::vector<float> render_offloaded(const Camera& cam, const RenderSettings& settings);
   GaussianSet gaussians_offloaded();
@@ -106,7 +105,6 @@ class Trainer::Impl {
   size_t pick_view(int step) const;
   std::array<float, 3> background_for(int step) const;
   float means_lr_at(int step) const;
-  void write_comparison(const Dataset::View& view, const Image& truth, const std::vector<float>& render) const;
   void open_train_log();
   void log_step(const StepStats& s, double wall_seconds);
 

@@ -41,6 +41,24 @@ contains "PLY error names the file" "bad.ply"
 [ -e "$tmp/bad.png" ] && { echo "FAIL: a failed render left $tmp/bad.png"; failures=$((failures + 1)); }
 expect "render with a bad flag" 2 "$apps/gsscale-render" --no-such-flag
 
+# --eval-ply: a model from anywhere scored on a capture's test split, as the trainer scores its own.
+expect "synth a tiny capture" 0 "$apps/gsscale-synth" object --out "$tmp/cap" --views 6 --size 64x48 -q
+expect "train it" 0 "$apps/gsscale-train" --data "$tmp/cap" --out "$tmp/trained" --iterations 10 --test-every 3
+expect "score its PLY" 0 "$apps/gsscale-train" --data "$tmp/cap" --out "$tmp/scored" --test-every 3 \
+  --eval-ply "$tmp/trained/point_cloud.ply"
+contains "the score line names the PLY" "point_cloud.ply: step 0"
+if python3 - "$tmp/trained/metrics.json" "$tmp/scored/metrics.json" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:])
+sys.exit(0 if a["per_image"] == b["per_image"] and a["num_gaussians"] == b["num_gaussians"] else 1)
+PY
+then passed=$((passed + 1)); else echo "FAIL: --eval-ply's metrics differ from the trainer's own"; failures=$((failures + 1)); fi
+expect "score a truncated PLY" 2 "$apps/gsscale-train" --data "$tmp/cap" --out "$tmp/scored-bad" --eval-ply "$tmp/bad.ply"
+contains "the PLY error names the file" "bad.ply"
+[ -e "$tmp/scored-bad/metrics.json" ] && { echo "FAIL: a failed --eval-ply wrote metrics.json"; failures=$((failures + 1)); }
+expect "--eval-ply with --resume" 2 "$apps/gsscale-train" --data "$tmp/cap" --out "$tmp/scored" --resume \
+  --eval-ply "$tmp/trained/point_cloud.ply"
+
 if [ -d "$shared/golden/small_raster" ]; then
   expect "golden raster set" 0 "$apps/gsscale-golden" "$shared/golden/small_raster" "$tmp/golden"
   for a in render alpha radii isect_ids grad_means grad_sh_coeffs grad_opacity_logits; do

@@ -15,6 +15,7 @@
 #include "gsscale/errors.h"
 #include "support/device.h"
 #include "support/test_data.h"
+#include "gsscale/evaluate.h"
 #include "train/trainer.h"
 
 using namespace gss;
@@ -69,6 +70,35 @@ TEST_CASE("training the statuette raises held-out PSNR", "[train][e2e]") {
   REQUIRE(after.views.size() == 3);
   CHECK(after.psnr > before.psnr + 2.0);
   CHECK(after.ssim > before.ssim);
+}
+
+TEST_CASE("evaluate_model scores a trained model on the test views exactly as the trainer does", "[train][e2e]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_evaluate_model");
+  TrainConfig config = small_config(data, data + "/out");
+  config.background = {0.2f, 0.4f, 0.6f};
+  config.sh_degree_interval = 5;  // SH band 1 active from step 5, so the view direction matters
+  Trainer trainer(test::context(), config);
+  for (int i = 0; i < 12; ++i) trainer.step();
+  const EvalResult own = trainer.evaluate();
+  const GaussianSet model = trainer.gaussians();
+  EvalOptions options;
+  options.background = config.background;
+  options.sh_degree = config.sh_degree;
+  const Dataset dataset = Dataset::open(data, dataset_options(config));
+  const EvalResult other = evaluate_model(test::context(), dataset, model, options);
+  REQUIRE(other.views.size() == own.views.size());
+  REQUIRE(own.views.size() == 3);
+  CHECK(other.gaussians == model.size());
+  CHECK(other.step == 0);
+  for (size_t v = 0; v < own.views.size(); ++v) {
+    CHECK(other.views[v].name == own.views[v].name);
+    CHECK(other.views[v].psnr == own.views[v].psnr);  // same floats uploaded, same kernels: same bits
+    CHECK(other.views[v].ssim == own.views[v].ssim);
+  }
+  // The background is part of the score: another one changes it.
+  options.background = {0.f, 0.f, 0.f};
+  CHECK(evaluate_model(test::context(), dataset, model, options).psnr != own.psnr);
 }
 
 TEST_CASE("two training runs with the same seed give identical bits; a resumed run matches", "[train][e2e]") {

@@ -7,6 +7,7 @@
 #include "gsscale/dataset.h"
 #include "gsscale/devices.h"
 #include "gsscale/errors.h"
+#include "gsscale/evaluate.h"
 #include "gsscale/export.h"
 #include "gsscale/gaussians.h"
 #include "gsscale/image.h"

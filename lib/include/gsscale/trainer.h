@@ -70,6 +70,10 @@ class GSS_API Trainer {
   std::unique_ptr<Impl> impl_;
 };
 
+// The options a Trainer opens config.data_dir with (images folder, downscale, test split, cache cap,
+// background, undistortion), e.g. to score another model on the same views (gss::evaluate_model).
+GSS_API DatasetOptions dataset_options(const TrainConfig& config);
+
 // Peak signal-to-noise ratio of two [H, W, C] images in [0, 1].
 GSS_API double psnr(const std::vector<float>& a, const std::vector<float>& b);
 
