@@ -106,8 +106,10 @@ double ssim(Context& ctx, const std::vector<float>& a, const std::vector<float>&
   const size_t row = size_t(width) * 3;
   if (width <= 0 || height <= 0 || a.size() != row * height || b.size() != a.size())
     throw Error("ssim: the images are not both " + std::to_string(width) + "x" + std::to_string(height) + "x3");
-  const auto rows = [&](const std::vector<float>& image, int lo, int hi) {
-    return std::vector<float>(image.begin() + lo * row, image.begin() + hi * row);
+  const auto upload_rows = [&](const std::vector<float>& image, int lo, int hi) {
+    Buffer b(ctx, "eval", size_t(hi - lo) * row * sizeof(float));
+    b.write(image.data() + size_t(lo) * row, b.bytes());
+    return b;
   };
   for (int bands = 1;; bands *= 2) {
     const int band_rows = (height + bands - 1) / bands;
@@ -116,7 +118,7 @@ double ssim(Context& ctx, const std::vector<float>& a, const std::vector<float>&
       for (int y0 = 0; y0 < height; y0 += band_rows) {
         const int y1 = std::min(height, y0 + band_rows);
         const int lo = std::max(0, y0 - kLossHalo), hi = std::min(height, y1 + kLossHalo);
-        const Buffer band_a = make_buffer(ctx, "eval", rows(a, lo, hi)), band_b = make_buffer(ctx, "eval", rows(b, lo, hi));
+        const Buffer band_a = upload_rows(a, lo, hi), band_b = upload_rows(b, lo, hi);
         const LossRegion region{0, y0 - lo, width, y1 - lo, double(width) * height};
         sum += image_loss(ctx, band_a, band_b, width, hi - lo, 0.2f, false, &region).ssim;
       }

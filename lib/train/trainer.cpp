@@ -2,7 +2,6 @@
 
 #include "train/evaluate.h"
 
-#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cerrno>

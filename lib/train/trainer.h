@@ -47,18 +47,11 @@ class Trainer::Impl {
   void set_stage_timer(StageTimer* timer) { stage_timer_ = timer; }
   void set_host_adam_traffic(HostAdamTraffic* traffic) { host_adam_traffic_ = traffic; }
 
-  // The whole run: steps up to config().iterations with the periodic outputs (ply/step_<N>.ply and the
-  // checkpoint every save_every steps, train.csv every step), then the final point_cloud.ply, checkpoint,
-  // evaluation and metrics.json. When *callbacks.stop becomes true it writes a checkpoint after the
-  // current step and returns interrupted.
+  // What gss::Trainer's members of the same names do (gsscale/trainer.h).
   TrainOutcome train(const TrainCallbacks& callbacks = {});
-  // One training step: render a training view, loss, backward, Adam, densification.
   StepStats step();
-  // PSNR/SSIM over the test views (renders clamped to [0, 1], as gsplat evaluates).
   EvalResult evaluate();
-  // The model as host arrays, for PLY output.
   GaussianSet gaussians();
-  // Atomic writes: the PLY through a temp file; the checkpoint as a folder switched in whole.
   void save_ply(const std::string& path);
   void save_checkpoint();
   void write_metrics(const EvalResult& result, double wall_seconds) const;
