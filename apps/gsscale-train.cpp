@@ -80,8 +80,8 @@ int main(int argc, char** argv) {
                "undistort SIMPLE_RADIAL, RADIAL and OPENCV cameras on load (default: refuse them)");
   app.add_option("--sh-degree", cfg.sh_degree, "spherical harmonics degree")->check(CLI::Range(0, 3))
       ->capture_default_str();
-  app.add_option("--sh-degree-interval", cfg.sh_degree_interval, "steps per SH degree increase")
-      ->capture_default_str();
+  app.add_option("--sh-degree-interval", cfg.sh_degree_interval,
+                 "steps per SH degree increase (default: 1000, scaled like the refine steps)");
   app.add_option("--ssim-lambda", cfg.ssim_lambda, "weight of 1 - SSIM in the loss")->capture_default_str();
   app.add_option("--seed", cfg.seed, "seed of the view order, random backgrounds and splits")->capture_default_str();
   app.add_option("--save-every", cfg.save_every, "also write ply/step_N.ply and a checkpoint every N steps")
@@ -146,10 +146,14 @@ int main(int argc, char** argv) {
   app.add_option("--sh0-lr", cfg.sh0_lr, "SH DC learning rate")->capture_default_str();
   app.add_option("--shN-lr", cfg.shN_lr, "higher SH bands learning rate")->capture_default_str();
   app.add_option("--init-opa", cfg.init_opacity, "initial opacity of the SfM points")->capture_default_str();
-  app.add_option("--refine-start-iter", cfg.densify.refine_start, "first densification step")->capture_default_str();
-  app.add_option("--refine-stop-iter", cfg.densify.refine_stop, "densification stops here")->capture_default_str();
-  app.add_option("--refine-every", cfg.densify.refine_every, "steps between densifications")->capture_default_str();
-  app.add_option("--reset-every", cfg.densify.reset_every, "steps between opacity resets")->capture_default_str();
+  // The schedule's defaults depend on --iterations (gss::recipe_schedule), so the help states them.
+  app.add_option("--refine-start-iter", cfg.densify.refine_start,
+                 "first densification step (default: the recipe's 500, times --iterations / 30000 below 30000)");
+  app.add_option("--refine-stop-iter", cfg.densify.refine_stop, "densification stops here (default: 15000, scaled)");
+  app.add_option("--refine-every", cfg.densify.refine_every,
+                 "steps between densifications (default: 100, less when that leaves under 10 in the window)");
+  app.add_option("--reset-every", cfg.densify.reset_every,
+                 "steps between opacity resets; the too-big prune starts after the first (default: 3000, scaled)");
   app.add_option("--grow-grad2d", cfg.densify.grow_grad2d, "mean 2D gradient that grows a Gaussian")
       ->capture_default_str();
   app.add_option("--grow-scale3d", cfg.densify.grow_scale3d, "clone below, split above (times scene scale)")
@@ -157,6 +161,13 @@ int main(int argc, char** argv) {
   app.add_option("--prune-opa", cfg.densify.prune_opacity, "opacity below which Gaussians are pruned")
       ->capture_default_str();
   app.add_option("--prune-scale3d", cfg.densify.prune_scale3d, "scale above which Gaussians are pruned")
+      ->capture_default_str();
+  app.add_option("--prune-scale2d", cfg.densify.prune_scale2d,
+                 "screen radius (times the larger image side) above which Gaussians are pruned, while "
+                 "--refine-scale2d-stop-iter lasts")
+      ->capture_default_str();
+  app.add_option("--refine-scale2d-stop-iter", cfg.densify.refine_scale2d_stop,
+                 "the screen-size prune applies after the first opacity reset until this step (0: never)")
       ->capture_default_str();
   app.add_option("--max-gaussians", cfg.densify.max_gaussians,
                  "densification never grows the model past this many Gaussians: beyond it, only the candidates "
@@ -177,6 +188,18 @@ int main(int argc, char** argv) {
                                                     : gss::HostPrecision::fp32;
     if (cfg.host_precision != gss::HostPrecision::fp32 && cfg.offload != gss::TrainConfig::Offload::gsscale)
       throw gss::InputError("--host-precision " + host_precision + " needs --offload gsscale (the host Adam)");
+    // The recipe's schedule fitted to --iterations; a schedule flag given on the command line wins.
+    gss::Schedule schedule = gss::recipe_schedule(cfg.iterations);
+    const gss::Schedule given = gss::schedule_of(cfg);
+    const auto keep = [&](const char* flag, int& field, int value) {
+      if (app.count(flag) > 0) field = value;
+    };
+    keep("--refine-start-iter", schedule.refine_start, given.refine_start);
+    keep("--refine-stop-iter", schedule.refine_stop, given.refine_stop);
+    keep("--refine-every", schedule.refine_every, given.refine_every);
+    keep("--reset-every", schedule.reset_every, given.reset_every);
+    keep("--sh-degree-interval", schedule.sh_degree_interval, given.sh_degree_interval);
+    gss::set_schedule(cfg, schedule);
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
     if (!background.empty()) cfg.background = {background[0], background[1], background[2]};
     cfg.image_cache_bytes = cache_mb << 20;
@@ -208,6 +231,10 @@ int main(int argc, char** argv) {
                  trainer.scene_scale(), ctx.device().label.c_str(),
                  trainer.resumed() ? (", resumed at step " + std::to_string(trainer.step_count())).c_str() : "");
 
+    if (!eval_only)
+      std::fprintf(stderr, "gsscale-train: schedule for %d steps%s: %s\n", cfg.iterations,
+                   cfg.iterations < gss::kRecipeIterations ? " (the 30000-step recipe scaled)" : "",
+                   gss::describe(schedule).c_str());
     if (eval_only) {
       const gss::EvalResult r = trainer.evaluate();
       trainer.write_metrics(r, 0.0);

@@ -1,5 +1,6 @@
-// Densification and pruning (gsplat 1.5 DefaultStrategy, absgrad off, revised opacity off, no 2D-scale
-// rules), done on the device so the model never travels to the host. Host side: lib/train/densify.cpp.
+// Densification and pruning (gsplat 1.5 DefaultStrategy, absgrad off, revised opacity off, with its
+// screen-size prune but not its screen-size split), done on the device so the model never travels to the
+// host. Host side: lib/train/densify.cpp.
 //
 //   densify_accumulate      after every backward: image-space gradient statistics of visible Gaussians
 //   densify_classify        per Gaussian: clone / split / keep, which output rows survive pruning
@@ -57,15 +58,22 @@ inline float split_normal(uint seed, uint step, uint g, uint child, uint axis) {
   return sqrt(-2.0f * log(u1)) * cos(6.283185307179586f * u2);
 }
 
+// The screen size statistic: the larger pixel radius over the larger image side (gsplat's state["radii"]).
+inline float screen_size(const __global int* radii, uint row, float max_side) {
+  return (float)max(radii[2 * row], radii[2 * row + 1]) / max_side;
+}
+
 // Thread mapping: one work-item per Gaussian. Visible (both radii > 0) Gaussians add the length of their
-// 2D mean gradient scaled to NDC units (x by W/2, y by H/2, as gsplat) and count one more step. Each
-// Gaussian's statistics are touched by its own work-item only, so the sums are deterministic.
+// 2D mean gradient scaled to NDC units (x by W/2, y by H/2, as gsplat), count one more step and keep the
+// largest screen size seen. Each Gaussian's statistics are touched by its own work-item only, so the sums
+// are deterministic.
 __kernel void densify_accumulate(const __global float* v_means2d,  // [N, 2] dL/d(pixel mean)
                                  const __global int* radii,        // [N, 2], (0, 0) = culled
                                  const uint n,
-                                 const float half_width, const float half_height,
+                                 const float half_width, const float half_height, const float max_side,
                                  __global float* grad2d_sum,       // [N] in/out
-                                 __global uint* grad2d_count)      // [N] in/out
+                                 __global uint* grad2d_count,      // [N] in/out
+                                 __global float* screen_size_max)       // [N] in/out
 {
   const uint g = get_global_id(0);
   if (g >= n) return;
@@ -74,6 +82,7 @@ __kernel void densify_accumulate(const __global float* v_means2d,  // [N, 2] dL/
   const float gy = v_means2d[2 * g + 1] * half_height;
   grad2d_sum[g] += sqrt(gx * gx + gy * gy);
   grad2d_count[g] += 1u;
+  screen_size_max[g] = fmax(screen_size_max[g], screen_size(radii, g, max_side));
 }
 
 // The same for a visible subset (offload modes): row j of the compact gradients belongs to Gaussian ids[j].
@@ -82,9 +91,10 @@ __kernel void densify_accumulate_subset(const __global float* v_means2d,  // [M,
                                         const __global int* radii,        // [M, 2]
                                         const __global uint* ids,         // [M]
                                         const uint m,
-                                        const float half_width, const float half_height,
+                                        const float half_width, const float half_height, const float max_side,
                                         __global float* grad2d_sum,       // [N] in/out
-                                        __global uint* grad2d_count)      // [N] in/out
+                                        __global uint* grad2d_count,      // [N] in/out
+                                        __global float* screen_size_max)       // [N] in/out
 {
   const uint j = get_global_id(0);
   if (j >= m) return;
@@ -94,12 +104,15 @@ __kernel void densify_accumulate_subset(const __global float* v_means2d,  // [M,
   const float gy = v_means2d[2 * j + 1] * half_height;
   grad2d_sum[g] += sqrt(gx * gx + gy * gy);
   grad2d_count[g] += 1u;
+  screen_size_max[g] = fmax(screen_size_max[g], screen_size(radii, j, max_side));
 }
 
 // Thread mapping: one work-item per original Gaussian. Decides grow (clone if small, split if large, when
 // the mean gradient exceeds grow_grad2d and the cap's rule, computed on the host from grow_keys, admits
-// it; without a cap grow_key_min = 0, grow_tie_last = UINT_MAX admit every candidate) and then prune on the grown rows: opacity below prune_opacity or,
-// with prune_big, max scale above prune_scale. A clone copies its parent exactly and both split children
+// it; without a cap grow_key_min = 0, grow_tie_last = UINT_MAX admit every candidate) and then prune on the
+// grown rows: opacity below prune_opacity or, with prune_big, max scale above prune_scale or (with
+// prune_screen too) a screen size above prune_scale2d. Split children inherit their parent's screen size,
+// as gsplat's split copies the statistics. A clone copies its parent exactly and both split children
 // share scale and opacity, so the rows of one Gaussian share a fate, but the code keeps a bit per row so
 // the scatter needs no such knowledge. tally[0] counts clones, tally[1] splits (integer atomics: the totals
 // do not depend on the order).
@@ -113,6 +126,9 @@ __kernel void densify_classify(const __global float* grad2d_sum,      // [N]
                                const float prune_opacity,
                                const float prune_scale,   // prune_scale3d * scene_scale
                                const uint prune_big,      // 1 after the first opacity reset
+                               const __global float* screen_size_max,  // [N] largest screen size since the last refine
+                               const float prune_scale2d,
+                               const uint prune_screen,   // 1 while the screen-size prune applies (and prune_big)
                                const uint grow_key_min,   // --max-gaussians: grow only key > grow_key_min,
                                const uint grow_tie_last,  //   or key == grow_key_min and g <= grow_tie_last
                                __global uint* grow_keys,  // [N] or null: candidate keys, DENSIFY_NO_KEY if none
@@ -137,15 +153,16 @@ __kernel void densify_classify(const __global float* grad2d_sum,      // [N]
   const bool split = high && !small;
   const float opacity = 1.0f / (1.0f + exp(-opacity_logits[g]));
   const bool transparent = opacity < prune_opacity;
+  const bool too_wide = prune_big && prune_screen && screen_size_max[g] > prune_scale2d;
 
   uint code = 0u;
   if (split) {
     const float3 child = (float3)(child_log_scale(ls.x), child_log_scale(ls.y), child_log_scale(ls.z));
-    const bool pruned = transparent || (prune_big && max_scale(child) > prune_scale);
+    const bool pruned = transparent || too_wide || (prune_big && max_scale(child) > prune_scale);
     code = DENSIFY_SPLIT | (pruned ? 0u : (DENSIFY_SLOT0 | DENSIFY_SLOT1));
     atomic_inc(&tally[1]);
   } else {
-    const bool pruned = transparent || (prune_big && scale > prune_scale);
+    const bool pruned = transparent || too_wide || (prune_big && scale > prune_scale);
     if (!pruned) code = DENSIFY_SLOT0 | (clone ? DENSIFY_CLONE : 0u);
     if (clone) atomic_inc(&tally[0]);
   }

@@ -27,6 +27,7 @@ add_library(gss_core OBJECT
   core/colmap.cpp
   core/colmap_write.cpp
   train/checkpoint_files.cpp  # the checkpoint's files, readable without a device (fuzzed)
+  train/schedule.cpp
 )
 target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                            $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>

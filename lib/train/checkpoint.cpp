@@ -25,7 +25,7 @@ std::vector<Buffer*> tensor_buffers(TrainableScene& s) {
           &s.means_adam.exp_avg_sq,  &s.quats_adam.exp_avg,     &s.quats_adam.exp_avg_sq,
           &s.log_scales_adam.exp_avg, &s.log_scales_adam.exp_avg_sq, &s.opacity_adam.exp_avg,
           &s.opacity_adam.exp_avg_sq, &s.sh_adam.exp_avg,       &s.sh_adam.exp_avg_sq,
-          &s.grad2d_sum,             &s.grad2d_count};
+          &s.grad2d_sum,             &s.grad2d_count,           &s.screen_size_max};
 }
 
 void write_folder(const fs::path& tmp, TrainableScene& scene, const CheckpointInfo& info,

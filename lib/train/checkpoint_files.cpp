@@ -51,7 +51,7 @@ std::vector<CheckpointTensor> checkpoint_tensors(int sh_degree) {
           {"log_scales_exp_avg_sq", 3}, {"opacity_exp_avg", 1},
           {"opacity_exp_avg_sq", 1}, {"sh_exp_avg", K3},
           {"sh_exp_avg_sq", K3}, {"grad2d_sum", 1},
-          {"grad2d_count", 1, true}};
+          {"grad2d_count", 1, true}, {"screen_size_max", 1}};
 }
 
 CheckpointFiles read_checkpoint_files(const std::string& dir, const std::string& fingerprint) {

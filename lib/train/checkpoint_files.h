@@ -11,7 +11,7 @@
 
 namespace gss {
 
-constexpr int kCheckpointFormatVersion = 1;
+constexpr int kCheckpointFormatVersion = 2;  // 2: screen_size_max added
 
 // A training view that the run renders in parts (image splitting), so a resumed run splits it the same way.
 struct CheckpointSplit {

@@ -54,8 +54,8 @@ GrowLimit grow_limit(const std::vector<uint32_t>& keys, uint64_t budget) {
   return lim;
 }
 
-Plan classify(Context& ctx, TrainableScene& s, bool prune_big, float scene_scale, const DensifyConfig& c,
-              const GrowLimit& limit, Buffer* grow_keys) {
+Plan classify(Context& ctx, TrainableScene& s, bool prune_big, bool prune_screen, float scene_scale,
+              const DensifyConfig& c, const GrowLimit& limit, Buffer* grow_keys) {
   const uint32_t n = s.size();
   Plan p;
   p.codes = Buffer(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
@@ -67,7 +67,8 @@ Plan classify(Context& ctx, TrainableScene& s, bool prune_big, float scene_scale
   cl_kernel k = ctx.impl().kernel("densify.cl", "densify_classify");
   set_kernel_args(k, s.grad2d_sum.mem(), s.grad2d_count.mem(), s.params.log_scales.mem(), s.params.opacity_logits.mem(),
                   cl_uint(n), c.grow_grad2d, c.grow_scale3d * scene_scale, c.prune_opacity,
-                  c.prune_scale3d * scene_scale, cl_uint(prune_big ? 1 : 0), cl_uint(limit.key_min),
+                  c.prune_scale3d * scene_scale, cl_uint(prune_big ? 1 : 0), s.screen_size_max.mem(), c.prune_scale2d,
+                  cl_uint(prune_screen ? 1 : 0), cl_uint(limit.key_min),
                   cl_uint(limit.tie_last), grow_keys ? grow_keys->mem() : cl_mem(nullptr), p.codes.mem(), counts.mem(),
                   tally.mem());
   const size_t global = n;
@@ -109,16 +110,18 @@ void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const 
   const uint32_t n = s.size();
   if (n == 0) return;  // nothing to grow or prune; the statistics are empty already
   const bool prune_big = step > c.reset_every;
+  const bool prune_screen = step < c.refine_scale2d_stop;
   Buffer grow_keys;
   if (c.max_gaussians > 0) grow_keys = Buffer(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
-  Plan p = classify(ctx, s, prune_big, scene_scale, c, GrowLimit{}, c.max_gaussians > 0 ? &grow_keys : nullptr);
+  Plan p = classify(ctx, s, prune_big, prune_screen, scene_scale, c, GrowLimit{},
+                    c.max_gaussians > 0 ? &grow_keys : nullptr);
   if (c.max_gaussians > 0) {
     // Each clone or split adds one row: over the cap, classify again admitting only the best candidates.
     const uint64_t budget = c.max_gaussians > n ? uint64_t(c.max_gaussians) - n : 0;
     if (uint64_t(p.cloned) + p.split > budget) {
       const GrowLimit limit = grow_limit(grow_keys.download<uint32_t>(n), budget);
       p = Plan{};
-      p = classify(ctx, s, prune_big, scene_scale, c, limit, nullptr);
+      p = classify(ctx, s, prune_big, prune_screen, scene_scale, c, limit, nullptr);
     }
     grow_keys = Buffer();
   }
@@ -158,8 +161,10 @@ void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const 
   // Statistics restart after every refine (gsplat zeroes them), so the new ones are fresh zeros.
   s.grad2d_sum = Buffer(ctx, s.grad2d_sum.owner(), size_t(p.m) * sizeof(float));
   s.grad2d_count = Buffer(ctx, s.grad2d_count.owner(), size_t(p.m) * sizeof(uint32_t));
+  s.screen_size_max = Buffer(ctx, s.screen_size_max.owner(), size_t(p.m) * sizeof(float));
   s.grad2d_sum.fill_zero();
   s.grad2d_count.fill_zero();
+  s.screen_size_max.fill_zero();
 
   report.cloned = p.cloned;
   report.split = p.split;
@@ -187,9 +192,10 @@ void accumulate_grad_stats(Context& ctx, TrainableScene& s, const Buffer& v_mean
   check_rows(radii, "radii", n, 2 * sizeof(int32_t));
   check_rows(s.grad2d_sum, "grad2d_sum", n, sizeof(float));
   check_rows(s.grad2d_count, "grad2d_count", n, sizeof(uint32_t));
+  check_rows(s.screen_size_max, "screen_size_max", n, sizeof(float));
   cl_kernel k = ctx.impl().kernel("densify.cl", "densify_accumulate");
   set_kernel_args(k, v_means2d.mem(), radii.mem(), cl_uint(n), 0.5f * float(width), 0.5f * float(height),
-                  s.grad2d_sum.mem(), s.grad2d_count.mem());
+                  float(std::max(width, height)), s.grad2d_sum.mem(), s.grad2d_count.mem(), s.screen_size_max.mem());
   const size_t global = n;
   enqueue_kernel(ctx.compute_queue(), k, "densify_accumulate", 1, &global, nullptr);
 }
@@ -202,7 +208,7 @@ void accumulate_grad_stats_subset(Context& ctx, TrainableScene& s, const Buffer&
   check_rows(ids, "ids", m, sizeof(uint32_t));
   cl_kernel k = ctx.impl().kernel("densify.cl", "densify_accumulate_subset");
   set_kernel_args(k, v_means2d.mem(), radii.mem(), ids.mem(), cl_uint(m), 0.5f * float(width), 0.5f * float(height),
-                  s.grad2d_sum.mem(), s.grad2d_count.mem());
+                  float(std::max(width, height)), s.grad2d_sum.mem(), s.grad2d_count.mem(), s.screen_size_max.mem());
   const size_t global = m;
   enqueue_kernel(ctx.compute_queue(), k, "densify_accumulate_subset", 1, &global, nullptr);
 }

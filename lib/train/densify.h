@@ -1,12 +1,14 @@
 // Adaptive density control on the device (cl/densify.cl): gsplat 1.5's DefaultStrategy with absgrad off,
-// revised opacity off and no 2D-scale (screen radius) rules; the defaults of DESIGN.md §5.
+// revised opacity off, its screen-size prune (off by default, as in gsplat) and no screen-size split.
 //
 // Step numbering. `step` is the number of completed training steps, 1-based: after the first
 // optimizer step it is 1. gsplat passes its 0-based loop index, so our `step` is gsplat's step + 1 and the
 // schedule below is the one of the Inria code (1-based iterations), shifted by one from gsplat's.
 //   refine  (grow, then prune, then zero the statistics) when refine_start < step < refine_stop and
 //           step % refine_every == 0;
-//   prune also drops Gaussians whose max scale exceeds prune_scale3d * scene_scale when step > reset_every;
+//   prune also drops Gaussians whose max scale exceeds prune_scale3d * scene_scale when step > reset_every,
+//           and then, while step < refine_scale2d_stop, those whose screen size (largest pixel radius over the
+//           larger image side, in any view since the last refine) exceeds prune_scale2d;
 //   reset   the opacity (to at most 2 * prune_opacity, Adam moments of the opacity zeroed) when
 //           step % reset_every == 0 and step < refine_stop (gsplat and Inria both stop resetting with
 //           the refinement); in a step that does both, refine comes first.
@@ -38,7 +40,8 @@
 namespace gss {
 
 // After each backward pass: for each Gaussian visible in the view (both radii > 0),
-// grad2d_sum[g] += |(v_means2d[g].x * W/2, v_means2d[g].y * H/2)| and grad2d_count[g] += 1.
+// grad2d_sum[g] += |(v_means2d[g].x * W/2, v_means2d[g].y * H/2)|, grad2d_count[g] += 1 and
+// screen_size_max[g] = max(screen_size_max[g], max(radii[g]) / max(W, H)).
 // v_means2d [N, 2] float (gradient on the pixel-space 2D mean), radii [N, 2] int. Enqueued, not waited for.
 // gsplat stops collecting at refine_stop; collecting later is harmless (nothing reads the statistics).
 void accumulate_grad_stats(Context& ctx, TrainableScene& scene, const Buffer& v_means2d, const Buffer& radii, int width,

@@ -38,7 +38,8 @@ HostModel::HostModel(Context& ctx, size_t n, int K_, double sh_tail_scale)
       opacity(ctx, n, 1),
       sh(ctx, n, uint32_t(3 * K_), sh_scales(K_, sh_tail_scale)),
       grad2d_sum(n, 0.f),
-      grad2d_count(n, 0) {}
+      grad2d_count(n, 0),
+      screen_size_max(n, 0.f) {}
 
 std::vector<uint32_t> host_cull(const HostModel& model, const Camera& cam, float near_plane, float far_plane) {
   const size_t n = model.rows;

@@ -26,6 +26,7 @@ struct HostModel {
   Group means, quats, log_scales, opacity, sh;
   std::vector<float> grad2d_sum;       // [N]
   std::vector<uint32_t> grad2d_count;  // [N]
+  std::vector<float> screen_size_max;  // [N]
 };
 
 // The Gaussians whose 3-sigma footprint may touch the image: a superset of what the device projection

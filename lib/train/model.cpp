@@ -30,8 +30,10 @@ TrainableScene make_trainable_scene(Context& ctx, const GaussianSet& gaussians, 
   }
   s.grad2d_sum = Buffer(ctx, "densify stats", n * sizeof(float));
   s.grad2d_count = Buffer(ctx, "densify stats", n * sizeof(uint32_t));
+  s.screen_size_max = Buffer(ctx, "densify stats", n * sizeof(float));
   s.grad2d_sum.fill_zero();
   s.grad2d_count.fill_zero();
+  s.screen_size_max.fill_zero();
   return s;
 }
 

@@ -15,6 +15,7 @@ struct TrainableScene {
   AdamState means_adam, quats_adam, log_scales_adam, opacity_adam, sh_adam;  // same shapes as the params
   Buffer grad2d_sum;   // [N] float: sum over steps of |dL/dmean2d| in NDC-normalized units (gsplat)
   Buffer grad2d_count; // [N] uint: steps in which the Gaussian was visible
+  Buffer screen_size_max;  // [N] float: largest pixel radius / larger image side in a view since the last refine
   uint32_t size() const { return params.n; }
 };
 

@@ -76,11 +76,14 @@ StepStats Trainer::Impl::step_baseline() {
     const std::vector<float> v2d = grads.raster.v_means2d.download<float>(2 * size_t(m));
     const std::vector<int> radii = frame.projection.radii.download<int>(2 * size_t(m));
     const float hw = 0.5f * float(cam.width), hh = 0.5f * float(cam.height);
+    const float max_side = float(std::max(cam.width, cam.height));
     for (size_t j = 0; j < m; ++j) {
       if (radii[2 * j] <= 0 || radii[2 * j + 1] <= 0) continue;
       const float gx = v2d[2 * j] * hw, gy = v2d[2 * j + 1] * hh;
       hm.grad2d_sum[ids[j]] += std::sqrt(gx * gx + gy * gy);
       hm.grad2d_count[ids[j]] += 1u;
+      const float screen = float(std::max(radii[2 * j], radii[2 * j + 1])) / max_side;
+      hm.screen_size_max[ids[j]] = std::max(hm.screen_size_max[ids[j]], screen);
     }
   }
 
@@ -114,8 +117,10 @@ void Trainer::Impl::model_to_host() {
   down(hm.sh, scene_.params.sh_coeffs, scene_.sh_adam);
   scene_.grad2d_sum.read(hm.grad2d_sum.data(), n * sizeof(float));
   scene_.grad2d_count.read(hm.grad2d_count.data(), n * sizeof(uint32_t));
+  scene_.screen_size_max.read(hm.screen_size_max.data(), n * sizeof(float));
   scene_.grad2d_sum = Buffer();
   scene_.grad2d_count = Buffer();
+  scene_.screen_size_max = Buffer();
 }
 
 void Trainer::Impl::model_to_device() {
@@ -138,6 +143,7 @@ void Trainer::Impl::model_to_device() {
   scene_.grad2d_sum = up(hm.grad2d_sum.data(), n, "densify stats");
   scene_.grad2d_count = Buffer(ctx_, "densify stats", n * sizeof(uint32_t));
   scene_.grad2d_count.write(hm.grad2d_count.data(), n * sizeof(uint32_t));
+  scene_.screen_size_max = up(hm.screen_size_max.data(), n, "densify stats");
   host_model_.reset();
 }
 

@@ -26,7 +26,8 @@ constexpr int kDegree = 1;
 const std::string kFingerprint = "3 views, 00000000deadbeef";
 
 std::string state_text(const std::string& fields) {
-  return "{\"format\": \"gsscale-checkpoint\", \"version\": 1, \"dataset\": \"" + kFingerprint + "\", " + fields + "}";
+  return "{\"format\": \"gsscale-checkpoint\", \"version\": " + std::to_string(gss::kCheckpointFormatVersion) +
+         ", \"dataset\": \"" + kFingerprint + "\", " + fields + "}";
 }
 const std::string kGoodFields = "\"step\": 40, \"gaussians\": 3, \"sh_degree\": 1, \"scene_scale\": 2.5";
 
@@ -91,10 +92,11 @@ TEST_CASE("checkpoint files: another version, another scene, or not a checkpoint
   CHECK_THAT(error_of(dir, "12 views, 0123456789abcdef"),
              Catch::Contains("another dataset") && Catch::Contains(kFingerprint) && Catch::Contains("12 views"));
 
-  write_text(dir / "state.json", "{\"format\": \"gsscale-checkpoint\", \"version\": 2, \"dataset\": \"" + kFingerprint +
-                                     "\", " + kGoodFields + "}");
-  CHECK_THAT(error_of(dir), Catch::Contains(state) && Catch::Contains("format version 2") &&
-                                Catch::Contains("reads version 1"));
+  const std::string newer = std::to_string(gss::kCheckpointFormatVersion + 1);
+  write_text(dir / "state.json", "{\"format\": \"gsscale-checkpoint\", \"version\": " + newer + ", \"dataset\": \"" +
+                                     kFingerprint + "\", " + kGoodFields + "}");
+  CHECK_THAT(error_of(dir), Catch::Contains(state) && Catch::Contains("format version " + newer) &&
+                                Catch::Contains("reads version " + std::to_string(gss::kCheckpointFormatVersion)));
   write_text(dir / "state.json", "{\"format\": \"gsscale-checkpoint\", \"dataset\": \"" + kFingerprint + "\", " +
                                      kGoodFields + "}");
   CHECK_THAT(error_of(dir), Catch::Contains("format version missing"));

@@ -18,7 +18,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "corpus", "checkpoint")
 ARRAYS = ["means", "quats", "log_scales", "opacity_logits", "sh_coeffs", "means_exp_avg", "means_exp_avg_sq",
           "quats_exp_avg", "quats_exp_avg_sq", "log_scales_exp_avg", "log_scales_exp_avg_sq", "opacity_exp_avg",
-          "opacity_exp_avg_sq", "sh_exp_avg", "sh_exp_avg_sq", "grad2d_sum", "grad2d_count"]
+          "opacity_exp_avg_sq", "sh_exp_avg", "sh_exp_avg_sq", "grad2d_sum", "grad2d_count",
+          "screen_size_max"]
 
 
 def cut_npy(data, rows):

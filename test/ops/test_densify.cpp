@@ -38,11 +38,13 @@ struct HostModel {  // what a TrainableScene holds, on the host
   std::vector<float> moments[10];  // exp_avg, exp_avg_sq of means, quats, log_scales, opacity, sh
   std::vector<float> grad2d_sum;
   std::vector<uint32_t> grad2d_count;
+  std::vector<float> screen_size_max;
 };
 
 // n Gaussians mixing every case: gradient low / high / never seen; max scale small (clone), medium
 // (split, children kept), large (split children survive the scale prune), huge (pruned after a reset,
-// children too); opacity normal or transparent (pruned).
+// children too); opacity normal or transparent (pruned); screen size small or above 0.15 (pruned by the
+// screen-size rule when it applies).
 HostModel crafted_model(size_t n, uint32_t seed, int sh_degree = 1) {
   Rng r{seed};
   HostModel h;
@@ -51,6 +53,7 @@ HostModel crafted_model(size_t n, uint32_t seed, int sh_degree = 1) {
   const size_t K3 = size_t(3) * sh_coeff_count(sh_degree);
   h.grad2d_sum.resize(n);
   h.grad2d_count.resize(n);
+  h.screen_size_max.resize(n);
   const double bands[4][2] = {{0.002, 0.015}, {0.03, 0.15}, {0.22, 0.3}, {0.4, 0.8}};
   for (size_t i = 0; i < n; ++i) {
     for (int a = 0; a < 3; ++a) h.g.means[3 * i + a] = float(r.uniform(-3, 3));
@@ -64,6 +67,7 @@ HostModel crafted_model(size_t n, uint32_t seed, int sh_degree = 1) {
     const double avg = grad == 4 ? 0.0 : grad < 2 ? r.uniform(0.0, 1e-4) : r.uniform(4e-4, 3e-3);
     h.grad2d_count[i] = count;
     h.grad2d_sum[i] = float(avg * count);
+    h.screen_size_max[i] = count == 0 ? 0.f : float(r.below(6) == 0 ? r.uniform(0.2, 0.9) : r.uniform(0.0, 0.1));
   }
   const size_t widths[5] = {3, 4, 3, 1, K3};
   for (int t = 0; t < 5; ++t)
@@ -88,6 +92,7 @@ TrainableScene upload(Context& ctx, const HostModel& h) {
   }
   s.grad2d_sum.upload(h.grad2d_sum);
   s.grad2d_count.upload(h.grad2d_count);
+  s.screen_size_max.upload(h.screen_size_max);
   return s;
 }
 
@@ -103,6 +108,7 @@ HostModel download(const TrainableScene& s) {
   }
   h.grad2d_sum = s.grad2d_sum.download<float>(n);
   h.grad2d_count = s.grad2d_count.download<uint32_t>(n);
+  h.screen_size_max = s.screen_size_max.download<float>(n);
   return h;
 }
 
@@ -122,6 +128,7 @@ ref::DensifyModel to_ref(const HostModel& h) {
   }
   m.grad2d_sum = dbl(h.grad2d_sum);
   m.grad2d_count = h.grad2d_count;
+  m.screen_size_max = dbl(h.screen_size_max);
   return m;
 }
 
@@ -150,6 +157,7 @@ void check_against_ref(const HostModel& dev, const ref::DensifyModel& ref, doubl
   }
   CHECK(dev.grad2d_sum == std::vector<float>(ref.size(), 0.f));
   CHECK(dev.grad2d_count == std::vector<uint32_t>(ref.size(), 0u));
+  CHECK(dev.screen_size_max == std::vector<float>(ref.size(), 0.f));
 }
 
 bool same_bits(const HostModel& a, const HostModel& b) {
@@ -158,7 +166,8 @@ bool same_bits(const HostModel& a, const HostModel& b) {
   };
   bool ok = eq(a.g.means, b.g.means) && eq(a.g.quats, b.g.quats) && eq(a.g.log_scales, b.g.log_scales) &&
             eq(a.g.opacity_logits, b.g.opacity_logits) && eq(a.g.sh_coeffs, b.g.sh_coeffs) &&
-            eq(a.grad2d_sum, b.grad2d_sum) && eq(a.grad2d_count, b.grad2d_count);
+            eq(a.grad2d_sum, b.grad2d_sum) && eq(a.grad2d_count, b.grad2d_count) &&
+            eq(a.screen_size_max, b.screen_size_max);
   for (int i = 0; i < 10; ++i) ok = ok && eq(a.moments[i], b.moments[i]);
   return ok;
 }
@@ -177,17 +186,28 @@ TEST_CASE("densify refine matches the float64 gsplat reference", "[kernel][densi
   const uint32_t seed = 1234;
   const HostModel host = crafted_model(n, 77);
   // 600: grow and opacity prune only; 3100: the scale prune too; 3000: refine (no scale prune yet), then
-  // the opacity reset.
+  // the opacity reset. The screen-size prune: off (gsplat's default) or on until step 5000.
+  for (const int scale2d_stop : {0, 5000})
   for (int step : {600, 3000, 3100}) {
-    DYNAMIC_SECTION("step " << step) {
+    DYNAMIC_SECTION("step " << step << ", screen-size prune until " << scale2d_stop) {
       TrainableScene s = upload(ctx, host);
-      const DensifyReport rep = densify_step(ctx, s, step, kSceneScale, DensifyConfig{}, seed);
+      DensifyConfig config;
+      config.refine_scale2d_stop = scale2d_stop;
+      const DensifyReport rep = densify_step(ctx, s, step, kSceneScale, config, seed);
       const std::vector<float> normals = densify_split_normals(ctx, uint32_t(n), step, seed).download<float>(6 * n);
 
       ref::DensifyModel m = to_ref(host);
       ref::DensifyRule rule;
       rule.scene_scale = kSceneScale;
       rule.prune_big = step > 3000;
+      rule.prune_screen = step < scale2d_stop;
+      if (rule.prune_big && rule.prune_screen) {
+        ref::DensifyModel without = m;
+        ref::DensifyRule no_screen = rule;
+        no_screen.prune_screen = false;
+        CHECK(ref::refine(m, rule, dbl(normals)).pruned > ref::refine(without, no_screen, dbl(normals)).pruned + 50);
+        m = to_ref(host);
+      }
       const ref::DensifyCounts counts = ref::refine(m, rule, dbl(normals));
       if (step % 3000 == 0) ref::reset_opacity(m, 2 * 0.005);
 
@@ -334,8 +354,8 @@ TEST_CASE("densify: gradient statistics accumulate like the reference", "[kernel
   for (float& x : v) x = float(r.uniform(-1e-4, 1e-4));
   for (size_t i = 0; i < n; ++i) {
     const bool visible = r.below(3) != 0;
-    radii[2 * i] = visible ? int(1 + r.below(30)) : 0;
-    radii[2 * i + 1] = visible ? int(1 + r.below(30)) : 0;
+    radii[2 * i] = visible ? int(1 + r.below(100)) : 0;
+    radii[2 * i + 1] = visible ? int(1 + r.below(100)) : 0;
   }
   radii[0] = 5;  // one axis culled counts as not visible (gsplat: all radii > 0)
   radii[1] = 0;
@@ -348,6 +368,11 @@ TEST_CASE("densify: gradient statistics accumulate like the reference", "[kernel
   CHECK(s.grad2d_count.download<uint32_t>(n) == m.grad2d_count);
   CHECK(test::max_rel_error(dbl(s.grad2d_sum.download<float>(n)), m.grad2d_sum, 1e-6) < 1e-5);
   CHECK(s.grad2d_count.download<uint32_t>(1)[0] == host.grad2d_count[0]);
+  // The screen size is a max of ratios of small integers: the same float whatever the rounding path.
+  CHECK(s.screen_size_max.download<float>(n) == std::vector<float>(m.screen_size_max.begin(), m.screen_size_max.end()));
+  size_t raised = 0;
+  for (size_t i = 0; i < n; ++i) raised += m.screen_size_max[i] > double(host.screen_size_max[i]);
+  CHECK(raised > n / 3);  // the test's radii reach 100 / 160: most visible rows raise their maximum
 }
 
 TEST_CASE("densify: opacity reset clamps the logit and zeroes only the opacity moments", "[kernel][densify]") {

@@ -75,6 +75,7 @@ TEST_CASE("densify: zero gradient statistics at extreme opacities and scales, th
   }
   m.grad2d_sum.assign(g.size(), 0.0);
   m.grad2d_count.assign(g.size(), 0u);
+  m.screen_size_max.assign(g.size(), 0.0);
 
   // Step 3000 refines (prune_big since step > reset_every is false here) and then resets the opacity.
   DensifyConfig cfg;

@@ -48,6 +48,8 @@ void append(Tagged& dst, Tagged& src, size_t i, bool zero_moments, size_t origin
   const uint32_t count = src.m.grad2d_count[i];
   dst.m.grad2d_sum.push_back(sum);
   dst.m.grad2d_count.push_back(count);
+  const double screen = src.m.screen_size_max[i];  // split children and clones inherit it, as in gsplat
+  dst.m.screen_size_max.push_back(screen);
   dst.origin.push_back(origin);
 }
 
@@ -86,6 +88,8 @@ void accumulate_grad_stats(DensifyModel& m, const std::vector<double>& v, const 
     const double gx = v[2 * i] * width / 2.0, gy = v[2 * i + 1] * height / 2.0;
     m.grad2d_sum[i] += std::sqrt(gx * gx + gy * gy);
     m.grad2d_count[i] += 1;
+    const double screen = double(std::max(radii[2 * i], radii[2 * i + 1])) / std::max(width, height);
+    m.screen_size_max[i] = std::max(m.screen_size_max[i], screen);
   }
 }
 
@@ -151,6 +155,7 @@ DensifyCounts refine(DensifyModel& model, const DensifyRule& rule, const std::ve
   for (size_t i = 0; i < next.origin.size(); ++i) {
     bool prune = sigmoid(next.m.opacity.param[i]) < rule.prune_opacity;
     if (rule.prune_big) prune = prune || max_scale(next.m, i) > rule.prune_scale3d * rule.scene_scale;
+    if (rule.prune_big && rule.prune_screen) prune = prune || next.m.screen_size_max[i] > rule.prune_scale2d;
     if (prune)
       ++counts.pruned;
     else
@@ -166,6 +171,7 @@ DensifyCounts refine(DensifyModel& model, const DensifyRule& rule, const std::ve
   model = std::move(out.m);
   std::fill(model.grad2d_sum.begin(), model.grad2d_sum.end(), 0.0);
   std::fill(model.grad2d_count.begin(), model.grad2d_count.end(), 0u);
+  std::fill(model.screen_size_max.begin(), model.screen_size_max.end(), 0.0);
   return counts;
 }
 

@@ -16,6 +16,7 @@
 #include "support/device.h"
 #include "support/test_data.h"
 #include "gsscale/evaluate.h"
+#include "train/checkpoint_files.h"
 #include "train/trainer.h"
 
 using namespace gss;
@@ -185,7 +186,8 @@ TEST_CASE("a checkpoint from another format version or dataset is refused", "[tr
     text.assign(std::istreambuf_iterator<char>(in), {});
   }
   std::string bumped = text;
-  bumped.replace(bumped.find("\"version\": 1"), 12, "\"version\": 99");
+  const std::string version = "\"version\": " + std::to_string(kCheckpointFormatVersion);
+  bumped.replace(bumped.find(version), version.size(), "\"version\": 99");
   std::ofstream(state) << bumped;
   CHECK_THROWS_WITH(Trainer(test::context(), small_config(data, data + "/out"), true),
                     Catch::Contains("state.json") && Catch::Contains("version 99"));

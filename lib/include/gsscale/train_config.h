@@ -6,13 +6,21 @@
 #include <cstdint>
 #include <string>
 
+#include "gsscale/export.h"
+
 namespace gss {
 
 // Adaptive density control: gsplat 1.5's DefaultStrategy (absgrad off, revised opacity off, no 2D-scale
 // rules). Steps count completed optimizer steps, 1-based; the schedule is in the library's densify.h.
+// The step counts are the 30000-step recipe's; gss::fit_schedule scales them to a shorter run.
 struct DensifyConfig {
   int refine_start = 500, refine_stop = 15000, refine_every = 100, reset_every = 3000;
   float grow_grad2d = 2e-4f, grow_scale3d = 0.01f, prune_opacity = 0.005f, prune_scale3d = 0.1f;
+  // gsplat's screen-size prune: with the too-big prune (after the first reset) and before step
+  // refine_scale2d_stop, also prune a Gaussian whose pixel radius exceeded prune_scale2d x the larger image
+  // side in a view since the last refine. refine_scale2d_stop 0 = off (gsplat's default; Inria: always on).
+  float prune_scale2d = 0.15f;
+  int refine_scale2d_stop = 0;
   // Cap on the model size (--max-gaussians), 0 = none. A refine of N Gaussians grows at most
   // max(0, max_gaussians - N) of its candidates (each clone or split adds one row, before pruning), those
   // with the largest mean 2D gradient, ties broken by the lower index. So a refine never takes the model
@@ -69,5 +77,28 @@ struct TrainConfig {
   std::string timeline_path;
   int timeline_steps = 50;
 };
+
+// The step counts of the recipe: when to refine, how often to reset the opacity (which also starts the
+// too-big prune) and how fast the SH degree grows. The recipe's values are written for a 30000-step run.
+struct Schedule {
+  int refine_start = 500, refine_stop = 15000, refine_every = 100, reset_every = 3000;
+  int sh_degree_interval = 1000;
+};
+constexpr int kRecipeIterations = 30000;
+
+// The recipe's schedule fitted to a run of `iterations` steps, so that a short run goes through every rule
+// of the long one (growth, resets, the too-big prune, every SH degree). At 30000 steps or more: the recipe
+// unchanged. Below, with s = iterations / 30000: refine_start, refine_stop, reset_every and
+// sh_degree_interval are scaled by s (rounded, at least 1); refine_every stays 100, the steps a new
+// Gaussian needs to settle before its gradient is judged again, which do not shrink with the run (scaled,
+// a 3000-step run refines 10x as often and grows 3x the Gaussians, docs/quality.md), unless that leaves
+// fewer than 10 refines in the window: then the window is cut in 10.
+GSS_API Schedule recipe_schedule(int iterations);
+// The schedule a config holds, and setting it.
+GSS_API Schedule schedule_of(const TrainConfig& config);
+GSS_API void set_schedule(TrainConfig& config, const Schedule& schedule);
+// One line: "refine every 100 from 117 to 3500, opacity reset every 700 (too-big prune after it), SH degree
+// +1 every 233".
+GSS_API std::string describe(const Schedule& schedule);
 
 }  // namespace gss
