@@ -3,6 +3,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdlib>
 #include <cstdio>
@@ -22,13 +23,22 @@ namespace {
 
 // "step N: G Gaussians, test PSNR ..." (or that there are no test views to measure).
 std::string eval_summary(const gss::EvalResult& r) {
-  char line[200];
+  char line[240], lpips[40] = "";
+  if (!std::isnan(r.lpips)) std::snprintf(lpips, sizeof lpips, ", LPIPS %.4f", r.lpips);
   if (r.views.empty())
     std::snprintf(line, sizeof line, "step %d: %u Gaussians, no test views (--test-every 0)", r.step, r.gaussians);
   else
-    std::snprintf(line, sizeof line, "step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f over %zu views", r.step,
-                  r.gaussians, r.psnr, r.ssim, r.views.size());
+    std::snprintf(line, sizeof line, "step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f%s over %zu views", r.step,
+                  r.gaussians, r.psnr, r.ssim, lpips, r.views.size());
   return line;
+}
+
+// Why an evaluation has no LPIPS, on stderr, once per run (not when --no-lpips asked for that).
+void note_lpips(const gss::EvalResult& r, bool wanted) {
+  static bool noted = false;
+  if (noted || !wanted || r.views.empty() || !std::isnan(r.lpips)) return;
+  noted = true;
+  std::fprintf(stderr, "gsscale-train: no LPIPS in metrics.json: %s\n", r.lpips_note.c_str());
 }
 
 std::atomic<bool> g_stop{false};
@@ -99,6 +109,12 @@ int main(int argc, char** argv) {
   app.add_flag("--save-eval-images", cfg.save_eval_images,
                "write OUT/eval/<view>.png for every test view: ground truth | render | error x4");
   app.add_flag("--white-background", white_background, "composite over white instead of black");
+  bool no_lpips = false;
+  app.add_flag("--no-lpips", no_lpips, "evaluate PSNR and SSIM only (LPIPS costs about 0.3 s per 800x800 view)");
+  app.add_option("--lpips-weights", cfg.lpips_weights,
+                 "LPIPS weights file (default: $GSS_LPIPS_WEIGHTS, else ~/.cache/gsscale/lpips/alex-v0.1.bin, "
+                 "which scripts/setup.sh writes)")
+      ->check(CLI::ExistingFile);
   std::vector<float> background;
   app.add_option("--background", background, "background colour R,G,B in 0..1 (default 0,0,0)")
       ->delimiter(',')
@@ -170,6 +186,7 @@ int main(int argc, char** argv) {
                   : offload == "baseline" ? gss::TrainConfig::Offload::baseline
                                           : gss::TrainConfig::Offload::none;
     cfg.forwarding = !no_forwarding;
+    cfg.eval_lpips = !no_lpips;
     cfg.deferred = no_deferred ? gss::DeferredMode::dense
                                : (deferred == "approx" ? gss::DeferredMode::approx : gss::DeferredMode::exact);
     cfg.host_precision = host_precision == "fp16"   ? gss::HostPrecision::fp16
@@ -194,7 +211,10 @@ int main(int argc, char** argv) {
       options.background = cfg.background;
       options.sh_degree = cfg.sh_degree;
       if (cfg.save_eval_images) options.comparison_dir = (fs::path(cfg.out_dir) / "eval").string();
+      options.lpips = cfg.eval_lpips;
+      options.lpips_weights = cfg.lpips_weights;
       const gss::EvalResult r = gss::evaluate_model(ctx, data, gss::read_ply(eval_ply), options);
+      note_lpips(r, cfg.eval_lpips);
       fs::create_directories(cfg.out_dir);
       gss::write_metrics((fs::path(cfg.out_dir) / "metrics.json").string(), ctx, r, 0.0);
       std::printf("%s: %s\n", eval_ply.c_str(), eval_summary(r).c_str());
@@ -210,6 +230,7 @@ int main(int argc, char** argv) {
 
     if (eval_only) {
       const gss::EvalResult r = trainer.evaluate();
+      note_lpips(r, cfg.eval_lpips);
       trainer.write_metrics(r, 0.0);
       std::printf("%s\n", eval_summary(r).c_str());
       return;
@@ -228,6 +249,7 @@ int main(int argc, char** argv) {
     };
     callbacks.on_eval = [&](const gss::EvalResult& r) {
       progress.done();
+      note_lpips(r, cfg.eval_lpips);
       std::printf("%s; wrote %s\n", eval_summary(r).c_str(), cfg.out_dir.c_str());
     };
     if (trainer.train(callbacks) == gss::TrainOutcome::interrupted) {

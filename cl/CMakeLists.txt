@@ -9,6 +9,7 @@ set(GSS_CL_SOURCES
   raster_fwd.cl
   raster_bwd.cl
   loss.cl
+  lpips.cl
   adam.cl
   densify.cl
   gather.cl

@@ -72,6 +72,8 @@ add_library(gss_objects OBJECT
   train/trainer.cpp
   train/trainer_handle.cpp
   train/evaluate.cpp
+  train/lpips.cpp
+  train/lpips_weights.cpp
   train/step_gsscale.cpp
   train/image_split.cpp
   train/step_baseline.cpp

@@ -308,6 +308,8 @@ EvalResult Trainer::Impl::evaluate() {
   options.background = config_.background;
   options.sh_degree = config_.sh_degree;
   if (config_.save_eval_images) options.comparison_dir = (fs::path(config_.out_dir) / "eval").string();
+  options.lpips = config_.eval_lpips;
+  options.lpips_weights = config_.lpips_weights;
   EvalResult r;
   if (host_) {
     host_->sync();

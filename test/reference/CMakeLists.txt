@@ -6,6 +6,7 @@ add_library(gss_reference STATIC
   raster_ref.cpp
   render_ref.cpp
   loss_ref.cpp
+  lpips_ref.cpp
   adam_ref.cpp
   densify_ref.cpp
   split_ref.cpp)

@@ -51,6 +51,8 @@ struct TrainConfig {
   float sh0_lr = 2.5e-3f, shN_lr = 2.5e-3f / 20.f;
   float init_opacity = 0.1f;
   bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
+  bool eval_lpips = true;         // evaluate() also computes LPIPS when its weights file exists (EvalOptions::lpips)
+  std::string lpips_weights;      // that file; empty = gss::lpips_weights_path()
   DensifyConfig densify;
   // Where the model lives (docs/offload.md): none = everything on the device; gsscale = geometry on the device,
   // appearance and its Adam in host memory, only the visible rows per step.

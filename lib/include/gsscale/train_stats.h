@@ -2,6 +2,7 @@
 // and per evaluation over the test views (gss::EvalResult).
 #pragma once
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -28,11 +29,16 @@ struct StepStats {
 struct ViewMetrics {
   std::string name;
   double psnr = 0, ssim = 0;
+  double lpips = std::numeric_limits<double>::quiet_NaN();  // NaN when the evaluation has no LPIPS
 };
 
 struct EvalResult {
   int step = 0;
   double psnr = 0, ssim = 0;  // means over the test views
+  // Mean LPIPS (v0.1, AlexNet) over the test views; NaN when it was not computed, and lpips_note says
+  // why (turned off, no weights file, a corrupt one, a view under 31x31, the device budget, no test views).
+  double lpips = std::numeric_limits<double>::quiet_NaN();
+  std::string lpips_note;  // empty when lpips was computed
   std::vector<ViewMetrics> views;
   uint32_t gaussians = 0;
 };

@@ -52,7 +52,8 @@ class GSS_API Trainer {
   TrainOutcome train(const TrainCallbacks& callbacks = {});
   // One training step: render a training view, loss, backward, Adam, densification.
   StepStats step();
-  // PSNR/SSIM over the test views (renders clamped to [0, 1], as gsplat evaluates).
+  // PSNR/SSIM, and LPIPS unless config().eval_lpips is off or its weights are missing (gss::evaluate_model
+  // says when it is NaN), over the test views (renders clamped to [0, 1], as gsplat evaluates).
   EvalResult evaluate();
   // The model as host arrays, for PLY output.
   GaussianSet gaussians();
