@@ -20,10 +20,14 @@
 #ifndef LPIPS_STRIDE
 #define LPIPS_STRIDE 1
 #endif
-// Output pixels of one row per work-item: each weight vector loaded is used LPIPS_PX times, and the
-// LPIPS_PX float16 accumulators stay in registers (AVX-512 has 32).
+// A convolution work-item computes LPIPS_PX output pixels of a row times LPIPS_OB blocks of LPIPS_V
+// channels: each weight vector loaded serves LPIPS_PX pixels and each input value LPIPS_OB blocks, and
+// the LPIPS_PX * LPIPS_OB float16 accumulators stay in registers (AVX-512 has 32).
 #ifndef LPIPS_PX
-#define LPIPS_PX 8
+#define LPIPS_PX 4
+#endif
+#ifndef LPIPS_OB
+#define LPIPS_OB 4
 #endif
 
 inline float lane_sum(float16 v) {  // fixed order
@@ -48,9 +52,9 @@ __kernel void lpips_scale_input(const __global float* rgb,  // [n][H][W][3] in [
 }
 
 // out = ReLU(conv(in) + bias). Work-item (tile, row, image): LPIPS_PX consecutive output pixels of row
-// `oy` times LPIPS_V output channels, tile = x tile + tiles * channel block. Each sum runs over
-// (ky, kx, input channel) in that order. The last x tile's pixels past the row's end repeat the last
-// pixel's reads and are not stored.
+// `oy` times LPIPS_OB * LPIPS_V output channels, tile = x tile + tiles * channel group. Each sum runs
+// over (ky, kx, input channel) in that order. The last x tile's pixels past the row's end repeat the
+// last pixel's reads and are not stored.
 __kernel void lpips_conv_relu(const __global float* in,  // [n][in_h][in_w][in_c], zero border included
                               const int in_w, const int in_h, const int in_c,
                               const __global float* weights,  // [out_c / V][K][K][in_c][V]
@@ -59,36 +63,49 @@ __kernel void lpips_conv_relu(const __global float* in,  // [n][in_h][in_w][in_c
                               __global float* out)  // [n][out_h + 2 out_pad][out_w + 2 out_pad][out_c]
 {
   const int tiles = (out_w + LPIPS_PX - 1) / LPIPS_PX;
-  const int tx = get_global_id(0) % tiles, ob = get_global_id(0) / tiles;
+  const int tx = get_global_id(0) % tiles, ob0 = (get_global_id(0) / tiles) * LPIPS_OB;
   const int oy = get_global_id(1), img = get_global_id(2);
-  if (ob * LPIPS_V >= out_c || oy >= out_h) return;
+  if (ob0 * LPIPS_V >= out_c || oy >= out_h) return;
   const int ox0 = tx * LPIPS_PX;
   int at[LPIPS_PX];  // each pixel's first input column, as a float offset into the row
 #pragma unroll
   for (int p = 0; p < LPIPS_PX; ++p) at[p] = min(ox0 + p, out_w - 1) * LPIPS_STRIDE * in_c;
   const __global float* src = in + ((size_t)img * in_h + (size_t)oy * LPIPS_STRIDE) * in_w * in_c;
-  const __global float* wb = weights + (size_t)ob * LPIPS_K * LPIPS_K * in_c * LPIPS_V;
-  float16 acc[LPIPS_PX];
+  const size_t wblock = (size_t)LPIPS_K * LPIPS_K * in_c * LPIPS_V;
+  const __global float* wb = weights + (size_t)ob0 * wblock;
+  float16 acc[LPIPS_OB][LPIPS_PX];
 #pragma unroll
-  for (int p = 0; p < LPIPS_PX; ++p) acc[p] = 0.f;
+  for (int o = 0; o < LPIPS_OB; ++o)
+#pragma unroll
+    for (int p = 0; p < LPIPS_PX; ++p) acc[o][p] = 0.f;
   for (int ky = 0; ky < LPIPS_K; ++ky) {
     const __global float* row = src + (size_t)ky * in_w * in_c;
     for (int kx = 0; kx < LPIPS_K; ++kx) {
       const __global float* x = row + kx * in_c;
       const __global float* w = wb + (size_t)(ky * LPIPS_K + kx) * in_c * LPIPS_V;
       for (int c = 0; c < in_c; ++c) {
-        const float16 wv = vload16(c, w);
+        float16 wv[LPIPS_OB];
 #pragma unroll
-        for (int p = 0; p < LPIPS_PX; ++p) acc[p] = fma((float16)(x[at[p] + c]), wv, acc[p]);
+        for (int o = 0; o < LPIPS_OB; ++o) wv[o] = vload16(c, w + o * wblock);
+#pragma unroll
+        for (int p = 0; p < LPIPS_PX; ++p) {
+          const float16 xv = (float16)(x[at[p] + c]);
+#pragma unroll
+          for (int o = 0; o < LPIPS_OB; ++o) acc[o][p] = fma(xv, wv[o], acc[o][p]);
+        }
       }
     }
   }
-  const float16 b = vload16(ob, bias);
   const int row_w = out_w + 2 * out_pad;
   __global float* dst = out + (((size_t)img * (out_h + 2 * out_pad) + oy + out_pad) * row_w + out_pad) * out_c;
 #pragma unroll
-  for (int p = 0; p < LPIPS_PX; ++p)
-    if (ox0 + p < out_w) vstore16(fmax(acc[p] + b, 0.f), 0, dst + (size_t)(ox0 + p) * out_c + ob * LPIPS_V);
+  for (int o = 0; o < LPIPS_OB; ++o) {
+    const float16 b = vload16(ob0 + o, bias);
+#pragma unroll
+    for (int p = 0; p < LPIPS_PX; ++p)
+      if (ox0 + p < out_w)
+        vstore16(fmax(acc[o][p] + b, 0.f), 0, dst + (size_t)(ox0 + p) * out_c + (ob0 + o) * LPIPS_V);
+  }
 }
 
 // 3x3 max, stride 2, over an unpadded map. Work-item (pixel * channel block, row, image).

@@ -7,10 +7,16 @@
 namespace gss {
 
 namespace {
-constexpr int kVector = 16;  // LPIPS_V in lpips.cl: output channels per work-item
-// LPIPS_PX in lpips.cl: output pixels per work-item. 8 was the fastest of 1, 4, 8, 12, 16 on the CPU
-// device (docs/benchmarks.md).
-constexpr int kTilePixels = 8;
+constexpr int kVector = 16;  // LPIPS_V in lpips.cl: the channels of one float16
+// LPIPS_PX x LPIPS_OB in lpips.cl: a work-item's output pixels x float16 channel blocks. 4 x 4 was the
+// fastest of the shapes measured on the CPU device (docs/benchmarks.md).
+constexpr int kTilePixels = 4, kTileBlocks = 4;
+constexpr bool blocks_divide_channels() {
+  for (const LpipsConvShape& s : kLpipsConvs)
+    if (s.out % (kVector * kTileBlocks) != 0) return false;
+  return true;
+}
+static_assert(blocks_divide_channels(), "every layer's channels must be whole work-item blocks");
 }  // namespace
 
 // n feature maps [n][h + 2 pad][w + 2 pad][c], zero border.
@@ -73,13 +79,13 @@ Lpips::DeviceMap Lpips::conv_relu(const DeviceMap& in, int layer, int out_pad) {
       Buffer(ctx_, "lpips", size_t(out.n) * (out.h + 2 * out_pad) * (out.w + 2 * out_pad) * out.c * sizeof(float));
   if (out_pad > 0) out.buffer.fill_zero();
   const std::string options = "-DLPIPS_K=" + std::to_string(s.kernel) + " -DLPIPS_STRIDE=" + std::to_string(s.stride) +
-                              " -DLPIPS_PX=" + std::to_string(kTilePixels);
+                              " -DLPIPS_PX=" + std::to_string(kTilePixels) + " -DLPIPS_OB=" + std::to_string(kTileBlocks);
   cl_kernel k = ctx_.impl().kernel("lpips.cl", "lpips_conv_relu", options);
   set_kernel_args(k, in.buffer.mem(), cl_int(in.w + 2 * in.pad), cl_int(in.h + 2 * in.pad), cl_int(in.c),
                   d_kernel_[layer].mem(), d_bias_[layer].mem(), cl_int(out.w), cl_int(out.h), cl_int(out.c),
                   cl_int(out_pad), out.buffer.mem());
   const size_t tiles = size_t(out.w + kTilePixels - 1) / kTilePixels;
-  const size_t global[3] = {tiles * size_t(out.c / kVector), size_t(out.h), size_t(out.n)};
+  const size_t global[3] = {tiles * size_t(out.c / (kVector * kTileBlocks)), size_t(out.h), size_t(out.n)};
   enqueue_kernel(ctx_.compute_queue(), k, "lpips_conv_relu", 3, global, nullptr);
   return out;
 }
@@ -133,9 +139,11 @@ void Lpips::forward(const std::vector<const std::vector<float>*>& images, int wi
   x = DeviceMap();
   at_relu(0, relu);
   DeviceMap pooled = max_pool(relu, kLpipsConvs[1].pad);
+  relu = DeviceMap();
   relu = conv_relu(pooled, 1, 0);
   at_relu(1, relu);
   pooled = max_pool(relu, kLpipsConvs[2].pad);
+  relu = DeviceMap();
   relu = conv_relu(pooled, 2, kLpipsConvs[3].pad);
   pooled = DeviceMap();
   at_relu(2, relu);

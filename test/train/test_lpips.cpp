@@ -337,13 +337,21 @@ TEST_CASE("the evaluation reports LPIPS per view, or null with the reason", "[tr
   for (size_t v = 0; v < 3; ++v) CHECK(roomy.views[v].lpips == with.views[v].lpips);
 }
 
-// Hidden: ./test_train "[.lpips-bench]". Milliseconds per view (render vs target, weights on the device).
+// Hidden: ./test_train "[.lpips-bench]". Milliseconds per view (render vs target, weights on the device)
+// and the device bytes LPIPS holds at its peak, weights included.
 TEST_CASE("LPIPS timing per view", "[.lpips-bench]") {
   Context& ctx = test::context();
   Lpips lpips(ctx, random_weights(11));
   for (int side : {200, 400, 800}) {
     const std::vector<float> a = random_image(side, side, 1), b = noisy(a, 2);
+    ctx.ledger().reset_peaks();
+    const auto first = std::chrono::steady_clock::now();
     lpips.distance(a, b, side, side);  // kernel builds and the weights' upload
+    const double first_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - first).count();
+    WARN(side << "x" << side << ": first call " << first_ms << " ms");
+    for (const Ledger::Holder& h : ctx.ledger().peak_holders(Residency::device))
+      if (h.owner == "lpips") WARN("  peak LPIPS device bytes " << h.bytes << " (weights " << lpips.weight_bytes() << ")");
     const int repeats = side <= 400 ? 5 : 3;
     std::vector<double> ms;
     for (int i = 0; i < repeats; ++i) {
