@@ -78,8 +78,9 @@ Lpips::DeviceMap Lpips::conv_relu(const DeviceMap& in, int layer, int out_pad) {
   out.buffer =
       Buffer(ctx_, "lpips", size_t(out.n) * (out.h + 2 * out_pad) * (out.w + 2 * out_pad) * out.c * sizeof(float));
   if (out_pad > 0) out.buffer.fill_zero();
-  const std::string options = "-DLPIPS_K=" + std::to_string(s.kernel) + " -DLPIPS_STRIDE=" + std::to_string(s.stride) +
-                              " -DLPIPS_PX=" + std::to_string(kTilePixels) + " -DLPIPS_OB=" + std::to_string(kTileBlocks);
+  const std::string options = "-DLPIPS_K=" + std::to_string(s.kernel) + " -DLPIPS_STRIDE=" +
+                              std::to_string(s.stride) + " -DLPIPS_PX=" + std::to_string(kTilePixels) +
+                              " -DLPIPS_OB=" + std::to_string(kTileBlocks);
   cl_kernel k = ctx_.impl().kernel("lpips.cl", "lpips_conv_relu", options);
   set_kernel_args(k, in.buffer.mem(), cl_int(in.w + 2 * in.pad), cl_int(in.h + 2 * in.pad), cl_int(in.c),
                   d_kernel_[layer].mem(), d_bias_[layer].mem(), cl_int(out.w), cl_int(out.h), cl_int(out.c),

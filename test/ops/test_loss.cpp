@@ -16,13 +16,7 @@ using namespace gss;
 
 namespace {
 
-std::vector<float> random_image(int width, int height, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
-  std::vector<float> v(size_t(width) * height * 3);
-  for (float& x : v) x = u(rng);
-  return v;
-}
+using test::random_image;
 
 // A render that resembles the target (SSIM well above 0, as in training) plus some noise.
 std::vector<float> near_image(const std::vector<float>& target, unsigned seed) {

@@ -2,20 +2,16 @@
 // for constant images (including the zero-padded border).
 #include <catch2/catch.hpp>
 #include <cmath>
-#include <random>
 #include <vector>
 
 #include "reference/loss_ref.h"
 #include "support/finite_diff.h"
+#include "support/scenes.h"
 
 namespace {
 
 std::vector<double> random_image(int width, int height, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  std::vector<double> v(size_t(width) * height * 3);
-  for (double& x : v) x = u(rng);
-  return v;
+  return gss::test::to_double(gss::test::random_image(width, height, seed));
 }
 
 // Mass of the normalized 1D sigma-1.5 window that falls inside [0, n) around index i.

@@ -83,6 +83,14 @@ std::vector<float> random_normal(size_t n, uint32_t seed) {
   return out;
 }
 
+std::vector<float> random_image(int width, int height, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::vector<float> v(size_t(width) * height * 3);
+  for (float& x : v) x = u(rng);
+  return v;
+}
+
 double rel_error(const std::vector<double>& a, const std::vector<double>& b) {
   double num = 0, den = 0;
   for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) {

@@ -24,6 +24,8 @@ ref::Scene to_ref(const GaussianSet& g);
 std::vector<double> to_double(const std::vector<float>& v);
 std::vector<double> to_double(const std::vector<int>& v);
 std::vector<float> random_normal(size_t n, uint32_t seed);
+// An RGB image [H, W, 3] of independent uniform values in [0, 1).
+std::vector<float> random_image(int width, int height, uint32_t seed);
 
 // ||a - b|| / max(||b||, tiny) over all entries.
 double rel_error(const std::vector<double>& a, const std::vector<double>& b);

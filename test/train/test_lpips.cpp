@@ -60,13 +60,7 @@ ref::LpipsNet to_ref(const LpipsWeights& w) {
   return net;
 }
 
-std::vector<float> random_image(int width, int height, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
-  std::vector<float> v(size_t(width) * height * 3);
-  for (float& x : v) x = u(rng);
-  return v;
-}
+using test::random_image;
 
 // `image` plus N(0, 0.05) noise, clamped to [0, 1]: a render close to its target.
 std::vector<float> noisy(const std::vector<float>& image, uint32_t seed) {
@@ -162,7 +156,7 @@ TEST_CASE("LPIPS of an image with itself is 0; reruns give the same bits; argume
   const Lpips::Value second = lpips.distance(a, b, w, h);
   CHECK(std::memcmp(&first, &second, sizeof first) == 0);
   CHECK(first.total > 0);
-  CHECK(lpips.distance(b, a, w, h).total == Approx(first.total).epsilon(1e-6));  // symmetric up to rounding
+  CHECK(lpips.distance(b, a, w, h).total == first.total);  // (x - y)^2 = (y - x)^2 exactly, per layer and pixel
   CHECK_THROWS_WITH(lpips.distance(random_image(30, 40, 1), random_image(30, 40, 2), 30, 40),
                     Catch::Contains("at least 31x31") && Catch::Contains("30x40"));
   CHECK_THROWS_AS(lpips.distance(a, random_image(w, h - 1, 3), w, h), InputError);

@@ -35,7 +35,7 @@ GSS_API std::string lpips_weights_path();
 // The model goes to the device whole. EvalResult::step is 0; gaussians is the model's size; with no
 // test views the means are 0 (LPIPS NaN). Throws gss::InputError for a model with NaN/inf values. LPIPS
 // never fails the evaluation: a missing or corrupt weights file, a view under 31x31 pixels or a device
-// budget that refuses its buffers (about 10 MB of weights and 15 floats per pixel) leave it NaN with
+// budget that refuses its buffers (9.9 MB of weights and about 14 floats per pixel) leave it NaN with
 // EvalResult::lpips_note saying why. Under a device budget its weights are freed after each view, so the
 // renders have the memory they would have without LPIPS.
 GSS_API EvalResult evaluate_model(Context& ctx, const Dataset& dataset, const GaussianSet& model,
