@@ -1,5 +1,6 @@
 // gsscale-render: pictures of a Gaussian scene (a 3DGS PLY or the procedural torus) from one orbit view,
-// a turntable of orbit views, or the camera of an image in a COLMAP model.
+// a turntable of orbit views (around the scene's bounds, or along a capture's own cameras), or the camera of
+// an image in a COLMAP model.
 #include <algorithm>
 #include <array>
 #include <cstdio>
@@ -39,6 +40,11 @@ int main(int argc, char** argv) {
   auto* orbit_opt = app.add_option("--orbit", orbit_frames, "render N views around the scene into the --out folder")
                         ->check(CLI::PositiveNumber);
   orbit_opt->excludes(colmap_opt);
+  std::string orbit_from;
+  app.add_option("--orbit-from", orbit_from,
+                 "take the orbit's centre, axis, distance, elevation and field of view from the cameras of this "
+                 "capture (what --data takes in gsscale-train), so the frames stay where the training views were")
+      ->needs(orbit_opt);
   app.add_option("--out", out, "output PNG file, or folder with --orbit (frame_000.png, ...)")->required();
   app.add_option("--width", width, "image width in pixels")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--height", height, "image height in pixels")->check(CLI::PositiveNumber)->capture_default_str();
@@ -63,7 +69,9 @@ int main(int argc, char** argv) {
     std::array<float, 3> up{};
     up[static_cast<size_t>(up_axis[1] - 'x')] = up_axis[0] == '+' ? 1.0f : -1.0f;
     std::vector<gss::Camera> cameras =
-        gss::orbit_cameras(bounds, orbit_frames > 0 ? orbit_frames : 1, width, height, 60, 20, up);
+        orbit_from.empty() ? gss::orbit_cameras(bounds, orbit_frames > 0 ? orbit_frames : 1, width, height, 60, 20, up)
+                           : gss::orbit_from_cameras(gss::Dataset::open(orbit_from).cameras(), orbit_frames, width,
+                                                     height);
     if (!colmap_dir.empty()) cameras = {gss::colmap_camera(colmap_dir, colmap_image)};  // at the model's size
 
     gss::Context ctx(device);

@@ -63,6 +63,10 @@ int main(int argc, char** argv) {
                   r.visible_fraction_min, r.visible_fraction_max);
       std::printf("  %.2f s total, %.3f s per image, %.2f Mrays/s\n", r.total_seconds, r.total_seconds / r.views,
                   r.rays_per_second * 1e-6);
+      if (r.background)
+        std::printf("  background %.6f,%.6f,%.6f in every image: train with --background %.6f,%.6f,%.6f\n",
+                    (*r.background)[0], (*r.background)[1], (*r.background)[2], (*r.background)[0],
+                    (*r.background)[1], (*r.background)[2]);
       std::printf("  wrote %s\n", o.out_dir.c_str());
     }
   });

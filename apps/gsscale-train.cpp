@@ -185,6 +185,9 @@ int main(int argc, char** argv) {
   app.add_option("--refine-scale2d-stop-iter", cfg.densify.refine_scale2d_stop,
                  "the screen-size prune applies after the first opacity reset until this step (0: never)")
       ->capture_default_str();
+  app.add_flag("--late-prune", cfg.densify.late_prune,
+               "after --refine-stop-iter, keep running the prune rules every --refine-every steps to the end of the "
+               "run, without growth or resets (gsplat stops pruning there too)");
   app.add_option("--max-gaussians", cfg.densify.max_gaussians,
                  "densification never grows the model past this many Gaussians: beyond it, only the candidates "
                  "with the largest mean 2D gradient grow (0: no cap)")

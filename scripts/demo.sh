@@ -23,14 +23,16 @@ export GSS_CACHE_DIR="${GSS_CACHE_DIR:-$build/kernel-cache}"
 
 say "2/5 generating the synthetic object capture ($size, 48 views)"
 mkdir -p "$out"
-# Without the sky effect the background is flat grey (0.5) and the trainer composites over the same grey:
-# a background at infinity seen from all around cannot be painted by Gaussians without floaters.
+# Without the sky effect every pixel that sees nothing holds one grey, which scene.json records; the trainer
+# composites over that same grey. A background at infinity seen from all around cannot be painted by
+# Gaussians without floaters, and a wrong background colour makes them paint it (docs/quality.md).
 "$build/apps/gsscale-synth" object --out "$out/capture" --views 48 --size "$size" --seed 1 --effects=-sky --force
+background="$(sed -n '/"background"/,/]/p' "$out/capture/scene.json" | tr -d ' \n' | sed 's/.*\[\(.*\)\].*/\1/')"
 
-say "3/5 training $steps steps (every 8th view held out)"
+say "3/5 training $steps steps (every 8th view held out) over the background $background"
 rm -rf "$out/checkpoint" "$out/eval" "$out/ply"
 "$build/apps/gsscale-train" --data "$out/capture" --out "$out" --iterations "$steps" --save-eval-images \
-  --background 0.5,0.5,0.5 --refine-stop-iter $((steps * 6 / 10))
+  --background "$background"
 
 say "4/5 side-by-side image and training plot"
 first_eval="$(ls "$out/eval"/*.png | head -n 1)"
@@ -52,7 +54,10 @@ unset multiplot
 GNUPLOT
 
 say "5/5 turntable of the trained model"
-"$build/apps/gsscale-render" --ply "$out/point_cloud.ply" --orbit 24 --width 320 --height 240 --out "$out/turntable"
+# Along the capture's own camera ring (its distance and elevation), over the same background.
+rm -rf "$out/turntable"
+"$build/apps/gsscale-render" --ply "$out/point_cloud.ply" --orbit 24 --orbit-from "$out/capture" --width 320 \
+  --height 240 --background "$background" --out "$out/turntable"
 
 python3 - "$out/metrics.json" <<'PY' 2>/dev/null || cat "$out/metrics.json"
 import json, sys

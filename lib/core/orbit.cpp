@@ -76,12 +76,54 @@ Camera look_at(const float eye[3], const float target[3], const float up[3], int
   return cam;
 }
 
-std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, int height, float fov_y_deg,
-                                  float elevation_deg, const std::array<float, 3>& up) {
+namespace {
+
+// `count` cameras around `axis` (unit) through `centre` at `dist`, raised by `elevation` (radians) toward
+// the axis, all looking at the centre; camera 0 sits in the direction `back` (unit, across the axis).
+std::vector<Camera> ring(Vec3 centre, Vec3 axis, Vec3 back, double dist, double elevation, int count, int width,
+                         int height, float fov_y_deg) {
+  const Vec3 side = cross(axis, back);
+  const float target[3] = {static_cast<float>(centre.x), static_cast<float>(centre.y), static_cast<float>(centre.z)};
+  const float up_f[3] = {static_cast<float>(axis.x), static_cast<float>(axis.y), static_cast<float>(axis.z)};
+  std::vector<Camera> cams;
+  cams.reserve(static_cast<size_t>(std::max(count, 0)));
+  for (int i = 0; i < count; ++i) {
+    const double az = 2 * kPi * i / count;
+    const double a = dist * std::cos(elevation) * std::cos(az), b = dist * std::cos(elevation) * std::sin(az),
+                 c = dist * std::sin(elevation);
+    const float eye[3] = {static_cast<float>(centre.x + a * back.x + b * side.x + c * axis.x),
+                          static_cast<float>(centre.y + a * back.y + b * side.y + c * axis.y),
+                          static_cast<float>(centre.z + a * back.z + b * side.z + c * axis.z)};
+    cams.push_back(look_at(eye, target, up_f, width, height, fov_y_deg));
+  }
+  return cams;
+}
+
+// The unit part of v across the unit axis, or nothing when v is (nearly) along it.
+bool across(Vec3 v, Vec3 axis, Vec3& out) {
+  const Vec3 p = sub(v, scale(axis, dot(v, axis)));
+  if (norm(p) < 1e-6 * std::max(norm(v), 1e-30)) return false;
+  out = scale(p, 1.0 / norm(p));
+  return true;
+}
+
+void check_ring_arguments(const char* what, int count, int width, int height, float fov_y_deg) {
   if (count < 0 || width <= 0 || height <= 0 || !(fov_y_deg > 0 && fov_y_deg < 180)) {
-    throw Error("orbit_cameras: bad arguments (count " + std::to_string(count) + ", " + std::to_string(width) +
+    throw Error(std::string(what) + ": bad arguments (count " + std::to_string(count) + ", " + std::to_string(width) +
                 "x" + std::to_string(height) + ", fov " + std::to_string(fov_y_deg) + ")");
   }
+}
+
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, int height, float fov_y_deg,
+                                  float elevation_deg, const std::array<float, 3>& up) {
+  check_ring_arguments("orbit_cameras", count, width, height, fov_y_deg);
   const Vec3 centre{0.5 * (bounds.lo[0] + bounds.hi[0]), 0.5 * (bounds.lo[1] + bounds.hi[1]),
                     0.5 * (bounds.lo[2] + bounds.hi[2])};
   const Vec3 half{0.5 * (bounds.hi[0] - bounds.lo[0]), 0.5 * (bounds.hi[1] - bounds.lo[1]),
@@ -98,28 +140,74 @@ std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, in
   if (!(norm(axis) > 0)) throw Error("orbit_cameras: the up direction is zero");
   const Vec3 u = scale(axis, 1.0 / norm(axis));
   // Azimuth 0 looks from `back`, a fixed direction across the axis: -Z, or -Y (Blender's front view)
-  // when the axis is close to Z. `side` completes the basis so azimuth turns the same way for any axis.
-  const Vec3 back_ref = std::fabs(u.z) < 0.9 ? Vec3{0, 0, -1} : Vec3{0, -1, 0};
-  Vec3 back = sub(back_ref, scale(u, dot(back_ref, u)));
-  back = scale(back, 1.0 / norm(back));
-  const Vec3 side = cross(u, back);
+  // when the axis is close to Z.
+  Vec3 back;
+  across(std::fabs(u.z) < 0.9 ? Vec3{0, 0, -1} : Vec3{0, -1, 0}, u, back);
+  return ring(centre, u, back, dist, elevation_deg * kPi / 180.0, count, width, height, fov_y_deg);
+}
 
-  const double el = elevation_deg * kPi / 180.0;
-  const float target[3] = {static_cast<float>(centre.x), static_cast<float>(centre.y),
-                           static_cast<float>(centre.z)};
-  const float up_f[3] = {static_cast<float>(u.x), static_cast<float>(u.y), static_cast<float>(u.z)};
-  std::vector<Camera> cams;
-  cams.reserve(static_cast<size_t>(count));
-  for (int i = 0; i < count; ++i) {
-    const double az = 2 * kPi * i / count;
-    const double a = dist * std::cos(el) * std::cos(az), b = dist * std::cos(el) * std::sin(az),
-                 c = dist * std::sin(el);
-    const float eye[3] = {static_cast<float>(centre.x + a * back.x + b * side.x + c * u.x),
-                          static_cast<float>(centre.y + a * back.y + b * side.y + c * u.y),
-                          static_cast<float>(centre.z + a * back.z + b * side.z + c * u.z)};
-    cams.push_back(look_at(eye, target, up_f, width, height, fov_y_deg));
+std::vector<Camera> orbit_from_cameras(const std::vector<Camera>& capture, int count, int width, int height) {
+  check_ring_arguments("orbit_from_cameras", count, width, height, 60);
+  if (capture.size() < 2) throw Error("orbit_from_cameras: needs at least two cameras, got " + std::to_string(capture.size()));
+  // Per camera: centre C = -R^T t, viewing direction = row 2 of R, image up = -(row 1 of R).
+  std::vector<Vec3> eyes, forwards;
+  Vec3 up_sum{0, 0, 0};
+  std::vector<double> fovs;
+  for (const Camera& c : capture) {
+    const auto& m = c.viewmat;
+    const Vec3 r0{m[0], m[1], m[2]}, r1{m[4], m[5], m[6]}, r2{m[8], m[9], m[10]};
+    const Vec3 t{m[3], m[7], m[11]};
+    eyes.push_back(Vec3{-(r0.x * t.x + r1.x * t.y + r2.x * t.z), -(r0.y * t.x + r1.y * t.y + r2.y * t.z),
+                        -(r0.z * t.x + r1.z * t.y + r2.z * t.z)});
+    forwards.push_back(scale(r2, 1.0 / std::max(norm(r2), 1e-30)));
+    up_sum = sub(up_sum, r1);
+    fovs.push_back(2 * std::atan(0.5 * c.height / std::max(double(c.fy), 1e-9)) * 180 / kPi);
   }
-  return cams;
+  // The point nearest every viewing ray (least squares): sum (I - f f^T) p = sum (I - f f^T) C.
+  double a[3][3] = {}, b[3] = {};
+  for (size_t i = 0; i < eyes.size(); ++i) {
+    const double f[3] = {forwards[i].x, forwards[i].y, forwards[i].z}, c[3] = {eyes[i].x, eyes[i].y, eyes[i].z};
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) {
+        const double p = (r == k ? 1.0 : 0.0) - f[r] * f[k];
+        a[r][k] += p;
+        b[r] += p * c[k];
+      }
+  }
+  const double det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+                     a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+  Vec3 centre{0, 0, 0};
+  if (std::fabs(det) > 1e-9 * double(eyes.size() * eyes.size() * eyes.size())) {
+    // Cramer's rule on the 3x3 system.
+    double sol[3];
+    for (int col = 0; col < 3; ++col) {
+      double m2[3][3];
+      for (int r = 0; r < 3; ++r)
+        for (int k = 0; k < 3; ++k) m2[r][k] = k == col ? b[r] : a[r][k];
+      sol[col] = (m2[0][0] * (m2[1][1] * m2[2][2] - m2[1][2] * m2[2][1]) -
+                  m2[0][1] * (m2[1][0] * m2[2][2] - m2[1][2] * m2[2][0]) +
+                  m2[0][2] * (m2[1][0] * m2[2][1] - m2[1][1] * m2[2][0])) / det;
+    }
+    centre = Vec3{sol[0], sol[1], sol[2]};
+  } else {
+    // Parallel viewing directions (e.g. an aerial grid) meet nowhere: circle the cameras' mean instead.
+    for (const Vec3& e : eyes) centre = Vec3{centre.x + e.x, centre.y + e.y, centre.z + e.z};
+    centre = scale(centre, 1.0 / double(eyes.size()));
+  }
+  if (!(norm(up_sum) > 0)) throw Error("orbit_from_cameras: the cameras' up directions cancel out");
+  const Vec3 up = scale(up_sum, 1.0 / norm(up_sum));
+  std::vector<double> dists, elevations;
+  for (const Vec3& e : eyes) {
+    const Vec3 d = sub(e, centre);
+    const double len = norm(d);
+    if (!(len > 0)) continue;
+    dists.push_back(len);
+    elevations.push_back(std::asin(std::clamp(dot(d, up) / len, -1.0, 1.0)));
+  }
+  if (dists.empty()) throw Error("orbit_from_cameras: every camera sits at the orbit centre");
+  Vec3 back;
+  if (!across(sub(eyes[0], centre), up, back) && !across(Vec3{0, 0, -1}, up, back)) across(Vec3{0, -1, 0}, up, back);
+  return ring(centre, up, back, median(dists), median(elevations), count, width, height, float(median(fovs)));
 }
 
 }  // namespace gss

@@ -3,6 +3,7 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -122,6 +123,7 @@ nlohmann::json report_json(const SynthReport& r) {
              {{"mean", r.visible_fraction_mean}, {"min", r.visible_fraction_min}, {"max", r.visible_fraction_max}}},
             {"threads", omp_get_max_threads()}};
   if (r.scene == "city-aerial") j["blocks"] = r.blocks;
+  j["background"] = r.background ? json(*r.background) : json(nullptr);
   return j;
 }
 
@@ -193,6 +195,15 @@ SynthReport generate_capture(const SynthOptions& o) {
     rep.width = o.width;
     rep.height = o.height;
     rep.blocks = scene.blocks;
+    if (!fx.has(Effect::kSky) && !fx.has(Effect::kExposure) && !fx.has(Effect::kNoise)) {
+      // The renderer's encoding of a miss (gamma 1/2.2 in float), then the 8-bit quantization.
+      std::array<double, 3> bg;
+      const Vec3& b = scene.background;
+      const double linear[3] = {b.x, b.y, b.z};
+      for (int c = 0; c < 3; ++c)
+        bg[c] = double(std::lround(std::pow(std::clamp(float(linear[c]), 0.f, 1.f), 1 / 2.2f) * 255.f)) / 255.0;
+      rep.background = bg;
+    }
     rep.seed = o.seed;
     rep.triangles = scene.mesh.triangle_count();
     for (size_t t = 0; t < scene.mesh.triangle_count(); ++t) rep.surface_area += scene.mesh.triangle_area(t);

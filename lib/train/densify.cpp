@@ -105,17 +105,19 @@ void rebuild_moments(Context& ctx, const Plan& p, uint32_t n, AdamState& a, uint
   a.exp_avg_sq = scatter(ctx, p, n, a.exp_avg_sq, w, true);
 }
 
-void refine(Context& ctx, TrainableScene& s, int step, float scene_scale, const DensifyConfig& c, uint32_t seed,
-            const HostAppearanceHooks* host, DensifyReport& report) {
+// grow = false: the late prune (no candidate is admitted, only the prune rules run).
+void refine(Context& ctx, TrainableScene& s, int step, bool grow, float scene_scale, const DensifyConfig& c,
+            uint32_t seed, const HostAppearanceHooks* host, DensifyReport& report) {
   const uint32_t n = s.size();
   if (n == 0) return;  // nothing to grow or prune; the statistics are empty already
   const bool prune_big = step > c.reset_every;
   const bool prune_screen = step < c.refine_scale2d_stop;
+  const bool capped = grow && c.max_gaussians > 0;
   Buffer grow_keys;
-  if (c.max_gaussians > 0) grow_keys = Buffer(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
-  Plan p = classify(ctx, s, prune_big, prune_screen, scene_scale, c, GrowLimit{},
-                    c.max_gaussians > 0 ? &grow_keys : nullptr);
-  if (c.max_gaussians > 0) {
+  if (capped) grow_keys = Buffer(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
+  Plan p = classify(ctx, s, prune_big, prune_screen, scene_scale, c, grow ? GrowLimit{} : GrowLimit{kNoKey, 0},
+                    capped ? &grow_keys : nullptr);
+  if (capped) {
     // Each clone or split adds one row: over the cap, classify again admitting only the best candidates.
     const uint64_t budget = c.max_gaussians > n ? uint64_t(c.max_gaussians) - n : 0;
     if (uint64_t(p.cloned) + p.split > budget) {
@@ -213,11 +215,22 @@ void accumulate_grad_stats_subset(Context& ctx, TrainableScene& s, const Buffer&
   enqueue_kernel(ctx.compute_queue(), k, "densify_accumulate_subset", 1, &global, nullptr);
 }
 
+namespace {
+
+bool on_refine_beat(int step, const DensifyConfig& c) {
+  return c.refine_every > 0 && step > c.refine_start && step % c.refine_every == 0;
+}
+
+bool late_prune_due(int step, const DensifyConfig& c) {
+  return c.late_prune && step >= c.refine_stop && on_refine_beat(step, c);
+}
+
+}  // namespace
+
 bool densify_due(int step, const DensifyConfig& c) {
-  if (step >= c.refine_stop) return false;
-  const bool refine = c.refine_every > 0 && step > c.refine_start && step % c.refine_every == 0;
+  if (step >= c.refine_stop) return late_prune_due(step, c);
   const bool reset = c.reset_every > 0 && step % c.reset_every == 0;
-  return refine || reset;
+  return on_refine_beat(step, c) || reset;
 }
 
 float opacity_reset_logit(const DensifyConfig& c) {
@@ -236,9 +249,13 @@ DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scen
   DensifyReport report;
   report.before = report.after = s.size();
   if (!densify_due(step, c)) return report;
-  const bool do_refine = c.refine_every > 0 && step > c.refine_start && step % c.refine_every == 0;
+  if (late_prune_due(step, c)) {
+    refine(ctx, s, step, false, scene_scale, c, seed, host, report);
+    return report;
+  }
+  const bool do_refine = on_refine_beat(step, c);
   const bool do_reset = c.reset_every > 0 && step % c.reset_every == 0;
-  if (do_refine) refine(ctx, s, step, scene_scale, c, seed, host, report);
+  if (do_refine) refine(ctx, s, step, true, scene_scale, c, seed, host, report);
   if (do_reset) {
     if (host) host->reset_opacity(opacity_reset_logit(c));
     else reset_opacity(ctx, s, opacity_reset_logit(c));

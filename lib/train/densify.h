@@ -11,7 +11,10 @@
 //           larger image side, in any view since the last refine) exceeds prune_scale2d;
 //   reset   the opacity (to at most 2 * prune_opacity, Adam moments of the opacity zeroed) when
 //           step % reset_every == 0 and step < refine_stop (gsplat and Inria both stop resetting with
-//           the refinement); in a step that does both, refine comes first.
+//           the refinement); in a step that does both, refine comes first;
+//   late prune (late_prune, not in gsplat): from refine_stop on, every refine_every steps, the prune rules
+//           alone (nothing grows, no reset), so a Gaussian that grows too big or transparent after the
+//           refinement stops is still removed.
 //
 // Refine, per Gaussian g with avg = grad2d_sum / max(grad2d_count, 1) and scale = max_axis exp(log_scale):
 //   high = avg > grow_grad2d, small = scale <= grow_scale3d * scene_scale;

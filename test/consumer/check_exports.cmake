@@ -11,7 +11,7 @@ set(public
   version list_devices list_device_info choose_device colmap_camera read_ply write_ply make_torus_scene
   make_random_scene look_at scene_bounds orbit_cameras read_image write_image upload_scene render_image
   psnr dataset_options evaluate_model write_metrics lpips_weights_path format_bytes parse_bytes residency_name
-  cl_error_name recipe_schedule schedule_of set_schedule describe)
+  cl_error_name recipe_schedule schedule_of set_schedule describe orbit_from_cameras)
 execute_process(COMMAND "${NM}" -D --defined-only -C "${LIBRARY}" RESULT_VARIABLE rc OUTPUT_VARIABLE out
                 ERROR_VARIABLE err)
 if(NOT rc EQUAL 0)

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 #include "gsscale/errors.h"
 #include "gsscale/orbit.h"
@@ -122,6 +123,39 @@ TEST_CASE("orbit: cameras look at the centre from equal distances with the scene
   const double d01 = std::hypot(e1[0] - e0[0], e1[2] - e0[2]);
   const double d12 = std::hypot(e2[0] - e1[0], e2[2] - e1[2]);
   CHECK(d01 == Approx(d12).epsilon(1e-5));
+}
+
+TEST_CASE("orbit: an orbit from a capture's cameras keeps their centre, axis, distance, elevation and FOV", "[unit]") {
+  // A capture circling +Z around (1, 2, 3) at elevation 35 degrees, 50 degree FOV, 12 cameras.
+  const gss::Bounds box{{0.f, 1.f, 2.f}, {2.f, 3.f, 4.f}};
+  const std::vector<gss::Camera> capture = gss::orbit_cameras(box, 12, 200, 150, 50, 35, {0.f, 0.f, 1.f});
+  double ref_eye[3];
+  eye_of(capture[0], ref_eye);
+  const double ref_dist = std::sqrt(std::pow(ref_eye[0] - 1, 2) + std::pow(ref_eye[1] - 2, 2) + std::pow(ref_eye[2] - 3, 2));
+  const std::vector<gss::Camera> ring = gss::orbit_from_cameras(capture, 7, 320, 240);
+  REQUIRE(ring.size() == 7);
+  const double centre[3] = {1, 2, 3};
+  for (size_t i = 0; i < ring.size(); ++i) {
+    INFO("camera " << i);
+    double eye[3], u, v;
+    eye_of(ring[i], eye);
+    const double d[3] = {eye[0] - 1, eye[1] - 2, eye[2] - 3};
+    const double dist = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    CHECK(dist == Approx(ref_dist).epsilon(1e-5));
+    CHECK(std::asin(d[2] / dist) * 180 / 3.14159265358979 == Approx(35).margin(1e-3));
+    CHECK(project(ring[i], centre, &u, &v) > 0);  // looks at the centre
+    CHECK(u == Approx(160).margin(1e-2));
+    CHECK(v == Approx(120).margin(1e-2));
+    CHECK(2 * std::atan(0.5 * 240 / ring[i].fy) * 180 / 3.14159265358979 == Approx(50).margin(1e-3));
+    // Image up is the capture's +Z: a point above the centre projects higher in the image.
+    const double above[3] = {1, 2, 3.5};
+    project(ring[i], above, &u, &v);
+    CHECK(v < 120);
+  }
+  double eye0[3];
+  eye_of(ring[0], eye0);
+  for (int a = 0; a < 3; ++a) CHECK(eye0[a] == Approx(ref_eye[a]).margin(1e-4));  // starts at capture camera 0
+  CHECK_THROWS_AS(gss::orbit_from_cameras({capture[0]}, 4, 64, 48), gss::Error);
 }
 
 TEST_CASE("procedural: scenes are deterministic and well-formed", "[unit]") {

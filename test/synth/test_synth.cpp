@@ -15,6 +15,7 @@
 #include "core/colmap.h"
 #include "core/colmap_write.h"
 #include "gsscale/errors.h"
+#include "gsscale/image.h"
 #include "support/test_data.h"
 #include "gsscale/synth.h"
 
@@ -156,6 +157,35 @@ TEST_CASE("synth: same seed gives the same bytes, another seed does not", "[synt
   REQUIRE(a.size() == 3 + 3);  // three images, three model files
   CHECK(a == b);
   CHECK(a != c);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("synth: the reported background is the value of every pixel that sees nothing", "[synth]") {
+  const fs::path dir = gss::test::scratch_dir("synth_background");
+  SynthOptions o = tiny("object", dir / "flat");
+  o.effects = "-sky";
+  const SynthReport flat = gss::synth::generate_capture(o);
+  REQUIRE(flat.background.has_value());
+  // The object's cameras frame it from 30 degrees up or more: the top image corners see past it.
+  size_t corners = 0;
+  for (const auto& e : fs::directory_iterator(dir / "flat" / "images")) {
+    const gss::Image img = gss::read_image(e.path().string());
+    for (const int x : {0, img.width - 1})
+      for (int c = 0; c < 3; ++c) {
+        CHECK(img.pixels[size_t(x) * 3 + c] == Approx((*flat.background)[c]).margin(1e-7));
+        ++corners;
+      }
+  }
+  CHECK(corners == 4 * 2 * 3);
+  CHECK((*flat.background)[0] == Approx(186.0 / 255));  // 0.5 linear, gamma 1/2.2, 8 bits
+  CHECK(slurp(dir / "flat" / "scene.json").find("\"background\"") != std::string::npos);
+  // The sky, exposure and noise each make the miss colour vary: no single background then.
+  for (const char* effects : {"preset", "-sky,+exposure", "-sky,+noise"}) {
+    o.effects = effects;
+    o.out_dir = (dir / "varying").string();
+    o.force = true;
+    CHECK_FALSE(gss::synth::generate_capture(o).background.has_value());
+  }
   fs::remove_all(dir);
 }
 

@@ -35,4 +35,11 @@ GSS_API Camera look_at(const float eye[3], const float target[3], const float up
 GSS_API std::vector<Camera> orbit_cameras(const Bounds& bounds, int count, int width, int height, float fov_y_deg = 60,
                                   float elevation_deg = 20, const std::array<float, 3>& up = {0.0f, -1.0f, 0.0f});
 
+// An orbit like the capture's own: `count` cameras around the point nearest all the capture cameras'
+// viewing rays (their mean position when the rays are parallel), circling their mean image-up direction
+// at their median distance from that point and median elevation, with their median vertical field of
+// view. Camera 0 is at the first capture camera's azimuth. So a turntable of a trained model stays where
+// the training views were, inside the region they constrain. Throws gss::Error for fewer than two cameras.
+GSS_API std::vector<Camera> orbit_from_cameras(const std::vector<Camera>& capture, int count, int width, int height);
+
 }  // namespace gss

@@ -7,7 +7,9 @@
 //
 // The output appears in place only when complete; gss::InputError for bad options (nothing is written).
 #pragma once
+#include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -47,6 +49,10 @@ struct SynthReport {
   double primary_seconds = 0, tracks_seconds = 0, write_seconds = 0, build_seconds = 0, total_seconds = 0;
   uint64_t primary_rays = 0, track_rays = 0, total_rays = 0;
   double rays_per_second = 0;            // all rays over the seconds spent in ray-casting passes
+  // The value a pixel that sees no surface holds in every written image (the 8-bit value / 255, sRGB
+  // encoded like the rest), the colour to train against (gsscale-train --background); absent when it
+  // varies (the sky, exposure or noise effects).
+  std::optional<std::array<double, 3>> background;
 
   const EffectReport& effect(const std::string& name) const;  // throws gss::Error for an unknown name
 };

@@ -21,6 +21,9 @@ struct DensifyConfig {
   // side in a view since the last refine. refine_scale2d_stop 0 = off (gsplat's default; Inria: always on).
   float prune_scale2d = 0.15f;
   int refine_scale2d_stop = 0;
+  // After refine_stop, keep running the prune rules (no growth, no reset) every refine_every steps to the
+  // end of the run (not in gsplat, whose model is left alone then; off by default, docs/quality.md).
+  bool late_prune = false;
   // Cap on the model size (--max-gaussians), 0 = none. A refine of N Gaussians grows at most
   // max(0, max_gaussians - N) of its candidates (each clone or split adds one row, before pruning), those
   // with the largest mean 2D gradient, ties broken by the lower index. So a refine never takes the model
