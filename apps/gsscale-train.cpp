@@ -1,6 +1,7 @@
 // gsscale-train: trains a COLMAP capture to a 3DGS model (Inria-layout PLY) on an OpenCL device.
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -23,13 +24,16 @@ namespace {
 
 // "step N: G Gaussians, test PSNR ..." (or that there are no test views to measure).
 std::string eval_summary(const gss::EvalResult& r) {
-  char line[240], lpips[40] = "";
+  char line[400], lpips[40] = "";
   if (!std::isnan(r.lpips)) std::snprintf(lpips, sizeof lpips, ", LPIPS %.4f", r.lpips);
-  if (r.views.empty())
+  if (r.views.empty()) {
     std::snprintf(line, sizeof line, "step %d: %u Gaussians, no test views (--test-every 0)", r.step, r.gaussians);
-  else
-    std::snprintf(line, sizeof line, "step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f%s over %zu views", r.step,
-                  r.gaussians, r.psnr, r.ssim, lpips, r.views.size());
+    return line;
+  }
+  const gss::ViewMetrics& worst = *std::min_element(
+      r.views.begin(), r.views.end(), [](const gss::ViewMetrics& a, const gss::ViewMetrics& b) { return a.psnr < b.psnr; });
+  std::snprintf(line, sizeof line, "step %d: %u Gaussians, test PSNR %.3f dB, SSIM %.4f%s over %zu views (worst %s: %.3f dB)",
+                r.step, r.gaussians, r.psnr, r.ssim, lpips, r.views.size(), worst.name.c_str(), worst.psnr);
   return line;
 }
 

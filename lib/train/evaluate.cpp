@@ -145,6 +145,12 @@ void write_metrics(const std::string& path, const Context& ctx, const EvalResult
                       {"test_views", r.views.size()},
                       {"per_image", nlohmann::json::array()}};
   if (std::isnan(r.lpips)) j["lpips_note"] = r.lpips_note;
+  // The worst view: a floater in front of one camera hides in the mean, not here.
+  if (!r.views.empty()) {
+    const ViewMetrics& w = *std::min_element(r.views.begin(), r.views.end(),
+                                             [](const ViewMetrics& a, const ViewMetrics& b) { return a.psnr < b.psnr; });
+    j["worst_view"] = {{"name", w.name}, {"psnr", w.psnr}, {"ssim", w.ssim}, {"lpips", lpips(w.lpips)}};
+  }
   for (const ViewMetrics& v : r.views)
     j["per_image"].push_back({{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}, {"lpips", lpips(v.lpips)}});
   // Each owner's own peak (they need not coincide with the total's peak).

@@ -288,6 +288,12 @@ TEST_CASE("the evaluation reports LPIPS per view, or null with the reason", "[tr
   CHECK(j["lpips"].get<double>() == with.lpips);
   CHECK(j["per_image"][1]["lpips"].get<double>() == with.views[1].lpips);
   CHECK_FALSE(j.contains("lpips_note"));
+  size_t worst = 0;
+  for (size_t v = 1; v < 3; ++v)
+    if (with.views[v].psnr < with.views[worst].psnr) worst = v;
+  CHECK(j["worst_view"]["name"] == with.views[worst].name);
+  CHECK(j["worst_view"]["psnr"].get<double>() == with.views[worst].psnr);
+  CHECK(j["worst_view"]["lpips"].get<double>() == with.views[worst].lpips);
 
   EvalOptions missing;
   missing.lpips_weights = (dir / "absent.bin").string();
