@@ -41,7 +41,8 @@ gss_add_tests(test_core unit gss_core
   core/test_ply.cpp
   core/test_image_io.cpp
   core/test_orbit.cpp
-  core/test_checkpoint_files.cpp)
+  core/test_checkpoint_files.cpp
+  core/test_schedule.cpp)
 gss_add_tests(test_runtime runtime gsscale
   runtime/test_runtime.cpp)
 gss_add_tests(test_kernels kernel gsscale

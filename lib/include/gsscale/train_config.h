@@ -95,9 +95,9 @@ constexpr int kRecipeIterations = 30000;
 // of the long one (growth, resets, the too-big prune, every SH degree). At 30000 steps or more: the recipe
 // unchanged. Below, with s = iterations / 30000: refine_start, refine_stop, reset_every and
 // sh_degree_interval are scaled by s (rounded, at least 1); refine_every stays 100, the steps a new
-// Gaussian needs to settle before its gradient is judged again, which do not shrink with the run (scaled,
-// a 3000-step run refines 10x as often and grows 3x the Gaussians, docs/quality.md), unless that leaves
-// fewer than 10 refines in the window: then the window is cut in 10.
+// Gaussian needs to settle before its gradient is judged again, which do not shrink with the run (scaled
+// to 10, the 3000-step demo run held 99k Gaussians at step 1950 against 22k, docs/quality.md), unless that
+// leaves fewer than 10 refines in the window: then the window is cut in 10.
 GSS_API Schedule recipe_schedule(int iterations);
 // The schedule a config holds, and setting it.
 GSS_API Schedule schedule_of(const TrainConfig& config);
