@@ -61,6 +61,10 @@ gss_add_tests(test_train train gsscale
   train/test_lpips.cpp)
 gss_add_tests(test_synth synth gsscale_synth
   synth/test_synth.cpp)
+# Training quality on synthetic captures (needs the trainer and the capture generator).
+gss_add_tests(test_quality train gsscale
+  train/test_novel_views.cpp)
+target_link_libraries(test_quality PRIVATE gsscale_synth)
 # Hard inputs that must stay finite and accurate (ctest -L stability).
 gss_add_tests(test_stability stability gsscale
   ops/test_hard_cases.cpp
