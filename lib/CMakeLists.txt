@@ -26,6 +26,7 @@ add_library(gss_core OBJECT
   core/orbit.cpp
   core/colmap.cpp
   core/colmap_write.cpp
+  core/transforms.cpp         # Blender / nerfstudio transforms files, parsed from text (fuzzed)
   train/checkpoint_files.cpp  # the checkpoint's files, readable without a device (fuzzed)
 )
 target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -66,6 +67,10 @@ add_library(gss_objects OBJECT
   optim/deferred_adam.cpp
   train/model.cpp
   train/dataset.cpp
+  train/capture_source.cpp
+  train/colmap_source.cpp
+  train/transforms_source.cpp
+  train/lens.cpp
   train/init.cpp
   train/densify.cpp
   train/checkpoint.cpp

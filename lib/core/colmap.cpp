@@ -514,6 +514,12 @@ bool has_any(const fs::path& dir, const char* ext) {
   return false;
 }
 
+// Where a model is looked for, in order.
+std::vector<fs::path> model_candidates(const std::string& dir) {
+  const fs::path root(dir);
+  return {root, root / "sparse" / "0", root / "sparse"};
+}
+
 }  // namespace
 
 ColmapModel read_colmap_binary(const std::string& dir) {
@@ -544,13 +550,17 @@ ColmapModel read_colmap_text(const std::string& dir) {
   return model;
 }
 
+bool has_colmap_model(const std::string& dir) {
+  for (const fs::path& c : model_candidates(dir))
+    if (has_any(c, ".bin") || has_any(c, ".txt")) return true;
+  return false;
+}
+
 ColmapModel read_colmap_model(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) fail(dir, "not a directory (expected a COLMAP model folder or capture root)");
-  const fs::path root(dir);
-  const fs::path candidates[] = {root, root / "sparse" / "0", root / "sparse"};
   // A complete set wins; otherwise a partial one is read so the error names the missing file.
-  for (const fs::path& c : candidates) {
+  for (const fs::path& c : model_candidates(dir)) {
     if (has_all(c, ".bin")) return read_colmap_binary(c.string());
     if (has_all(c, ".txt")) return read_colmap_text(c.string());
     if (has_any(c, ".bin")) return read_colmap_binary(c.string());

@@ -50,6 +50,9 @@ struct ColmapModel {
 // Reads the model in `dir`: a model folder holding cameras/images/points3D as .bin or .txt (binary is
 // preferred when both exist), or a capture root, in which case sparse/0 and then sparse are tried.
 ColmapModel read_colmap_model(const std::string& dir);
+// True when `dir` holds a model read_colmap_model would read (any of the three files in one of the places
+// it looks), complete or not: a partial model is still a COLMAP capture whose error names the missing file.
+bool has_colmap_model(const std::string& dir);
 ColmapModel read_colmap_binary(const std::string& dir);  // cameras.bin, images.bin, points3D.bin
 ColmapModel read_colmap_text(const std::string& dir);    // cameras.txt, images.txt, points3D.txt
 

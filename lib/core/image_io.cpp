@@ -7,10 +7,20 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <set>
 
+#include "core/image_files.h"
 #include "gsscale/errors.h"
 
 namespace gss {
+
+bool has_image_extension(const std::string& path) {
+  static const std::set<std::string> kExt = {".jpg", ".jpeg", ".png", ".exr", ".tif", ".tiff", ".bmp",
+                                             ".webp", ".hdr", ".tga", ".jp2", ".pfm", ".ppm", ".pgm"};
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return kExt.count(ext) > 0;
+}
 
 Image read_image(const std::string& path) {
   auto in = OIIO::ImageInput::open(path);

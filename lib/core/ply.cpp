@@ -1,6 +1,7 @@
-// PLY reader/writer for the Inria 3DGS layout. The reader parses the header itself (no PLY library) so
-// that every failure can say which file and which property is at fault, and so that the element count
-// is checked against the file size before anything is allocated.
+// PLY reader/writer for the Inria 3DGS layout, and the plain point-cloud reader (core/ply_points.h). The
+// readers parse the header themselves (no PLY library) so that every failure can say which file and which
+// property is at fault, and so that the element count is checked against the file size before anything
+// is allocated. Both walk the vertex rows through read_vertices.
 #include "gsscale/ply.h"
 
 #include <algorithm>
@@ -11,11 +12,13 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "core/ply_points.h"
 #include "gsscale/errors.h"
 
 namespace gss {
@@ -275,9 +278,11 @@ void store_row(const std::vector<double>& row, const Layout& L, const Element& v
   }
 }
 
-}  // namespace
-
-GaussianSet read_ply(const std::string& path) {
+// Walks the vertex element of `path`: prepare(vertex) once the header is read and the element found (it
+// checks the properties and sizes its output for vertex.count), then store(row, n) for every vertex n
+// with that row's values as doubles, indexed like vertex.properties.
+void read_vertices(const std::string& path, const std::function<void(const Element&)>& prepare,
+                   const std::function<void(const std::vector<double>&, size_t)>& store) {
   std::error_code ec;
   const uintmax_t file_size = std::filesystem::file_size(path, ec);
   if (ec) fail(path, "cannot stat file: " + ec.message());
@@ -310,8 +315,7 @@ GaussianSet read_ply(const std::string& path) {
   if (!vertex) fail(path, "no 'vertex' element");
   if (vertex->has_list) fail(path, "list properties in the vertex element are not supported");
 
-  GaussianSet g;
-  const Layout layout = find_layout(*vertex, path, &g.sh_degree);
+  prepare(*vertex);
   const uint64_t count = vertex->count;
   const size_t nprops = vertex->properties.size();
 
@@ -341,8 +345,6 @@ GaussianSet read_ply(const std::string& path) {
                      " follow the header (wrong element count or trailing data)");
     }
   }
-  g.resize(static_cast<size_t>(count));
-
   std::vector<double> row(nprops);
   if (header.format == Format::Ascii) {
     std::string body(static_cast<size_t>(remaining), '\0');
@@ -363,7 +365,7 @@ GaussianSet read_ply(const std::string& path) {
         }
         p = end;
       }
-      store_row(row, layout, *vertex, n, path, &g);
+      store(row, n);
     }
     while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') ++p;
     if (vertex == &header.elements.back() && *p != '\0') {
@@ -388,11 +390,76 @@ GaussianSet read_ply(const std::string& path) {
           const Property& p = vertex->properties[i];
           row[i] = decode_scalar(base + p.offset, p.type, swap);
         }
-        store_row(row, layout, *vertex, start + r, path, &g);
+        store(row, start + r);
       }
     }
   }
+}
+
+}  // namespace
+
+GaussianSet read_ply(const std::string& path) {
+  GaussianSet g;
+  Layout layout;
+  const Element* vertex = nullptr;
+  read_vertices(
+      path,
+      [&](const Element& v) {
+        vertex = &v;
+        layout = find_layout(v, path, &g.sh_degree);
+      },
+      [&](const std::vector<double>& row, size_t n) {
+        // Sized at the first row, once read_vertices has checked the count against the file size.
+        if (n == 0) g.resize(static_cast<size_t>(vertex->count));
+        store_row(row, layout, *vertex, n, path, &g);
+      });
   return g;
+}
+
+PointCloud read_ply_points(const std::string& path) {
+  PointCloud cloud;
+  int xyz[3] = {0, 0, 0}, rgb[3] = {0, 0, 0};
+  const Element* vertex = nullptr;
+  read_vertices(
+      path,
+      [&](const Element& v) {
+        vertex = &v;
+        auto find = [&](const char* name, bool colour) {
+          for (size_t i = 0; i < v.properties.size(); ++i) {
+            if (v.properties[i].name != name) continue;
+            if (colour && v.properties[i].type != ScalarType::UInt8)
+              fail(path, std::string("point colour '") + name + "' must be uchar (0..255)");
+            return static_cast<int>(i);
+          }
+          fail(path, std::string("missing vertex property '") + name + "' (a point cloud needs x y z red green blue)");
+        };
+        const char* axes[3] = {"x", "y", "z"};
+        const char* colours[3] = {"red", "green", "blue"};
+        for (int a = 0; a < 3; ++a) xyz[a] = find(axes[a], false);
+        for (int c = 0; c < 3; ++c) rgb[c] = find(colours[c], true);
+      },
+      [&](const std::vector<double>& row, size_t n) {
+        if (n == 0) {  // sized once the count has been checked against the file size
+          cloud.xyz.resize(static_cast<size_t>(vertex->count));
+          cloud.rgb.resize(static_cast<size_t>(vertex->count));
+        }
+        for (int a = 0; a < 3; ++a) {
+          const double d = row[size_t(xyz[a])];
+          if (!std::isfinite(d) || std::fabs(d) > static_cast<double>(std::numeric_limits<float>::max()))
+            fail(path, "point " + std::to_string(n) + " coordinate '" + vertex->properties[size_t(xyz[a])].name +
+                           "' is not a finite float");
+          cloud.xyz[n][size_t(a)] = static_cast<float>(d);
+        }
+        for (int c = 0; c < 3; ++c) {
+          // uchar in a binary body is 0..255 by construction; ASCII text can say anything.
+          const double d = row[size_t(rgb[c])];
+          if (!(d >= 0 && d <= 255) || d != std::floor(d))
+            fail(path, "point " + std::to_string(n) + " colour '" + vertex->properties[size_t(rgb[c])].name +
+                           "' is not a whole number in 0..255");
+          cloud.rgb[n][size_t(c)] = static_cast<uint8_t>(d);
+        }
+      });
+  return cloud;
 }
 
 void write_ply(const std::string& path, const GaussianSet& g) {

@@ -1,6 +1,7 @@
-// Dataset: COLMAP model + image folder -> views. Everything that can be checked without decoding pixels
-// (model, file presence, image headers against cameras) is checked in open(), so a bad capture fails
-// before training starts rather than at step 5000 when the bad view is first drawn.
+// Dataset: a capture's frames (train/colmap_source.cpp, train/transforms_source.cpp) -> views. Everything
+// that can be checked without decoding pixels (the capture files, file presence, image headers against
+// cameras) is checked in open(), and then every image is decoded once, so a bad capture fails before
+// training starts rather than at step 5000 when the bad view is first drawn.
 #include "train/dataset.h"
 
 #include <OpenImageIO/imageio.h>
@@ -26,37 +27,17 @@
 
 #include "core/colmap.h"
 #include "gsscale/errors.h"
+#include "train/capture_source.h"
+#include "train/lens.h"
 
 namespace gss {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
-}
-
-bool is_image_file(const fs::path& p) {
-  static const std::set<std::string> kExt = {".jpg", ".jpeg", ".png", ".exr", ".tif", ".tiff", ".bmp",
-                                             ".webp", ".hdr", ".tga", ".jp2", ".pfm", ".ppm", ".pgm"};
-  return kExt.count(lower(p.extension().string())) > 0;
-}
-
 bool is_file(const fs::path& p) {
   std::error_code ec;
   return fs::is_regular_file(p, ec);
-}
-
-// Width and height from the file header only (no pixel decode).
-std::pair<int, int> image_size(const std::string& path) {
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
-  const OIIO::ImageSpec& spec = in->spec();
-  const std::pair<int, int> wh{spec.width, spec.height};
-  in->close();
-  if (wh.first <= 0 || wh.second <= 0) throw InputError("image '" + path + "': empty or invalid dimensions");
-  return wh;
 }
 
 // Reduced size for a factor: round half up, so 657 / 2 -> 329 (what ImageMagick's -resize 50% gives).
@@ -199,161 +180,7 @@ void make_reduced(const std::string& src, const std::string& dst, int w, int h) 
   write_image(dst, small);
 }
 
-// COLMAP's distortion models that undistortion supports, in normalised camera coordinates (x/z, y/z).
-// SIMPLE_RADIAL and RADIAL are OPENCV with the unused terms zero.
-struct LensParams {
-  double fx = 0, fy = 0, cx = 0, cy = 0, k1 = 0, k2 = 0, p1 = 0, p2 = 0;
-  int width = 0, height = 0;
-};
-
-bool lens_params(const ColmapCamera& c, LensParams* out) {
-  const std::vector<double>& p = c.params;
-  LensParams l;
-  if (c.model == "SIMPLE_RADIAL" && p.size() == 4) {
-    l.fx = l.fy = p[0];
-    l.cx = p[1];
-    l.cy = p[2];
-    l.k1 = p[3];
-  } else if (c.model == "RADIAL" && p.size() == 5) {
-    l.fx = l.fy = p[0];
-    l.cx = p[1];
-    l.cy = p[2];
-    l.k1 = p[3];
-    l.k2 = p[4];
-  } else if (c.model == "OPENCV" && p.size() == 8) {
-    l.fx = p[0];
-    l.fy = p[1];
-    l.cx = p[2];
-    l.cy = p[3];
-    l.k1 = p[4];
-    l.k2 = p[5];
-    l.p1 = p[6];
-    l.p2 = p[7];
-  } else {
-    return false;
-  }
-  l.width = c.width;
-  l.height = c.height;
-  *out = l;
-  return true;
-}
-
-// Undistorted normalised (u, v) -> distorted normalised coordinates.
-void distort(const LensParams& l, double u, double v, double* ud, double* vd) {
-  const double r2 = u * u + v * v;
-  const double radial = 1 + l.k1 * r2 + l.k2 * r2 * r2;
-  *ud = u * radial + 2 * l.p1 * u * v + l.p2 * (r2 + 2 * u * u);
-  *vd = v * radial + 2 * l.p2 * u * v + l.p1 * (r2 + 2 * v * v);
-}
-
-// The inverse of distort() by Newton's method with the analytic Jacobian (COLMAP iterates the same
-// fixed point with a numeric one; both converge to the same root for sane lenses).
-void undistort(const LensParams& l, double ud, double vd, double* u, double* v) {
-  double x = ud, y = vd;
-  for (int it = 0; it < 100; ++it) {
-    double fx, fy;
-    distort(l, x, y, &fx, &fy);
-    const double ex = fx - ud, ey = fy - vd;
-    const double r2 = x * x + y * y;
-    const double radial = 1 + l.k1 * r2 + l.k2 * r2 * r2;
-    const double dradial = l.k1 + 2 * l.k2 * r2;  // d(radial)/d(r2)
-    const double j00 = radial + x * dradial * 2 * x + 2 * l.p1 * y + l.p2 * 6 * x;
-    const double j01 = x * dradial * 2 * y + 2 * l.p1 * x + l.p2 * 2 * y;
-    const double j10 = y * dradial * 2 * x + 2 * l.p2 * y + l.p1 * 2 * x;
-    const double j11 = radial + y * dradial * 2 * y + 2 * l.p2 * x + l.p1 * 6 * y;
-    const double det = j00 * j11 - j01 * j10;
-    if (!(std::abs(det) > 1e-300)) break;
-    const double sx = (j11 * ex - j01 * ey) / det, sy = (j00 * ey - j10 * ex) / det;
-    x -= sx;
-    y -= sy;
-    if (sx * sx + sy * sy < 1e-20) break;
-  }
-  *u = x;
-  *v = y;
-}
-
-// The pinhole camera COLMAP's image_undistorter picks with blank_pixels = 0: same focal lengths, the
-// image scaled (and the principal point with it) so that the undistorted borders of the distorted image
-// just cover the frame, leaving no blank pixels.
-LensParams undistorted_pinhole(const LensParams& l) {
-  auto to_pinhole = [&](double px, double py, double* ox, double* oy) {
-    double u, v;
-    undistort(l, (px - l.cx) / l.fx, (py - l.cy) / l.fy, &u, &v);
-    *ox = l.fx * u + l.cx;
-    *oy = l.fy * v + l.cy;
-  };
-  const double big = std::numeric_limits<double>::max();
-  double left_min = big, left_max = -big, right_min = big, right_max = -big;
-  for (int y = 0; y < l.height; ++y) {
-    double x0, y0, x1, y1;
-    to_pinhole(0.5, y + 0.5, &x0, &y0);
-    to_pinhole(l.width - 0.5, y + 0.5, &x1, &y1);
-    left_min = std::min(left_min, x0);
-    left_max = std::max(left_max, x0);
-    right_min = std::min(right_min, x1);
-    right_max = std::max(right_max, x1);
-  }
-  double top_min = big, top_max = -big, bottom_min = big, bottom_max = -big;
-  for (int x = 0; x < l.width; ++x) {
-    double x0, y0, x1, y1;
-    to_pinhole(x + 0.5, 0.5, &x0, &y0);
-    to_pinhole(x + 0.5, l.height - 0.5, &x1, &y1);
-    top_min = std::min(top_min, y0);
-    top_max = std::max(top_max, y0);
-    bottom_min = std::min(bottom_min, y1);
-    bottom_max = std::max(bottom_max, y1);
-  }
-  const double max_scale_x = std::max(l.cx / (l.cx - left_max), (l.width - 0.5 - l.cx) / (right_min - l.cx));
-  const double max_scale_y = std::max(l.cy / (l.cy - top_max), (l.height - 0.5 - l.cy) / (bottom_min - l.cy));
-  const double scale_x = std::clamp(1.0 / max_scale_x, 0.2, 2.0);
-  const double scale_y = std::clamp(1.0 / max_scale_y, 0.2, 2.0);
-  LensParams p;
-  p.fx = l.fx;
-  p.fy = l.fy;
-  p.width = std::max(1, static_cast<int>(scale_x * l.width));
-  p.height = std::max(1, static_cast<int>(scale_y * l.height));
-  p.cx = l.cx * p.width / l.width;
-  p.cy = l.cy * p.height / l.height;
-  return p;
-}
-
-// Resamples `src` (taken with lens `l`) into the pinhole camera `p`, bilinear, clamped at the border.
-Image undistort_image(const Image& src, const LensParams& l, const LensParams& p) {
-  const int C = src.channels;
-  Image out;
-  out.width = p.width;
-  out.height = p.height;
-  out.channels = C;
-  out.pixels.assign(static_cast<size_t>(p.width) * p.height * C, 0.0f);  // [H, W, C]
-  for (int y = 0; y < p.height; ++y) {
-    for (int x = 0; x < p.width; ++x) {
-      double ud, vd;
-      distort(l, (x + 0.5 - p.cx) / p.fx, (y + 0.5 - p.cy) / p.fy, &ud, &vd);
-      // Source position in pixel-centre coordinates (pixel i's centre at i).
-      const double sx = std::clamp(l.fx * ud + l.cx - 0.5, 0.0, src.width - 1.0);
-      const double sy = std::clamp(l.fy * vd + l.cy - 0.5, 0.0, src.height - 1.0);
-      const int x0 = std::min(static_cast<int>(sx), src.width - 1), y0 = std::min(static_cast<int>(sy), src.height - 1);
-      const int x1 = std::min(x0 + 1, src.width - 1), y1 = std::min(y0 + 1, src.height - 1);
-      const float ax = static_cast<float>(sx - x0), ay = static_cast<float>(sy - y0);
-      const float* a = &src.pixels[(static_cast<size_t>(y0) * src.width + x0) * C];
-      const float* b = &src.pixels[(static_cast<size_t>(y0) * src.width + x1) * C];
-      const float* c = &src.pixels[(static_cast<size_t>(y1) * src.width + x0) * C];
-      const float* d = &src.pixels[(static_cast<size_t>(y1) * src.width + x1) * C];
-      float* o = &out.pixels[(static_cast<size_t>(y) * p.width + x) * C];
-      for (int k = 0; k < C; ++k) {
-        o[k] = (1 - ay) * ((1 - ax) * a[k] + ax * b[k]) + ay * ((1 - ax) * c[k] + ax * d[k]);
-      }
-    }
-  }
-  return out;
-}
-
 }  // namespace
-
-struct Dataset::Lens {
-  LensParams source;   // the distorted camera the file was taken with
-  LensParams pinhole;  // the camera the view presents (before downscale)
-};
 
 Image resize_area(const Image& src, int out_w, int out_h) {
   if (src.width <= 0 || src.height <= 0 || src.channels <= 0 || out_w <= 0 || out_h <= 0 ||
@@ -421,6 +248,17 @@ Dataset::Dataset(Dataset&&) noexcept = default;
 Dataset& Dataset::operator=(Dataset&&) noexcept = default;
 Dataset::~Dataset() = default;
 
+CaptureFormat detect_capture_format(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw InputError("dataset '" + dir + "': not a directory");
+  if (has_colmap_model(dir)) return CaptureFormat::colmap;
+  if (is_file(fs::path(dir) / "transforms_train.json")) return CaptureFormat::blender;
+  if (is_file(fs::path(dir) / "transforms.json")) return CaptureFormat::nerfstudio;
+  throw InputError("dataset '" + dir + "': no capture found: looked for a COLMAP model (cameras, images and points3D "
+                   ".bin or .txt in the folder, in sparse/0 and in sparse), transforms_train.json (Blender / "
+                   "NeRF-synthetic) and transforms.json (nerfstudio)");
+}
+
 Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
   if (options.downscale < 1) {
     throw InputError("dataset '" + dir + "': downscale must be >= 1, got " + std::to_string(options.downscale));
@@ -431,125 +269,50 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
   if (options.alpha != "composite" && options.alpha != "mask") {
     throw InputError("dataset '" + dir + "': alpha must be \"composite\" or \"mask\", got \"" + options.alpha + "\"");
   }
+  const CaptureFormat format = detect_capture_format(dir);
+  SourceCapture cap = format == CaptureFormat::colmap    ? read_colmap_source(dir, options)
+                      : format == CaptureFormat::blender ? read_blender_source(dir, options)
+                                                         : read_nerfstudio_source(dir, options);
   Dataset ds;
   ds.options_ = options;
-  const fs::path images_dir = options.images_dir.empty() ? fs::path(dir) / "images" : fs::path(options.images_dir);
-  ds.options_.images_dir = images_dir.string();
-  const ColmapModel model = read_colmap_model(dir);
+  ds.options_.images_dir = cap.image_root;
+  ds.format_ = format;
+  ds.unregistered_ = cap.unregistered;
   const int N = options.downscale;
-
-  // Reduced images: images_N beside the full-resolution folder.
-  fs::path reduced_dir;
-  bool have_reduced_dir = false;
-  if (N > 1) {
-    fs::path base = images_dir;
-    if (!base.has_filename()) base = base.parent_path();  // "images/" -> "images"
-    reduced_dir = base.parent_path() / (base.filename().string() + "_" + std::to_string(N));
-    std::error_code ec;
-    have_reduced_dir = fs::is_directory(reduced_dir, ec);
-  }
+  const fs::path reduced_root(cap.reduced_root);
   std::error_code ec;
-  if (!fs::is_directory(images_dir, ec) && !have_reduced_dir) {
-    throw InputError("dataset '" + dir + "': image folder '" + images_dir.string() + "' does not exist");
-  }
 
-  // Presence: one error listing every missing image (up to 10 by name), not one per run of the trainer.
-  std::vector<std::string> missing;
-  for (const ColmapImage& im : model.images) {
-    const bool full = is_file(images_dir / im.name);
-    const bool small = have_reduced_dir && is_file(reduced_dir / im.name);
-    if (!full && !small) missing.push_back(im.name);
-  }
-  if (!missing.empty()) {
-    std::ostringstream msg;
-    msg << "dataset '" << dir << "': " << missing.size() << " of " << model.images.size()
-        << " images in the model are missing from '" << images_dir.string() << "': ";
-    for (size_t i = 0; i < missing.size() && i < 10; ++i) msg << (i ? ", " : "") << missing[i];
-    if (missing.size() > 10) msg << " and " << (missing.size() - 10) << " more";
-    throw InputError(msg.str());
-  }
-
-  // Unregistered frames: COLMAP often fails to register some; training on the rest is the norm.
-  {
-    std::set<std::string> listed;
-    for (const ColmapImage& im : model.images) listed.insert(fs::path(im.name).lexically_normal().generic_string());
-    const fs::path scan = fs::is_directory(images_dir, ec) ? images_dir : reduced_dir;
-    size_t extra = 0;
-    for (fs::recursive_directory_iterator it(scan, ec), end; !ec && it != end; it.increment(ec)) {
-      if (!it->is_regular_file(ec) || !is_image_file(it->path())) continue;
-      if (it->path().filename().string().rfind('.', 0) == 0) continue;  // hidden / our temp files
-      const std::string rel = it->path().lexically_relative(scan).generic_string();
-      if (!listed.count(rel)) ++extra;
-    }
-    ds.unregistered_ = extra;
-    if (extra > 0) {
-      std::cerr << "warning: " << extra << " image(s) in '" << scan.string()
-                << "' are not in the COLMAP model (unregistered frames); ignoring them\n";
-    }
-  }
-
-  // Cameras (distorted models throw here, naming the model) and sizes against the headers.
+  // Sizes against the headers, and which reduced files exist already.
   std::vector<size_t> to_make;  // views whose reduced file does not exist yet
-  // Distorted cameras, when asked to undistort: the pose reader sees their pinhole replacement.
-  std::map<uint32_t, std::shared_ptr<const Lens>> lenses;
-  ColmapModel cams_only;  // cameras only: all pinhole_camera() reads besides the image itself
-  cams_only.cameras = model.cameras;
-  cams_only.cameras_file = model.cameras_file;
-  cams_only.source_dir = model.source_dir;
-  if (options.undistort) {
-    for (auto& [id, cam] : cams_only.cameras) {
-      LensParams src;
-      if (!lens_params(cam, &src)) continue;
-      auto lens = std::make_shared<Lens>();
-      lens->source = src;
-      lens->pinhole = undistorted_pinhole(src);
-      cam.model = "PINHOLE";
-      cam.model_id = 1;
-      cam.width = lens->pinhole.width;
-      cam.height = lens->pinhole.height;
-      cam.params = {lens->pinhole.fx, lens->pinhole.fy, lens->pinhole.cx, lens->pinhole.cy};
-      lenses[id] = lens;
-    }
-  }
-
-  for (const ColmapImage& im : model.images) {
-    const Camera full_cam = pinhole_camera(cams_only, im);
-    const auto lens_it = lenses.find(im.camera_id);
-    const std::shared_ptr<const Lens> lens = lens_it == lenses.end() ? nullptr : lens_it->second;
+  auto size_error = [](const std::string& path, int w, int h, const SourceFrame& f, int cw, int ch) {
+    return InputError("image '" + path + "' is " + std::to_string(w) + "x" + std::to_string(h) + " but its camera in '" +
+                      f.camera_origin + "' is " + std::to_string(cw) + "x" + std::to_string(ch));
+  };
+  for (SourceFrame& f : cap.frames) {
+    const Camera& full_cam = f.camera;
     View v;
-    v.name = im.name;
+    v.name = f.name;
     v.camera = full_cam;
-    const std::string full_path = (images_dir / im.name).string();
-    if (lens) {
-      // Undistorted in memory from the original on every load; images_N (of distorted frames) is unused.
-      const auto [w, h] = image_size(full_path);
-      if (w != lens->source.width || h != lens->source.height) {
-        throw InputError("image '" + full_path + "' is " + std::to_string(w) + "x" + std::to_string(h) +
-                         " but its camera in '" + model.cameras_file + "' is " + std::to_string(lens->source.width) +
-                         "x" + std::to_string(lens->source.height));
-      }
-      v.image_path = full_path;
-      const float s = 1.0f / static_cast<float>(N);
-      v.camera.fx *= s;
-      v.camera.fy *= s;
-      v.camera.cx *= s;
-      v.camera.cy *= s;
+    v.test = f.test;
+    const float s = 1.0f / static_cast<float>(N);
+    if (f.lens) {
+      // Undistorted in memory from the original on every load; reduced copies (of distorted frames) are unused.
+      const auto [w, h] = image_file_size(f.path);
+      if (w != f.lens->source.width || h != f.lens->source.height)
+        throw size_error(f.path, w, h, f, f.lens->source.width, f.lens->source.height);
+      v.image_path = f.path;
       v.camera.width = reduced(full_cam.width, N);
       v.camera.height = reduced(full_cam.height, N);
     } else if (N == 1) {
-      const auto [w, h] = image_size(full_path);
-      if (w != full_cam.width || h != full_cam.height) {
-        throw InputError("image '" + full_path + "' is " + std::to_string(w) + "x" + std::to_string(h) +
-                         " but its camera in '" + model.cameras_file + "' is " + std::to_string(full_cam.width) +
-                         "x" + std::to_string(full_cam.height));
-      }
-      v.image_path = full_path;
+      const auto [w, h] = image_file_size(f.path);
+      if (w != full_cam.width || h != full_cam.height) throw size_error(f.path, w, h, f, full_cam.width, full_cam.height);
+      v.image_path = f.path;
     } else {
       int w = reduced(full_cam.width, N), h = reduced(full_cam.height, N);
-      const fs::path small = reduced_dir / im.name;
-      if (have_reduced_dir && is_file(small)) {
+      const fs::path small = reduced_root / f.reduced_name;
+      if (is_file(small)) {
         // Someone else's images_N may round differently; anything further off is the wrong folder.
-        const auto [sw, sh] = image_size(small.string());
+        const auto [sw, sh] = image_file_size(small.string());
         if (std::abs(sw - full_cam.width / static_cast<double>(N)) >= 1.0 ||
             std::abs(sh - full_cam.height / static_cast<double>(N)) >= 1.0) {
           throw InputError("image '" + small.string() + "' is " + std::to_string(sw) + "x" + std::to_string(sh) +
@@ -561,48 +324,53 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
         h = sh;
         v.image_path = small.string();
       } else {
-        const auto [fw, fh] = image_size(full_path);
-        if (fw != full_cam.width || fh != full_cam.height) {
-          throw InputError("image '" + full_path + "' is " + std::to_string(fw) + "x" + std::to_string(fh) +
-                           " but its camera in '" + model.cameras_file + "' is " +
-                           std::to_string(full_cam.width) + "x" + std::to_string(full_cam.height));
-        }
+        const auto [fw, fh] = image_file_size(f.path);
+        if (fw != full_cam.width || fh != full_cam.height)
+          throw size_error(f.path, fw, fh, f, full_cam.width, full_cam.height);
         to_make.push_back(ds.views_.size());
       }
-      const float s = 1.0f / static_cast<float>(N);
+      v.camera.width = w;
+      v.camera.height = h;
+    }
+    if (N > 1) {
       v.camera.fx *= s;
       v.camera.fy *= s;
       v.camera.cx *= s;
       v.camera.cy *= s;
-      v.camera.width = w;
-      v.camera.height = h;
     }
-    ds.source_paths_.push_back(full_path);
-    ds.lenses_.push_back(lens);
+    ds.source_paths_.push_back(f.path);
+    ds.lenses_.push_back(f.lens);
     ds.views_.push_back(std::move(v));
   }
 
-  // Where missing reduced files go: images_N if we may write there, else a per-capture user cache.
+  // Where missing reduced files go: beside the originals if every folder they need can be written there,
+  // else a per-capture user cache (a read-only capture), under the same relative names.
   if (!to_make.empty()) {
-    fs::path target = reduced_dir;
-    if (!writable_dir(target)) {
-      const std::string key = fs::weakly_canonical(images_dir, ec).string() + "#" + std::to_string(N);
-      target = user_cache_root() / "gsscale" / "images" / fnv1a_hex(key);
+    bool in_place = true;
+    std::set<fs::path> probed;
+    for (size_t i : to_make) {
+      const fs::path name(cap.frames[i].reduced_name);
+      const fs::path folder = name.has_parent_path() ? reduced_root / *name.begin() : reduced_root;
+      if (probed.insert(folder).second) in_place = in_place && writable_dir(folder);
+    }
+    fs::path target = reduced_root;
+    if (!in_place) {
+      target = user_cache_root() / "gsscale" / "images" / fnv1a_hex(cap.cache_key);
       if (!writable_dir(target)) {
-        throw InputError("dataset '" + dir + "': cannot write reduced images to '" + reduced_dir.string() +
+        throw InputError("dataset '" + dir + "': cannot write reduced images to '" + reduced_root.string() +
                          "' nor to '" + target.string() + "'");
       }
     }
     ds.cache_dir_ = target.string();
     for (size_t i : to_make) {
       View& v = ds.views_[i];
-      const fs::path p = target / v.name;
+      const fs::path p = target / cap.frames[i].reduced_name;
       v.image_path = p.string();
       // A stale cache entry of the wrong size (other rounding, older run) is remade, not trusted.
       if (is_file(p)) {
         bool ok = false;
         try {
-          const auto [w, h] = image_size(p.string());
+          const auto [w, h] = image_file_size(p.string());
           ok = w == v.camera.width && h == v.camera.height;
         } catch (const InputError&) {
         }
@@ -610,10 +378,11 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
       }
     }
   } else if (N > 1) {
-    ds.cache_dir_ = reduced_dir.string();
+    ds.cache_dir_ = reduced_root.string();
   }
 
-  // Split by sorted name (the model's images are sorted by name already; sort again to not depend on it).
+  // Sorted by name (COLMAP's model is sorted already; sort again to not depend on it), then the split:
+  // the capture's own, or every test_every-th view.
   std::vector<size_t> order(ds.views_.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return ds.views_[a].name < ds.views_[b].name; });
@@ -629,8 +398,8 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
   ds.source_paths_ = std::move(sorted_sources);
   ds.lenses_ = std::move(sorted_lenses);
   for (size_t i = 0; i < ds.views_.size(); ++i) {
-    const bool test = options.test_every > 0 && i % static_cast<size_t>(options.test_every) == 0;
-    ds.views_[i].test = test;
+    bool& test = ds.views_[i].test;
+    if (!cap.split_from_file) test = options.test_every > 0 && i % static_cast<size_t>(options.test_every) == 0;
     (test ? ds.test_ : ds.train_).push_back(i);
   }
 
@@ -650,13 +419,7 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
     for (const std::string& e : errors)  // the first bad image by sorted name, whatever the thread timing
       if (!e.empty()) throw InputError(e);
   }
-
-  ds.points_.xyz.reserve(model.points.size());
-  ds.points_.rgb.reserve(model.points.size());
-  for (const ColmapPoint& p : model.points) {
-    ds.points_.xyz.push_back({static_cast<float>(p.xyz[0]), static_cast<float>(p.xyz[1]), static_cast<float>(p.xyz[2])});
-    ds.points_.rgb.push_back({p.rgb[0], p.rgb[1], p.rgb[2]});
-  }
+  ds.points_ = std::move(cap.points);
   return ds;
 }
 

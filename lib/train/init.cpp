@@ -207,4 +207,40 @@ std::vector<std::array<float, 3>> random_points_in_bounds(size_t n, const std::a
   return out;
 }
 
+PointCloud random_point_cloud(size_t n, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
+                              uint64_t seed) {
+  PointCloud cloud;
+  cloud.xyz = random_points_in_bounds(n, lo, hi, seed);
+  // A second stream, so the colours do not repeat the positions' bits.
+  std::mt19937_64 rng(seed ^ 0x6a09e667f3bcc909ull);
+  cloud.rgb.resize(n);  // [n, 3]
+  for (auto& c : cloud.rgb)
+    for (uint8_t& v : c) v = static_cast<uint8_t>(rng() >> 56);
+  return cloud;
+}
+
+std::pair<std::array<float, 3>, std::array<float, 3>> camera_centre_box(const std::vector<Camera>& cameras,
+                                                                        float extent) {
+  if (cameras.empty()) throw InputError("camera_centre_box: no cameras");
+  if (!(extent > 0.0f) || !std::isfinite(extent))
+    throw InputError("the random initialisation's extent must be a positive number, got " + std::to_string(extent));
+  std::array<float, 3> lo = camera_centre(cameras[0]), hi = lo;
+  for (const Camera& cam : cameras) {
+    const std::array<float, 3> c = camera_centre(cam);
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], c[a]);
+      hi[a] = std::max(hi[a], c[a]);
+    }
+  }
+  if (lo == hi)
+    throw InputError("random initialisation: all " + std::to_string(cameras.size()) +
+                     " camera centres coincide, so they span no box to place points in");
+  for (int a = 0; a < 3; ++a) {
+    const double mid = 0.5 * (double(lo[a]) + hi[a]), half = 0.5 * (double(hi[a]) - lo[a]) * extent;
+    lo[a] = static_cast<float>(mid - half);
+    hi[a] = static_cast<float>(mid + half);
+  }
+  return {lo, hi};
+}
+
 }  // namespace gss

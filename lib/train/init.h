@@ -2,9 +2,11 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "gsscale/camera.h"
+#include "gsscale/dataset.h"
 #include "gsscale/gaussians.h"
 
 namespace gss {
@@ -36,5 +38,17 @@ std::array<float, 3> camera_centre(const Camera& camera);
 // deterministic for a seed on every platform (mt19937_64 bits mapped by hand, not std distributions).
 std::vector<std::array<float, 3>> random_points_in_bounds(size_t n, const std::array<float, 3>& lo,
                                                           const std::array<float, 3>& hi, uint64_t seed);
+
+// Inria's start for captures without SfM points: n points from random_points_in_bounds(n, lo, hi, seed)
+// with uniform random 8-bit colours from a stream of their own (also fixed by the seed), so the same
+// seed gives the same cloud on every platform.
+PointCloud random_point_cloud(size_t n, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
+                              uint64_t seed);
+
+// The axis-aligned box (lo, hi) of the camera centres, scaled by `extent` about its centre (1 = the box
+// itself). Throws gss::InputError when there are no cameras, extent is not positive, or all centres
+// coincide (no box to fill).
+std::pair<std::array<float, 3>, std::array<float, 3>> camera_centre_box(const std::vector<Camera>& cameras,
+                                                                        float extent);
 
 }  // namespace gss

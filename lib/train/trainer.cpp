@@ -80,7 +80,7 @@ Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), 
   if (train_views_.empty()) throw InputError(config_.data_dir + ": no training views (all held out by --test-every)");
   if (config_.device_budget > 0) ctx_.ledger().set_device_budget(config_.device_budget);
   try {
-    if (!(resume && load_checkpoint())) init_from_sfm();
+    if (!(resume && load_checkpoint())) init_model();  // a resumed run never draws again
     if (config_.offload == TrainConfig::Offload::baseline) model_to_host();
   } catch (const OutOfDeviceMemory& e) {
     // Before the first step: nothing would fit, so say what the resident model needs.
@@ -94,12 +94,23 @@ Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), 
 
 Trainer::Impl::~Impl() = default;
 
-void Trainer::Impl::init_from_sfm() {
-  std::vector<Camera> cams;
-  for (size_t i = 0; i < dataset_->size(); ++i) cams.push_back(dataset_->view(i).camera);
+void Trainer::Impl::init_model() {
+  const std::vector<Camera> cams = dataset_->cameras();
   scene_scale_ = gss::scene_scale(cams);
-  const GaussianSet init = init_from_points(dataset_->points().xyz, dataset_->points().rgb, config_.sh_degree, config_.init_opacity);
-  if (init.size() == 0) throw InputError(config_.data_dir + ": the COLMAP model has no 3D points to start from");
+  const PointCloud& points = dataset_->points();
+  GaussianSet init;
+  if (points.size() > 0 && !config_.random_init) {
+    init = init_from_points(points.xyz, points.rgb, config_.sh_degree, config_.init_opacity);
+  } else {
+    if (config_.random_init_points == 0)
+      throw InputError(config_.data_dir +
+                       (points.size() > 0 ? ": random initialisation"
+                                          : ": the capture has no initial points, and random initialisation") +
+                       " has random_init_points (--init-points) 0");
+    const auto [lo, hi] = camera_centre_box(cams, config_.random_init_extent);
+    const PointCloud cloud = random_point_cloud(config_.random_init_points, lo, hi, config_.seed);
+    init = init_from_points(cloud.xyz, cloud.rgb, config_.sh_degree, config_.init_opacity);
+  }
   // gsscale: the appearance goes straight to host memory, so the device never holds the whole model.
   const bool appearance_on_host = config_.offload == TrainConfig::Offload::gsscale;
   scene_ = make_trainable_scene(ctx_, init, !appearance_on_host);

@@ -57,7 +57,7 @@ class Trainer::Impl {
   void write_metrics(const EvalResult& result, double wall_seconds) const;
 
  private:
-  void init_from_sfm();
+  void init_model();  // from the capture's points, or random ones (TrainConfig::random_init)
   StepStats step_device();
   // gsscale: a view rendered from its visible rows; the model with the appearance read from the host.
   std::vector<float> render_offloaded(const Camera& cam, const RenderSettings& settings);

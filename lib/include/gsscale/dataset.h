@@ -1,6 +1,14 @@
-// COLMAP captures. gss::Dataset: a capture (sparse/0 or sparse, images/) as training views: pinhole
-// cameras scaled to the chosen resolution, a train/test split, the SfM points and lazily decoded images
-// behind a memory-capped LRU cache (gss::Dataset::open(dir, gss::DatasetOptions{...})).
+// Captures as training views. gss::Dataset::open(dir, gss::DatasetOptions{...}) reads one of
+//   COLMAP      a model (sparse/0, sparse or dir itself) and images/ (or images_dir);
+//   Blender     NeRF-synthetic transforms_train.json + transforms_test.json (transforms_val.json is ignored):
+//               camera_angle_x, per frame file_path (".png" added when it has no extension) and an OpenGL
+//               camera-to-world transform_matrix; fx = fy = W / (2 tan(camera_angle_x / 2)), principal point
+//               at the image centre; the files are the split; no points;
+//   nerfstudio  transforms.json: fl_x fl_y cx cy w h (and k1 k2 k3 k4 p1 p2) per frame or for the file,
+//               camera_model, file_path, transform_matrix as above, optional train_filenames and
+//               test_filenames (else every test_every-th frame by name) and ply_file_path (initial points),
+// tried in that order (gss::detect_capture_format), as pinhole cameras scaled to the chosen resolution,
+// a train/test split, the initial points and lazily decoded images behind a memory-capped LRU cache.
 // gss::colmap_camera: the camera of one image of a COLMAP model, at the model's own resolution.
 //
 // Pixel values: images are read with OpenImageIO and converted to float in 0..1 (8/16-bit PNG, JPEG,
@@ -12,10 +20,12 @@
 // result is RGB [H, W, 3]. With alpha = "mask" every image is [H, W, 4]: RGB as stored (not composited)
 // plus the alpha channel as a mask (1 where the file has no alpha), for a loss that ignores masked pixels.
 //
-// Downscale N: DIR/images_N/<name> is used where it exists (within a pixel of camera / N, so other tools'
-// rounding is accepted); otherwise the original is area-averaged to round(size / N) on first load and
-// written under the same name to DIR/images_N/ if that can be written, else to
-// $XDG_CACHE_HOME/gsscale/images/<hash of the image folder and N>/. The written copy uses the original's
+// Downscale N: a reduced copy is used where it exists (within a pixel of camera / N, so other tools'
+// rounding is accepted): COLMAP DIR/images_N/<name>; Blender and nerfstudio the image's folder with _N
+// (images/a.png -> images_N/a.png as nerfstudio writes them, train/r_0.png -> train_N/r_0.png). Otherwise
+// the original is area-averaged to round(size / N) on first load and written there if those folders can
+// be written, else under the same relative name to $XDG_CACHE_HOME/gsscale/images/<hash of the image
+// folder (COLMAP) or capture folder and N>/. The written copy uses the original's
 // format through write_image (PNG/JPEG 8-bit, EXR float), so a 16-bit PNG capture is cached as 8-bit.
 // Intrinsics are divided by N; width and height are the reduced image's.
 #pragma once
@@ -33,20 +43,29 @@
 
 namespace gss {
 
+// How a capture describes its cameras (see the header comment).
+enum class CaptureFormat { colmap, blender, nerfstudio };
+
+// The format Dataset::open would read `dir` as: a COLMAP model (complete or not) first, then
+// transforms_train.json, then transforms.json. Throws gss::InputError naming what it looked for.
+GSS_API CaptureFormat detect_capture_format(const std::string& dir);
+
 struct DatasetOptions {
-  std::string images_dir;  // default DIR/images
+  std::string images_dir;  // COLMAP only: default DIR/images
   int downscale = 1;       // 1, or N: DIR/images_N if present, else resized once and cached
-  int test_every = 8;      // every test_every-th view by sorted name is a test view; 0 = no test split
+  int test_every = 8;  // every test_every-th view by sorted name is a test view; 0 = none (not for Blender,
+                       // whose files are the split, nor nerfstudio with train_filenames)
   size_t cache_bytes = 2ull << 30;  // cap on decoded pixels held in memory
   std::string alpha = "composite";  // or "mask" (see the header comment)
   std::array<float, 3> background{0, 0, 0};  // composite colour for alpha = "composite"
-  // SIMPLE_RADIAL, RADIAL and OPENCV cameras: false = refuse them (the error names the model and points
-  // at `colmap image_undistorter`); true = undistort each image on load to the pinhole camera COLMAP's
-  // image_undistorter would choose (no blank pixels), bilinear, in memory (not cached on disk).
+  // COLMAP SIMPLE_RADIAL, RADIAL and OPENCV cameras, nerfstudio frames with non-zero k1..p2: false =
+  // refuse them (the error names the model or the coefficients); true = undistort each image on load to
+  // the pinhole camera COLMAP's image_undistorter would choose (no blank pixels), bilinear, in memory (not
+  // cached on disk). Fisheye and equirectangular cameras are refused either way.
   bool undistort = false;
 };
 
-// The SfM points of the model, in model order.
+// The capture's initial points in file order: COLMAP's SfM points, nerfstudio's ply_file_path; none for Blender.
 struct PointCloud {
   std::vector<std::array<float, 3>> xyz;
   std::vector<std::array<uint8_t, 3>> rgb;
@@ -56,19 +75,20 @@ struct PointCloud {
 class GSS_API Dataset {
  public:
   struct View {
-    std::string name;        // the image name in the model (may contain sub-folders)
+    std::string name;        // the image's path under the image folder (COLMAP) or capture folder, '/'-separated
     Camera camera;           // intrinsics scaled by the downscale factor; width/height = loaded image size
     std::string image_path;  // the file the pixels come from (full or reduced resolution)
     bool test = false;
   };
 
-  // Reads the COLMAP model under `dir` (sparse/0, sparse or dir itself) and checks every image file
-  // against its camera. Throws gss::InputError for a distorted camera model, images the model lists but
-  // the folder lacks (one message listing them), or an image whose size disagrees with its camera.
-  // Images on disk the model does not list are ignored with a one-line warning on stderr.
+  // Reads the capture under `dir` (see the header comment) and checks every image file against its
+  // camera, then decodes each once. Throws gss::InputError naming the file and the field for a malformed
+  // capture file, a distorted camera (unless undistorting), images it lists but the folder lacks (one
+  // message listing them), or an image whose size disagrees with its camera (or, for Blender, with the
+  // other frames). COLMAP: images on disk the model does not list are ignored with a one-line warning.
   static Dataset open(const std::string& dir, const DatasetOptions& options = {});
 
-  struct Lens;  // a distorted COLMAP camera and the pinhole camera it is undistorted to (library-side)
+  struct Lens;  // a distorted camera and the pinhole camera it is undistorted to (library-side)
 
   Dataset(Dataset&&) noexcept;
   Dataset& operator=(Dataset&&) noexcept;
@@ -81,7 +101,8 @@ class GSS_API Dataset {
   const PointCloud& points() const { return points_; }
   std::vector<Camera> cameras() const;
   const DatasetOptions& options() const { return options_; }
-  // Image files in the folder that the model does not list (ignored).
+  CaptureFormat format() const { return format_; }
+  // COLMAP: image files in the folder that the model does not list (ignored); 0 for the other formats.
   size_t unregistered_count() const { return unregistered_; }
   // Where reduced-resolution images are written when they have to be made ("" for downscale 1).
   const std::string& downscale_cache_dir() const { return cache_dir_; }
@@ -100,6 +121,7 @@ class GSS_API Dataset {
   Dataset();
 
   DatasetOptions options_;
+  CaptureFormat format_ = CaptureFormat::colmap;
   std::vector<View> views_;  // sorted by name
   std::vector<std::shared_ptr<const Lens>> lenses_;  // per view: distorted source camera, or null
   std::vector<std::string> source_paths_;  // per view: the full-resolution file (resized when image_path is absent)

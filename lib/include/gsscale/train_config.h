@@ -29,8 +29,8 @@ enum class DeferredMode { dense, exact, approx };
 enum class HostPrecision { fp32, fp16, bf16 };
 
 struct TrainConfig {
-  std::string data_dir;    // COLMAP capture (sparse/0 or sparse, images/)
-  std::string images_dir;  // default data_dir/images
+  std::string data_dir;    // a COLMAP, Blender or nerfstudio capture (gsscale/dataset.h)
+  std::string images_dir;  // COLMAP: default data_dir/images
   std::string out_dir;
   int iterations = 30000;
   int test_every = 8;  // every n-th image by sorted name is held out; 0 = none
@@ -50,6 +50,13 @@ struct TrainConfig {
   float scales_lr = 5e-3f, quats_lr = 1e-3f, opacities_lr = 5e-2f;
   float sh0_lr = 2.5e-3f, shN_lr = 2.5e-3f / 20.f;
   float init_opacity = 0.1f;
+  // A capture without initial points (Blender) starts from random_init_points Gaussians uniform in the
+  // axis-aligned box of the camera centres, scaled by random_init_extent about its centre, with uniform
+  // random colours, drawn from `seed` (as Inria starts its synthetic scenes); neighbour scales and
+  // init_opacity as for SfM points. random_init = true does so even when the capture has points.
+  bool random_init = false;
+  uint32_t random_init_points = 100000;
+  float random_init_extent = 1.0f;
   bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
   DensifyConfig densify;
   // Where the model lives (docs/offload.md): none = everything on the device; gsscale = geometry on the device,

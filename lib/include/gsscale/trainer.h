@@ -1,4 +1,4 @@
-// gss::Trainer: trains a COLMAP capture to a 3DGS model (gsplat/Inria recipe). gss::TrainConfig holds the
+// gss::Trainer: trains a capture (COLMAP, Blender or nerfstudio) to a 3DGS model (gsplat/Inria recipe). gss::TrainConfig holds the
 // run's settings (gsscale/train_config.h); step() / evaluate() / save_ply() / save_checkpoint() drive a
 // run by hand, train(callbacks) runs it whole with progress (on_step) and evaluation (on_eval) callbacks
 // and a stop flag.
@@ -30,9 +30,9 @@ enum class TrainOutcome { finished, interrupted };
 
 class GSS_API Trainer {
  public:
-  // Opens the dataset and initialises from the SfM points, or continues from out_dir's checkpoint when
-  // `resume` is set and one exists. Throws gss::InputError for bad input, naming the file. `ctx` must
-  // outlive the Trainer.
+  // Opens the dataset and initialises from its points (random ones when it has none, or with
+  // config.random_init), or continues from out_dir's checkpoint when `resume` is set and one exists.
+  // Throws gss::InputError for bad input, naming the file. `ctx` must outlive the Trainer.
   Trainer(Context& ctx, TrainConfig config, bool resume = false);
   ~Trainer();
   Trainer(const Trainer&) = delete;
