@@ -1,4 +1,5 @@
-// gsscale-train: trains a COLMAP capture to a 3DGS model (Inria-layout PLY) on an OpenCL device.
+// gsscale-train: trains a COLMAP, Blender or nerfstudio capture to a 3DGS model (Inria-layout PLY) on an
+// OpenCL device.
 #include <unistd.h>
 
 #include <atomic>
@@ -63,21 +64,29 @@ class Progress {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app("Train a 3D Gaussian Splatting model from a COLMAP capture", "gsscale-train");
+  CLI::App app("Train a 3D Gaussian Splatting model from a COLMAP, Blender or nerfstudio capture", "gsscale-train");
   gss::TrainConfig cfg;
   std::string device, offload = "none";
   bool resume = false, eval_only = false, white_background = false;
   size_t cache_mb = cfg.image_cache_bytes >> 20;
-  app.add_option("--data", cfg.data_dir, "COLMAP capture: sparse/0 (or sparse) and images/")->required();
+  app.add_option("--data", cfg.data_dir,
+                 "capture folder: COLMAP (sparse/0 or sparse, images/), Blender (transforms_train.json and "
+                 "transforms_test.json) or nerfstudio (transforms.json)")
+      ->required();
   app.add_option("--out", cfg.out_dir, "output folder: point_cloud.ply, ply/, checkpoint/, metrics.json")->required();
-  app.add_option("--images", cfg.images_dir, "image folder (default DATA/images)");
+  app.add_option("--images", cfg.images_dir, "COLMAP: image folder (default DATA/images)");
   app.add_option("--iterations", cfg.iterations, "training steps")->capture_default_str();
-  app.add_option("--test-every", cfg.test_every, "hold out every N-th image by sorted name (0: none)")
+  app.add_option("--test-every", cfg.test_every,
+                 "hold out every N-th image by sorted name (0: none); Blender captures and nerfstudio ones with "
+                 "train_filenames bring their own split")
       ->capture_default_str();
-  app.add_option("--downscale", cfg.downscale, "image downscale factor (uses DATA/images_N when present)")
+  app.add_option("--downscale", cfg.downscale,
+                 "image downscale factor (uses DATA/images_N, or FOLDER_N beside a transforms file's image folder, "
+                 "when present)")
       ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_flag("--undistort", cfg.undistort,
-               "undistort SIMPLE_RADIAL, RADIAL and OPENCV cameras on load (default: refuse them)");
+               "undistort COLMAP SIMPLE_RADIAL, RADIAL and OPENCV cameras and nerfstudio k1..p2 on load "
+               "(default: refuse them)");
   app.add_option("--sh-degree", cfg.sh_degree, "spherical harmonics degree")->check(CLI::Range(0, 3))
       ->capture_default_str();
   app.add_option("--sh-degree-interval", cfg.sh_degree_interval, "steps per SH degree increase")
@@ -98,9 +107,10 @@ int main(int argc, char** argv) {
   app.add_flag("--random-background", cfg.random_background, "a random background colour every step");
   app.add_flag("--save-eval-images", cfg.save_eval_images,
                "write OUT/eval/<view>.png for every test view: ground truth | render | error x4");
-  app.add_flag("--white-background", white_background, "composite over white instead of black");
+  app.add_flag("--white-background", white_background,
+               "composite over white instead of black (the default for Blender captures)");
   std::vector<float> background;
-  app.add_option("--background", background, "background colour R,G,B in 0..1 (default 0,0,0)")
+  app.add_option("--background", background, "background colour R,G,B in 0..1 (default 0,0,0; Blender: 1,1,1)")
       ->delimiter(',')
       ->expected(3);
   app.add_option("--offload", offload,
@@ -146,6 +156,15 @@ int main(int argc, char** argv) {
   app.add_option("--sh0-lr", cfg.sh0_lr, "SH DC learning rate")->capture_default_str();
   app.add_option("--shN-lr", cfg.shN_lr, "higher SH bands learning rate")->capture_default_str();
   app.add_option("--init-opa", cfg.init_opacity, "initial opacity of the SfM points")->capture_default_str();
+  app.add_option("--init-points", cfg.random_init_points,
+                 "random initialisation: this many Gaussians, uniform in the box of the camera centres (used when "
+                 "the capture has no points, e.g. Blender, or with --random-init)")
+      ->capture_default_str();
+  app.add_option("--init-extent", cfg.random_init_extent,
+                 "random initialisation: the camera-centre box scaled by this about its centre")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_flag("--random-init", cfg.random_init, "start from random points even when the capture has SfM points");
   app.add_option("--refine-start-iter", cfg.densify.refine_start, "first densification step")->capture_default_str();
   app.add_option("--refine-stop-iter", cfg.densify.refine_stop, "densification stops here")->capture_default_str();
   app.add_option("--refine-every", cfg.densify.refine_every, "steps between densifications")->capture_default_str();
@@ -177,6 +196,14 @@ int main(int argc, char** argv) {
                                                     : gss::HostPrecision::fp32;
     if (cfg.host_precision != gss::HostPrecision::fp32 && cfg.offload != gss::TrainConfig::Offload::gsscale)
       throw gss::InputError("--host-precision " + host_precision + " needs --offload gsscale (the host Adam)");
+    // Blender scenes are rendered over white by convention (and evaluated so): that is their default.
+    const bool background_given = app.count("--background") + app.count("--white-background") +
+                                      app.count("--random-background") > 0;
+    if (!background_given && gss::detect_capture_format(cfg.data_dir) == gss::CaptureFormat::blender) {
+      white_background = true;
+      std::fprintf(stderr, "gsscale-train: Blender capture: white background (its convention; --background R,G,B "
+                           "to change)\n");
+    }
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
     if (!background.empty()) cfg.background = {background[0], background[1], background[2]};
     cfg.image_cache_bytes = cache_mb << 20;
@@ -207,6 +234,11 @@ int main(int argc, char** argv) {
                  trainer.dataset().size(), trainer.dataset().test_views().size(), trainer.gaussian_count(),
                  trainer.scene_scale(), ctx.device().label.c_str(),
                  trainer.resumed() ? (", resumed at step " + std::to_string(trainer.step_count())).c_str() : "");
+    if (!trainer.resumed() && (cfg.random_init || trainer.dataset().points().size() == 0))
+      std::fprintf(stderr, "gsscale-train: %s: %u random initial Gaussians in the camera centres' box x %g "
+                           "(--init-points, --init-extent)\n",
+                   cfg.random_init ? "--random-init" : "the capture has no initial points", cfg.random_init_points,
+                   double(cfg.random_init_extent));
 
     if (eval_only) {
       const gss::EvalResult r = trainer.evaluate();

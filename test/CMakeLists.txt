@@ -41,7 +41,8 @@ gss_add_tests(test_core unit gss_core
   core/test_ply.cpp
   core/test_image_io.cpp
   core/test_orbit.cpp
-  core/test_checkpoint_files.cpp)
+  core/test_checkpoint_files.cpp
+  core/test_transforms.cpp)
 gss_add_tests(test_runtime runtime gsscale
   runtime/test_runtime.cpp)
 gss_add_tests(test_kernels kernel gsscale
@@ -54,6 +55,8 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_densify.cpp)
 gss_add_tests(test_train train gsscale
   train/test_dataset.cpp
+  train/test_transforms_capture.cpp
+  train/test_random_init.cpp
   train/test_deferred_adam.cpp
   train/test_image_split.cpp
   train/test_trainer.cpp)

@@ -55,9 +55,23 @@ std::string fnv1a_hex(const std::string& s) {
   return buf;
 }
 
-// True if files can be created in `dir` (creating it if needed). Tried with a real file rather than
-// permission bits, which do not tell the truth for root or read-only mounts.
+// True when the nearest existing folder at or above `dir` grants nobody write permission: read-only by
+// its owner's intent, which root (who may write anyway) respects too, so a shared data folder is left alone.
+bool marked_read_only(const fs::path& dir) {
+  std::error_code ec;
+  fs::path p = fs::absolute(dir, ec);
+  while (!p.empty() && !fs::exists(p, ec)) {
+    if (p == p.parent_path()) return false;
+    p = p.parent_path();
+  }
+  const fs::perms write = fs::perms::owner_write | fs::perms::group_write | fs::perms::others_write;
+  return !p.empty() && (fs::status(p, ec).permissions() & write) == fs::perms::none;
+}
+
+// True if files can be created in `dir` (creating it if needed) and it is not marked read-only. Tried
+// with a real file rather than permission bits, which do not tell the truth on read-only mounts.
 bool writable_dir(const fs::path& dir) {
+  if (marked_read_only(dir)) return false;
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec || !fs::is_directory(dir, ec)) return false;

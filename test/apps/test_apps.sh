@@ -42,7 +42,7 @@ contains "PLY error names the file" "bad.ply"
 expect "render with a bad flag" 2 "$apps/gsscale-render" --no-such-flag
 
 # --eval-ply: a model from anywhere scored on a capture's test split, as the trainer scores its own.
-expect "synth a tiny capture" 0 "$apps/gsscale-synth" object --out "$tmp/cap" --views 6 --size 64x48 -q
+expect "synth a tiny capture" 0 "$apps/gsscale-synth" object --out "$tmp/cap" --views 6 --size 64x48 -q --text
 expect "train it" 0 "$apps/gsscale-train" --data "$tmp/cap" --out "$tmp/trained" --iterations 10 --test-every 3
 expect "score its PLY" 0 "$apps/gsscale-train" --data "$tmp/cap" --out "$tmp/scored" --test-every 3 \
   --eval-ply "$tmp/trained/point_cloud.ply"
@@ -58,6 +58,33 @@ contains "the PLY error names the file" "bad.ply"
 [ -e "$tmp/scored-bad/metrics.json" ] && { echo "FAIL: a failed --eval-ply wrote metrics.json"; failures=$((failures + 1)); }
 expect "--eval-ply with --resume" 2 "$apps/gsscale-train" --data "$tmp/cap" --out "$tmp/scored" --resume \
   --eval-ply "$tmp/trained/point_cloud.ply"
+
+# The same capture as Blender and as nerfstudio files (colmap_to_transforms.py: the same images and
+# cameras, the same test views): each trains and writes metrics.json, and each scores the COLMAP-trained
+# model as the COLMAP capture does, which only holds if the poses survive the OpenGL round trip.
+convert="$(dirname "${BASH_SOURCE[0]}")/colmap_to_transforms.py"
+same_scores() {  # same_scores NAME A.json B.json: per-view PSNR equal within 0.01 dB, matched by file name
+  if python3 - "$2" "$3" <<'PY'
+import json, os, sys
+a, b = ({os.path.basename(v["name"]): v["psnr"] for v in json.load(open(p))["per_image"]} for p in sys.argv[1:])
+sys.exit(0 if a.keys() == b.keys() and all(abs(a[k] - b[k]) < 0.01 for k in a) else 1)
+PY
+  then passed=$((passed + 1)); else echo "FAIL: $1: per-view PSNR differ"; cat "$2" "$3"; failures=$((failures + 1)); fi
+}
+for fmt in blender nerfstudio; do
+  expect "rewrite the capture as $fmt" 0 python3 "$convert" "$tmp/cap" "$tmp/$fmt" "$fmt" 3
+  expect "train the $fmt capture" 0 "$apps/gsscale-train" --data "$tmp/$fmt" --out "$tmp/$fmt-out" --iterations 10 \
+    --test-every 3
+  exists "the $fmt run writes metrics.json" "$tmp/$fmt-out/metrics.json"
+  contains "the $fmt run starts from random points" "random initial Gaussians"
+  [ "$fmt" = blender ] && contains "Blender defaults to white" "Blender capture: white background"
+  expect "score the COLMAP model on the $fmt capture" 0 "$apps/gsscale-train" --data "$tmp/$fmt" \
+    --out "$tmp/$fmt-scored" --background 0,0,0 --eval-ply "$tmp/trained/point_cloud.ply"
+  if grep -q "white background" "$tmp/out"; then
+    echo "FAIL: $fmt: an explicit --background still got the Blender white default"; failures=$((failures + 1))
+  else passed=$((passed + 1)); fi
+  same_scores "the COLMAP model on the $fmt capture" "$tmp/trained/metrics.json" "$tmp/$fmt-scored/metrics.json"
+done
 
 if [ -d "$shared/golden/small_raster" ]; then
   expect "golden raster set" 0 "$apps/gsscale-golden" "$shared/golden/small_raster" "$tmp/golden"

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Bad captures and bad synth options end to end. gsscale-train on a COLMAP capture with one image that is
-# corrupt (random bytes, empty, truncated PNG / JPEG) or of another size than its camera must stop with one
-# error line naming the file, exit status 1 or 2, and write nothing to --out. gsscale-synth with a
+# corrupt (random bytes, empty, truncated PNG / JPEG) or of another size than its camera, or on a Blender
+# or nerfstudio capture with a malformed transforms file or image, must stop with one error line naming
+# the file (and the field), exit status 1 or 2, and write nothing to --out. gsscale-synth with a
 # malformed option (scene, effect, --size, --views, an output it cannot write) must do the same.
 # Usage: test_bad_captures.sh APPS_DIR SHARED_DATA_DIR
 set -uo pipefail
@@ -63,7 +64,7 @@ capture() { rm -rf "${tmp:?}/$2"; cp -r "$1" "$tmp/$2"; chmod -R u+w "$tmp/$2"; 
 
 # A 6-view capture of 48x36 PNGs; 8 steps visit every training view, so an image that only fails when
 # decoded (the header is intact) is decoded during the run.
-"$apps/gsscale-synth" object --out "$tmp/good" --views 6 --size 48x36 --seed 3 -q || { echo "FAIL: gsscale-synth"; exit 1; }
+"$apps/gsscale-synth" object --out "$tmp/good" --views 6 --size 48x36 --seed 3 -q --text || { echo "FAIL: gsscale-synth"; exit 1; }
 "$apps/gsscale-synth" object --out "$tmp/other_size" --views 6 --size 40x30 --seed 3 -q || { echo "FAIL: gsscale-synth"; exit 1; }
 train=("$apps/gsscale-train" --test-every 3 --sh-degree 0)
 bad=view_00001.png
@@ -114,6 +115,60 @@ if [ -d "$book/images" ]; then
 else
   echo "skipped: the JPEG cases ($book is absent)"
 fi
+
+# Blender and nerfstudio captures (the good capture rewritten by colmap_to_transforms.py), each with one
+# thing wrong in its transforms file or images.
+convert="$(dirname "${BASH_SOURCE[0]}")/colmap_to_transforms.py"
+python3 "$convert" "$tmp/good" "$tmp/blender" blender 3 || { echo "FAIL: colmap_to_transforms.py blender"; exit 1; }
+python3 "$convert" "$tmp/good" "$tmp/ns" nerfstudio 3 || { echo "FAIL: colmap_to_transforms.py nerfstudio"; exit 1; }
+# edit_json FILE STATEMENT: runs the Python statement on the parsed file as `d` and writes it back.
+edit_json() { python3 -c "import json, sys; d = json.load(open(sys.argv[1])); $2; json.dump(d, open(sys.argv[1], 'w'))" "$1"; }
+case_no=0
+bl_refused() {  # bl_refused NAME TEXT EDIT...: a copy of the Blender capture, edited by the rest, refused
+  case_no=$((case_no + 1))
+  local name="$1" text="$2" dir="$tmp/bl_$case_no"
+  shift 2
+  capture "$tmp/blender" "${dir##*/}"
+  (cd "$dir" && eval "$@")
+  refused "Blender: $name" "$text" "$dir-out" "${train[@]}" --iterations 4 --data "$dir" --out "$dir-out"
+}
+ns_refused() {
+  case_no=$((case_no + 1))
+  local name="$1" text="$2" dir="$tmp/ns_$case_no"
+  shift 2
+  capture "$tmp/ns" "${dir##*/}"
+  (cd "$dir" && eval "$@")
+  refused "nerfstudio: $name" "$text" "$dir-out" "${train[@]}" --iterations 4 --data "$dir" --out "$dir-out"
+}
+bl_refused "a 3x4 transform_matrix" "transforms_train.json: frames[1].transform_matrix: expected 4x4 numbers" \
+  'edit_json transforms_train.json "d[\"frames\"][1][\"transform_matrix\"].pop()"'
+bl_refused "no camera_angle_x" "transforms_test.json: camera_angle_x: missing" \
+  'edit_json transforms_test.json "del d[\"camera_angle_x\"]"'
+bl_refused "camera_angle_x a string" "transforms_train.json: camera_angle_x: expected a number" \
+  'edit_json transforms_train.json "d[\"camera_angle_x\"] = \"wide\""'
+bl_refused "NaN in a matrix" "transforms_train.json: a non-finite number (NaN)" \
+  'edit_json transforms_train.json "d[\"frames\"][0][\"transform_matrix\"][0][3] = float(\"nan\")"'
+bl_refused "a scaled matrix" "frames[2].transform_matrix: the upper-left 3x3 is not a rotation" \
+  'edit_json transforms_train.json "d[\"frames\"][2][\"transform_matrix\"][0][0] *= 2"'
+bl_refused "file_path a number" "transforms_test.json: frames[0].file_path: expected a string" \
+  'edit_json transforms_test.json "d[\"frames\"][0][\"file_path\"] = 5"'
+bl_refused "no frames" "transforms_test.json: frames: empty" 'edit_json transforms_test.json "d[\"frames\"] = []"'
+bl_refused "a missing image" "train/view_00002.png" 'rm train/view_00002.png'
+bl_refused "an image of another size" "view_00004.png" "cp '$tmp/other_size/images/view_00004.png' train/"
+bl_refused "no transforms_test.json" "transforms_test.json: missing" 'rm transforms_test.json'
+bl_refused "not JSON" "transforms_train.json: not valid JSON" 'echo "{frames" > transforms_train.json'
+ns_refused "no fl_x anywhere" "transforms.json: frames[0].fl_x: missing" 'edit_json transforms.json "del d[\"fl_x\"]"'
+ns_refused "w disagrees with the image" "transforms.json frames[1] (w, h)" 'edit_json transforms.json "d[\"frames\"][1][\"w\"] = 40"'
+ns_refused "distortion without --undistort" "--undistort" 'edit_json transforms.json "d[\"k1\"] = -0.1"'
+ns_refused "fisheye" "camera_model: OPENCV_FISHEYE is not supported" \
+  'edit_json transforms.json "d[\"camera_model\"] = \"OPENCV_FISHEYE\""'
+ns_refused "a test list naming no frame" "test_filenames[0]: 'images/nope.png' is no frame's file_path" \
+  'edit_json transforms.json "d[\"test_filenames\"][0] = \"images/nope.png\""'
+ns_refused "no frames" "transforms.json: frames: empty" 'edit_json transforms.json "d[\"frames\"] = []"'
+ns_refused "a missing image" "images/view_00001.png" 'rm images/view_00001.png'
+ns_refused "ply_file_path missing" "ply_file_path" 'edit_json transforms.json "d[\"ply_file_path\"] = \"pc.ply\""'
+mkdir -p "$tmp/nothing"
+refused "no capture at all" "no capture found" "$tmp/nothing-out" "${train[@]}" --data "$tmp/nothing" --out "$tmp/nothing-out"
 
 # gsscale-synth: malformed options. Each is refused before anything is written.
 synth=("$apps/gsscale-synth" -q)
