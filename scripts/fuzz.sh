@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (clang, ASan + UBSan, -DGSS_FUZZ=ON) in build-fuzz/ and runs each for
 # SECONDS (default 60), one after another. Usage: scripts/fuzz.sh [SECONDS] [TARGET...]
-#   TARGET: colmap_binary colmap_text ply npy checkpoint (default: all).
+#   TARGET: colmap_binary colmap_text ply npy checkpoint transforms (default: all).
 # Each target grows a working corpus in build-fuzz/corpus/<target>/, seeded from test/fuzz/corpus/<target>/
 # (the repository's seeds are never modified). A crash, hang (>10 s on one input), leak, sanitizer report
 # or an exception other than gss::Error leaves a reproducer in build-fuzz/artifacts/<target>/ and makes the
@@ -13,7 +13,7 @@ build="${GSS_FUZZ_BUILD_DIR:-$root/build-fuzz}"
 seconds="${1:-60}"
 [ $# -gt 0 ] && shift
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(colmap_binary colmap_text ply npy checkpoint)
+[ ${#targets[@]} -eq 0 ] && targets=(colmap_binary colmap_text ply npy checkpoint transforms)
 
 "$root/scripts/setup.sh"
 # clang with libFuzzer and its OpenMP runtime (the project's CMake requires OpenMP), only for fuzzing.

@@ -103,10 +103,10 @@ SourceCapture read_colmap_source(const std::string& dir, const DatasetOptions& o
   }
   check_images_present(dir, cap, N);
 
-  cap.unregistered = count_unregistered(model, fs::is_directory(images_dir, ec) ? images_dir : reduced_dir);
+  const fs::path scan = fs::is_directory(images_dir, ec) ? images_dir : reduced_dir;
+  cap.unregistered = count_unregistered(model, scan);
   if (cap.unregistered > 0) {
-    std::cerr << "warning: " << cap.unregistered << " image(s) in '"
-              << (fs::is_directory(images_dir, ec) ? images_dir : reduced_dir).string()
+    std::cerr << "warning: " << cap.unregistered << " image(s) in '" << scan.string()
               << "' are not in the COLMAP model (unregistered frames); ignoring them\n";
   }
 

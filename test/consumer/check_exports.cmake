@@ -8,7 +8,8 @@ set(public
   # classes (members, typeinfo, vtable)
   Context Dataset DeviceScene Ledger Trainer Error InputError ClError OutOfDeviceMemory
   # functions
-  version list_devices list_device_info choose_device colmap_camera read_ply write_ply make_torus_scene
+  version list_devices list_device_info choose_device colmap_camera detect_capture_format read_ply write_ply
+  make_torus_scene
   make_random_scene look_at scene_bounds orbit_cameras read_image write_image upload_scene render_image
   psnr dataset_options evaluate_model write_metrics format_bytes parse_bytes residency_name cl_error_name)
 execute_process(COMMAND "${NM}" -D --defined-only -C "${LIBRARY}" RESULT_VARIABLE rc OUTPUT_VARIABLE out

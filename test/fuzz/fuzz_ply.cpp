@@ -1,8 +1,10 @@
-// Fuzz target: gss::read_ply (gsscale/ply.h) on one file.
+// Fuzz target: gss::read_ply (gsscale/ply.h) and the point-cloud reader gss::read_ply_points
+// (core/ply_points.h) on one file.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 
+#include "core/ply_points.h"
 #include "gsscale/ply.h"
 #include "fuzz_common.h"
 
@@ -22,6 +24,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         if (!std::isfinite(x)) gss::fuzz::finding("read_ply returned a non-finite value");
       }
     }
+  });
+  gss::fuzz::expect_only_gss_errors([&] {
+    const gss::PointCloud cloud = gss::read_ply_points(path);
+    if (cloud.rgb.size() != cloud.xyz.size()) gss::fuzz::finding("read_ply_points: colours and positions disagree");
+    for (const auto& p : cloud.xyz)
+      for (float x : p)
+        if (!std::isfinite(x)) gss::fuzz::finding("read_ply_points returned a non-finite coordinate");
   });
   return 0;
 }

@@ -7,8 +7,14 @@
   ply/: both shared PLYs cut to their first 200 vertices (binary), 20 vertices as ASCII and as big-endian,
       and a header-only file whose count promises a body that is not there.
   npy/: a few small golden arrays (f4, f8, i4/i8, u1, scalar/1-D/2-D/3-D).
+  ply/ also: a plain point cloud (x y z, red green blue uchar) in binary and ASCII, as nerfstudio's
+      ply_file_path names, for read_ply_points.
+  transforms/: the lego scene's transforms_train.json cut to 3 frames, the same frames as a nerfstudio
+      transforms.json with per-frame intrinsics, distortion, split lists and ply_file_path, and a minimal
+      nerfstudio file.
 Usage: test/fuzz/make_corpus.py [SHARED_DATA_DIR]
 """
+import json
 import os
 import shutil
 import struct
@@ -155,6 +161,40 @@ def ply():
         be = b"".join(struct.pack(">%df" % len(props), *row) for row in rows)
         open(os.path.join(d, stem + "_be20"), "wb").write(with_count(20, "binary_big_endian") + be)
         open(os.path.join(d, stem + "_header_only"), "wb").write(data[:end])
+    # A plain point cloud (the first 20 Gaussians' centres, colours from their index).
+    data = open(os.path.join(SHARED, "ply", sorted(f for f in os.listdir(os.path.join(SHARED, "ply")) if f.endswith(".ply"))[0]), "rb").read()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    nprops = sum(1 for l in data[:end].decode().splitlines() if l.startswith("property"))
+    pts = [struct.unpack_from("<3f", data, end + k * 4 * nprops) for k in range(20)]
+    head = "ply\nformat %s 1.0\nelement vertex 20\nproperty float x\nproperty float y\nproperty float z\n" \
+           "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+    body = b"".join(struct.pack("<3f3B", *p, 10 * k % 256, 7 * k % 256, 255 - k) for k, p in enumerate(pts))
+    open(os.path.join(d, "points_20"), "wb").write((head % "binary_little_endian").encode() + body)
+    text = "".join("%.9g %.9g %.9g %d %d %d\n" % (p + (10 * k % 256, 7 * k % 256, 255 - k)) for k, p in enumerate(pts))
+    open(os.path.join(d, "points_ascii20"), "wb").write((head % "ascii" + text).encode())
+
+
+def transforms():
+    d = reset("transforms")
+    lego = json.load(open(os.path.join(SHARED, "nerf_synthetic", "lego", "transforms_train.json")))
+    frames = lego["frames"][:3]
+    blender = {"camera_angle_x": lego["camera_angle_x"], "frames": frames}
+    open(os.path.join(d, "blender_lego3"), "w").write(json.dumps(blender, indent=1))
+    ns_frames = []
+    for k, f in enumerate(frames):
+        frame = {"file_path": "images/frame_%05d.png" % k, "transform_matrix": f["transform_matrix"]}
+        if k == 1:
+            frame.update({"fl_x": 1000.5, "w": 640, "h": 480, "cx": 320, "cy": 240, "k1": 0.02})
+        ns_frames.append(frame)
+    ns = {"camera_model": "OPENCV", "fl_x": 1111.1, "fl_y": 1111.1, "cx": 399.5, "cy": 400.5, "w": 800, "h": 800,
+          "k1": -0.01, "k2": 0.002, "p1": 0.0001, "p2": -0.0002, "ply_file_path": "sparse_pc.ply",
+          "applied_transform": [[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0]],
+          "train_filenames": ["images/frame_00000.png", "./images/frame_00002.png"],
+          "test_filenames": ["images/frame_00001.png"], "frames": ns_frames}
+    open(os.path.join(d, "nerfstudio_split"), "w").write(json.dumps(ns, indent=1))
+    minimal = {"fl_x": 10, "fl_y": 10, "cx": 5, "cy": 5, "w": 10, "h": 10,
+               "frames": [{"file_path": "a.png", "transform_matrix": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}]}
+    open(os.path.join(d, "nerfstudio_minimal"), "w").write(json.dumps(minimal))
 
 
 def npy():
@@ -169,3 +209,4 @@ def npy():
 colmap()
 ply()
 npy()
+transforms()
