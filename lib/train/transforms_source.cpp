@@ -165,20 +165,15 @@ SourceCapture read_nerfstudio_source(const std::string& dir, const DatasetOption
     SourceFrame f = frame_at(dir, nf.pose, where + " (w, h)", N);
     f.test = test.count(nf.pose.file_path) > 0;
     const LensParams lens = lens_of(c);
-    if (!is_distorted(lens)) {
-      f.camera.fx = static_cast<float>(c.fx);
-      f.camera.fy = static_cast<float>(c.fy);
-      f.camera.cx = static_cast<float>(c.cx);
-      f.camera.cy = static_cast<float>(c.cy);
-      f.camera.width = c.width;
-      f.camera.height = c.height;
-    } else if (!options.undistort) {
-      std::ostringstream s;
-      s << where << ": distortion k1 " << c.k1 << " k2 " << c.k2 << " k3 " << c.k3 << " k4 " << c.k4 << " p1 " << c.p1
-        << " p2 " << c.p2 << " (camera_model " << c.model
-        << "): gsscale trains pinhole images; undistort them on load with --undistort (DatasetOptions::undistort)";
-      throw InputError(s.str());
-    } else {
+    const LensParams* pinhole = &lens;  // the camera the view presents: the file's, or the undistorted one
+    if (is_distorted(lens)) {
+      if (!options.undistort) {
+        std::ostringstream s;
+        s << where << ": distortion k1 " << c.k1 << " k2 " << c.k2 << " k3 " << c.k3 << " k4 " << c.k4 << " p1 "
+          << c.p1 << " p2 " << c.p2 << " (camera_model " << c.model
+          << "): gsscale trains pinhole images; undistort them on load with --undistort (DatasetOptions::undistort)";
+        throw InputError(s.str());
+      }
       const std::array<double, 12> key = {c.fx, c.fy, c.cx, c.cy, c.k1, c.k2, c.k3, c.k4, c.p1, c.p2,
                                           double(c.width), double(c.height)};
       std::shared_ptr<const Dataset::Lens>& shared = lenses[key];
@@ -189,14 +184,14 @@ SourceCapture read_nerfstudio_source(const std::string& dir, const DatasetOption
         shared = made;
       }
       f.lens = shared;
-      const LensParams& p = shared->pinhole;
-      f.camera.fx = static_cast<float>(p.fx);
-      f.camera.fy = static_cast<float>(p.fy);
-      f.camera.cx = static_cast<float>(p.cx);
-      f.camera.cy = static_cast<float>(p.cy);
-      f.camera.width = p.width;
-      f.camera.height = p.height;
+      pinhole = &shared->pinhole;
     }
+    f.camera.fx = static_cast<float>(pinhole->fx);
+    f.camera.fy = static_cast<float>(pinhole->fy);
+    f.camera.cx = static_cast<float>(pinhole->cx);
+    f.camera.cy = static_cast<float>(pinhole->cy);
+    f.camera.width = pinhole->width;
+    f.camera.height = pinhole->height;
     cap.frames.push_back(std::move(f));
   }
   if (cap.frames.empty()) throw InputError(file.string() + ": train_filenames and the test list name no frame");

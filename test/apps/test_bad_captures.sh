@@ -124,22 +124,18 @@ python3 "$convert" "$tmp/good" "$tmp/ns" nerfstudio 3 || { echo "FAIL: colmap_to
 # edit_json FILE STATEMENT: runs the Python statement on the parsed file as `d` and writes it back.
 edit_json() { python3 -c "import json, sys; d = json.load(open(sys.argv[1])); $2; json.dump(d, open(sys.argv[1], 'w'))" "$1"; }
 case_no=0
-bl_refused() {  # bl_refused NAME TEXT EDIT...: a copy of the Blender capture, edited by the rest, refused
+# edited_refused SRC KIND NAME TEXT EDIT...: a copy of SRC, edited by the rest (run inside it), is refused.
+edited_refused() {
+  local src="$1" kind="$2" name="$3" text="$4" dir
+  shift 4
   case_no=$((case_no + 1))
-  local name="$1" text="$2" dir="$tmp/bl_$case_no"
-  shift 2
-  capture "$tmp/blender" "${dir##*/}"
+  dir="$tmp/edited_$case_no"
+  capture "$src" "${dir##*/}"
   (cd "$dir" && eval "$@")
-  refused "Blender: $name" "$text" "$dir-out" "${train[@]}" --iterations 4 --data "$dir" --out "$dir-out"
+  refused "$kind: $name" "$text" "$dir-out" "${train[@]}" --iterations 4 --data "$dir" --out "$dir-out"
 }
-ns_refused() {
-  case_no=$((case_no + 1))
-  local name="$1" text="$2" dir="$tmp/ns_$case_no"
-  shift 2
-  capture "$tmp/ns" "${dir##*/}"
-  (cd "$dir" && eval "$@")
-  refused "nerfstudio: $name" "$text" "$dir-out" "${train[@]}" --iterations 4 --data "$dir" --out "$dir-out"
-}
+bl_refused() { edited_refused "$tmp/blender" Blender "$@"; }
+ns_refused() { edited_refused "$tmp/ns" nerfstudio "$@"; }
 bl_refused "a 3x4 transform_matrix" "transforms_train.json: frames[1].transform_matrix: expected 4x4 numbers" \
   'edit_json transforms_train.json "d[\"frames\"][1][\"transform_matrix\"].pop()"'
 bl_refused "no camera_angle_x" "transforms_test.json: camera_angle_x: missing" \

@@ -18,10 +18,12 @@
 
 #include "core/colmap.h"
 #include "gsscale/errors.h"
+#include "support/input_error.h"
 #include "support/test_data.h"
 
 namespace fs = std::filesystem;
 using gss::ColmapModel;
+using gss::test::require_input_error;
 
 namespace {
 
@@ -73,16 +75,6 @@ T peek(const fs::path& p, size_t offset) {
 }
 
 // Runs `f`, which must throw gss::InputError whose message contains every string in `needles`.
-void require_input_error(const std::function<void()>& f, const std::vector<std::string>& needles) {
-  try {
-    f();
-    FAIL("expected gss::InputError mentioning " << needles.front());
-  } catch (const gss::InputError& e) {
-    INFO("message: " << e.what());
-    for (const auto& n : needles) CHECK(std::string(e.what()).find(n) != std::string::npos);
-  }
-}
-
 // Replaces the whitespace-separated token `index` of the `line`-th data line (comments skipped).
 void edit_text_token(const fs::path& p, int line, int index, const std::string& value) {
   std::istringstream in(read_bytes(p));

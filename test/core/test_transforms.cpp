@@ -11,8 +11,11 @@
 
 #include "core/transforms.h"
 #include "gsscale/errors.h"
+#include "support/input_error.h"
 
 namespace {
+
+using gss::test::require_input_error;
 
 // A Blender camera at (0, -4, 0) looking along +Y at the origin with +Z up. In OpenGL camera axes its
 // columns are: +X (right) = world +X, +Y (up) = world +Z, +Z (backwards) = world -Y.
@@ -24,16 +27,6 @@ std::string blender_json(const std::string& frames, const std::string& angle = "
 
 std::string frame(const std::string& path, const std::string& matrix = kLookingAlongY, const std::string& extra = "") {
   return "{\"file_path\": \"" + path + "\", \"transform_matrix\": " + matrix + extra + "}";
-}
-
-void require_refusal(const std::function<void()>& f, const std::vector<std::string>& needles) {
-  try {
-    f();
-    FAIL("expected gss::InputError mentioning " << needles.front());
-  } catch (const gss::InputError& e) {
-    INFO("message: " << e.what());
-    for (const std::string& n : needles) CHECK(std::string(e.what()).find(n) != std::string::npos);
-  }
 }
 
 std::array<double, 3> apply(const std::array<float, 16>& m, const std::array<double, 3>& p) {
@@ -84,43 +77,43 @@ TEST_CASE("transforms: the OpenGL camera-to-world becomes an OpenCV world-to-cam
 TEST_CASE("transforms: bad Blender files name the file and the field", "[unit]") {
   using gss::parse_blender_transforms;
   const std::string f = "cap/transforms_train.json";
-  require_refusal([&] { parse_blender_transforms("{\"frames\": [" + frame("a") + "]}", f); },
+  require_input_error([&] { parse_blender_transforms("{\"frames\": [" + frame("a") + "]}", f); },
                   {f, "camera_angle_x: missing"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a"), "\"wide\""), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a"), "\"wide\""), f); },
                   {f, "camera_angle_x: expected a number"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a"), "3.5"), f); }, {"camera_angle_x", "(0, pi)"});
-  require_refusal([&] { parse_blender_transforms(blender_json(""), f); }, {f, "frames: empty"});
-  require_refusal([&] { parse_blender_transforms("{\"camera_angle_x\": 0.5, \"frames\": {}}", f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a"), "3.5"), f); }, {"camera_angle_x", "(0, pi)"});
+  require_input_error([&] { parse_blender_transforms(blender_json(""), f); }, {f, "frames: empty"});
+  require_input_error([&] { parse_blender_transforms("{\"camera_angle_x\": 0.5, \"frames\": {}}", f); },
                   {"frames: expected an array"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a") + "," + frame("b", "[[1,0,0,0],[0,1,0,0],[0,0,1,0]]")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a") + "," + frame("b", "[[1,0,0,0],[0,1,0,0],[0,0,1,0]]")), f); },
                   {f, "frames[1].transform_matrix: expected 4x4 numbers"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,0],[0,1,0,0],[0,0,1,\"x\"],[0,0,0,1]]")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,0],[0,1,0,0],[0,0,1,\"x\"],[0,0,0,1]]")), f); },
                   {"frames[0].transform_matrix: expected 4x4 numbers (row 2, column 3 is string)"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]")), f); },
                   {"frames[0].transform_matrix: the last row is not 0 0 0 1"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a", "[[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a", "[[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]")), f); },
                   {"frames[0].transform_matrix", "not a rotation"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a", "[[-1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a", "[[-1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")), f); },
                   {"not a rotation"});  // a mirror
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,1e300],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,1e300],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")), f); },
                   {"frames[0].transform_matrix: row 0, column 3 is out of range"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,NaN],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,NaN],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")), f); },
                   {f, "non-finite number (NaN)"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,1e999],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a", "[[1,0,0,1e999],[0,1,0,0],[0,0,1,0],[0,0,0,1]]")), f); },
                   {f, "not valid JSON"});
-  require_refusal([&] { parse_blender_transforms(blender_json("{\"transform_matrix\": " + std::string(kLookingAlongY) + "}"), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json("{\"transform_matrix\": " + std::string(kLookingAlongY) + "}"), f); },
                   {"frames[0].file_path: missing"});
-  require_refusal([&] { parse_blender_transforms(blender_json("{\"file_path\": 3, \"transform_matrix\": " + std::string(kLookingAlongY) + "}"), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json("{\"file_path\": 3, \"transform_matrix\": " + std::string(kLookingAlongY) + "}"), f); },
                   {"frames[0].file_path: expected a string"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("/etc/passwd")), f); }, {"frames[0].file_path", "absolute"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("../other/r_0")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("/etc/passwd")), f); }, {"frames[0].file_path", "absolute"});
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("../other/r_0")), f); },
                   {"frames[0].file_path", "not a file inside the capture folder"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("")), f); }, {"frames[0].file_path: empty path"});
-  require_refusal([&] { parse_blender_transforms(blender_json(frame("a") + "," + frame("./a.png")), f); },
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("")), f); }, {"frames[0].file_path: empty path"});
+  require_input_error([&] { parse_blender_transforms(blender_json(frame("a") + "," + frame("./a.png")), f); },
                   {"frames[1].file_path: 'a.png' is also frames[0]'s image"});
-  require_refusal([&] { parse_blender_transforms(blender_json("7"), f); }, {"frames[0]: expected an object"});
-  require_refusal([&] { parse_blender_transforms("[1, 2]", f); }, {f, "expected a JSON object"});
-  require_refusal([&] { parse_blender_transforms("{\"camera_angle_x\": 0.5,", f); }, {f, "not valid JSON"});
+  require_input_error([&] { parse_blender_transforms(blender_json("7"), f); }, {"frames[0]: expected an object"});
+  require_input_error([&] { parse_blender_transforms("[1, 2]", f); }, {f, "expected a JSON object"});
+  require_input_error([&] { parse_blender_transforms("{\"camera_angle_x\": 0.5,", f); }, {f, "not valid JSON"});
 }
 
 TEST_CASE("transforms: nerfstudio intrinsics come from the frame, else from the file", "[unit]") {
@@ -185,38 +178,38 @@ TEST_CASE("transforms: bad nerfstudio files name the file and the field", "[unit
   };
   const std::string intr = R"("fl_x": 100, "fl_y": 100, "cx": 32, "cy": 24, "w": 64, "h": 48)";
   CHECK_NOTHROW(parse_nerfstudio_transforms(doc(intr, ""), f));
-  require_refusal([&] { parse_nerfstudio_transforms(doc(R"("fl_y": 100, "cx": 32, "cy": 24, "w": 64, "h": 48)", R"("fl_x": 9)"), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(R"("fl_y": 100, "cx": 32, "cy": 24, "w": 64, "h": 48)", R"("fl_x": 9)"), f); },
                   {f, "frames[1].fl_x: missing (neither the frame nor the file gives it)"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr, R"("w": 64.5)"), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr, R"("w": 64.5)"), f); },
                   {"frames[0].w: expected a positive whole number of pixels"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr, R"("h": 0)"), f); }, {"frames[0].h"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr, R"("fl_y": -5)"), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr, R"("h": 0)"), f); }, {"frames[0].h"});
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr, R"("fl_y": -5)"), f); },
                   {"frames[0].fl_y: the focal length must be positive"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr, R"("cx": "32")"), f); }, {"frames[0].cx: expected a number"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr + R"(, "k1": true)", ""), f); }, {f, "k1: expected a number"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr, R"("distortion_params": [1, 2])"), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr, R"("cx": "32")"), f); }, {"frames[0].cx: expected a number"});
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr + R"(, "k1": true)", ""), f); }, {f, "k1: expected a number"});
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr, R"("distortion_params": [1, 2])"), f); },
                   {"frames[0].distortion_params: expected 6 numbers"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr + R"(, "camera_model": "FISH")", ""), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr + R"(, "camera_model": "FISH")", ""), f); },
                   {f, "camera_model: unknown model 'FISH'"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr + R"(, "train_filenames": ["images/a.png"])", ""), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr + R"(, "train_filenames": ["images/a.png"])", ""), f); },
                   {f, "test_filenames: missing"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr + R"(, "test_filenames": ["images/a.png"])", ""), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr + R"(, "test_filenames": ["images/a.png"])", ""), f); },
                   {f, "train_filenames: missing"});
-  require_refusal([&] {
+  require_input_error([&] {
     parse_nerfstudio_transforms(doc(intr + R"(, "train_filenames": ["images/a.png"], "test_filenames": ["images/x.png"])", ""), f);
   }, {"test_filenames[0]: 'images/x.png' is no frame's file_path"});
-  require_refusal([&] {
+  require_input_error([&] {
     parse_nerfstudio_transforms(doc(intr + R"(, "train_filenames": ["images/a.png"], "test_filenames": ["./images/a.png"])", ""), f);
   }, {"test_filenames[0]: 'images/a.png' is also in train_filenames"});
-  require_refusal([&] {
+  require_input_error([&] {
     parse_nerfstudio_transforms(doc(intr + R"(, "train_filenames": ["images/a.png", "images/a.png"], "test_filenames": [])", ""), f);
   }, {"train_filenames[1]: 'images/a.png' is listed twice"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr + R"(, "train_filenames": "images/a.png", "test_filenames": [])", ""), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr + R"(, "train_filenames": "images/a.png", "test_filenames": [])", ""), f); },
                   {"train_filenames: expected an array"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr + R"(, "ply_file_path": "../x.ply")", ""), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr + R"(, "ply_file_path": "../x.ply")", ""), f); },
                   {"ply_file_path", "not a file inside the capture folder"});
-  require_refusal([&] { parse_nerfstudio_transforms(doc(intr, R"("transform_matrix": [[1,0,0],[0,1,0],[0,0,1]])"), f); },
+  require_input_error([&] { parse_nerfstudio_transforms(doc(intr, R"("transform_matrix": [[1,0,0],[0,1,0],[0,0,1]])"), f); },
                   {"frames[0].transform_matrix: expected 4x4 numbers"});
-  require_refusal([&] { parse_nerfstudio_transforms("{" + intr + R"(, "frames": []})", f); }, {f, "frames: empty"});
-  require_refusal([&] { parse_nerfstudio_transforms("{" + intr + "}", f); }, {f, "frames: missing"});
+  require_input_error([&] { parse_nerfstudio_transforms("{" + intr + R"(, "frames": []})", f); }, {f, "frames: empty"});
+  require_input_error([&] { parse_nerfstudio_transforms("{" + intr + "}", f); }, {f, "frames: missing"});
 }

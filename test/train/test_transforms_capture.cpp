@@ -17,6 +17,7 @@
 #include "core/colmap.h"
 #include "core/colmap_write.h"
 #include "gsscale/errors.h"
+#include "support/input_error.h"
 #include "gsscale/image.h"
 #include "support/test_data.h"
 #include "train/dataset.h"
@@ -27,6 +28,8 @@ namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
 
 namespace {
+
+using gss::test::require_input_error;
 
 constexpr int kSize = 16;  // the tiny captures' images are 16x16
 // camera_angle_x giving fx = 16 at 16 pixels: 2 atan(0.5 * 16 / 16).
@@ -131,16 +134,6 @@ size_t view_named(const gss::Dataset& ds, const std::string& name) {
     if (ds.view(i).name == name) return i;
   FAIL("no view named " << name);
   return 0;
-}
-
-void require_refusal(const std::function<void()>& f, const std::vector<std::string>& needles) {
-  try {
-    f();
-    FAIL("expected gss::InputError mentioning " << needles.front());
-  } catch (const gss::InputError& e) {
-    INFO("message: " << e.what());
-    for (const std::string& n : needles) CHECK_THAT(std::string(e.what()), Contains(n));
-  }
 }
 
 // Sets an environment variable for the lifetime of the object.
@@ -261,43 +254,43 @@ TEST_CASE("blender capture: bad files and images are refused naming the file and
   {
     const fs::path dir = blender_capture("other_size");
     gss::write_image((dir / "test" / "r_1.png").string(), half_transparent(12, 16, 0, 1, 0));
-    require_refusal([&] { gss::Dataset::open(dir.string()); },
+    require_input_error([&] { gss::Dataset::open(dir.string()); },
                     {(dir / "test" / "r_1.png").string(), "transforms_test.json frames[1]", "12x16", "16x16"});
   }
   {
     const fs::path dir = blender_capture("missing");
     fs::remove(dir / "train" / "r_2.png");
-    require_refusal([&] { gss::Dataset::open(dir.string()); },
+    require_input_error([&] { gss::Dataset::open(dir.string()); },
                     {"1 of 5 images in transforms_train.json and transforms_test.json are missing", "train/r_2.png"});
   }
   {
     const fs::path dir = blender_capture("no_test");
     fs::remove(dir / "transforms_test.json");
-    require_refusal([&] { gss::Dataset::open(dir.string()); }, {(dir / "transforms_test.json").string(), "missing"});
+    require_input_error([&] { gss::Dataset::open(dir.string()); }, {(dir / "transforms_test.json").string(), "missing"});
   }
   {
     const fs::path dir = blender_capture("twice");
     write_text(dir / "transforms_test.json", blender_json({kTest[0], {"./train/r_1", {1, 2, 3}}}));
-    require_refusal([&] { gss::Dataset::open(dir.string()); }, {"'train/r_1.png' is a frame of", "transforms_test.json frames[1]"});
+    require_input_error([&] { gss::Dataset::open(dir.string()); }, {"'train/r_1.png' is a frame of", "transforms_test.json frames[1]"});
   }
   {
     const fs::path dir = blender_capture("bad_matrix");
     std::string text = blender_json(kTrain);
     text.replace(text.find("[[", text.find("train/r_1")), 2, "[[7,");
     write_text(dir / "transforms_train.json", text);
-    require_refusal([&] { gss::Dataset::open(dir.string()); },
+    require_input_error([&] { gss::Dataset::open(dir.string()); },
                     {(dir / "transforms_train.json").string() + ": frames[1].transform_matrix: expected 4x4 numbers"});
   }
   {
     const fs::path dir = blender_capture("images_dir");
     gss::DatasetOptions opt;
     opt.images_dir = (dir / "train").string();
-    require_refusal([&] { gss::Dataset::open(dir.string(), opt); }, {"images_dir", "COLMAP"});
+    require_input_error([&] { gss::Dataset::open(dir.string(), opt); }, {"images_dir", "COLMAP"});
   }
   const fs::path empty = gss::test::scratch_dir("gss_test_blender_empty");
-  require_refusal([&] { gss::detect_capture_format(empty.string()); },
+  require_input_error([&] { gss::detect_capture_format(empty.string()); },
                   {"no capture found", "COLMAP model", "transforms_train.json", "transforms.json"});
-  require_refusal([&] { gss::Dataset::open(empty.string()); }, {"no capture found"});
+  require_input_error([&] { gss::Dataset::open(empty.string()); }, {"no capture found"});
 }
 
 namespace {
@@ -369,17 +362,17 @@ TEST_CASE("nerfstudio capture: the file's and a frame's own intrinsics, the spli
 
   const fs::path wrong = nerfstudio_capture("wrong_size");
   gss::write_image((wrong / "images" / "b.png").string(), half_transparent(8, 8, 0, 0, 1));
-  require_refusal([&] { gss::Dataset::open(wrong.string()); },
+  require_input_error([&] { gss::Dataset::open(wrong.string()); },
                   {(wrong / "images" / "b.png").string(), "is 8x8", "transforms.json frames[1] (w, h)", "8x12"});
   const fs::path missing = nerfstudio_capture("missing");
   fs::remove(missing / "images" / "c.png");
-  require_refusal([&] { gss::Dataset::open(missing.string()); }, {"1 of 3 images in transforms.json are missing", "images/c.png"});
+  require_input_error([&] { gss::Dataset::open(missing.string()); }, {"1 of 3 images in transforms.json are missing", "images/c.png"});
 }
 
 TEST_CASE("nerfstudio capture: distortion is refused, or undistorted exactly like COLMAP's OPENCV", "[train]") {
   const std::string k = R"(, "k1": -0.08, "k2": 0.01, "p1": 0.002, "p2": -0.001)";
   const fs::path dir = nerfstudio_capture("distorted", k, R"(, "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0)");
-  require_refusal([&] { gss::Dataset::open(dir.string()); }, {"transforms.json frames[0]", "k1 -0.08", "--undistort"});
+  require_input_error([&] { gss::Dataset::open(dir.string()); }, {"transforms.json frames[0]", "k1 -0.08", "--undistort"});
   gss::DatasetOptions opt;
   opt.undistort = true;
   const gss::Dataset ns = gss::Dataset::open(dir.string(), opt);
@@ -420,7 +413,7 @@ TEST_CASE("nerfstudio capture: distortion is refused, or undistorted exactly lik
   CHECK(with_k3.image(0).pixels != ns.image(0).pixels);
 
   const fs::path fisheye = nerfstudio_capture("fisheye", R"(, "camera_model": "OPENCV_FISHEYE", "k1": 0.1)");
-  require_refusal([&] { gss::Dataset::open(fisheye.string(), opt); }, {"camera_model: OPENCV_FISHEYE is not supported"});
+  require_input_error([&] { gss::Dataset::open(fisheye.string(), opt); }, {"camera_model: OPENCV_FISHEYE is not supported"});
 }
 
 TEST_CASE("nerfstudio capture: ply_file_path gives the initial points", "[train]") {
@@ -437,9 +430,9 @@ TEST_CASE("nerfstudio capture: ply_file_path gives the initial points", "[train]
   write_text(dir / "sparse_pc.ply",
              "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
              "property float red\nproperty float green\nproperty float blue\nend_header\n0 0 0 1 1 1\n");
-  require_refusal([&] { gss::Dataset::open(dir.string()); }, {"sparse_pc.ply", "'red' must be uchar"});
+  require_input_error([&] { gss::Dataset::open(dir.string()); }, {"sparse_pc.ply", "'red' must be uchar"});
   fs::remove(dir / "sparse_pc.ply");
-  require_refusal([&] { gss::Dataset::open(dir.string()); }, {"ply_file_path", "sparse_pc.ply", "does not exist"});
+  require_input_error([&] { gss::Dataset::open(dir.string()); }, {"ply_file_path", "sparse_pc.ply", "does not exist"});
 }
 
 TEST_CASE("blender capture: the real lego scene", "[train]") {
