@@ -155,13 +155,14 @@ int main(int argc, char** argv) {
   app.add_option("--opacities-lr", cfg.opacities_lr, "opacity logits learning rate")->capture_default_str();
   app.add_option("--sh0-lr", cfg.sh0_lr, "SH DC learning rate")->capture_default_str();
   app.add_option("--shN-lr", cfg.shN_lr, "higher SH bands learning rate")->capture_default_str();
-  app.add_option("--init-opa", cfg.init_opacity, "initial opacity of the SfM points")->capture_default_str();
+  app.add_option("--init-opa", cfg.init_opacity, "initial opacity of the SfM (or random) points")->capture_default_str();
   app.add_option("--init-points", cfg.random_init_points,
-                 "random initialisation: this many Gaussians, uniform in the box of the camera centres (used when "
-                 "the capture has no points, e.g. Blender, or with --random-init)")
+                 "random initialisation: this many Gaussians, uniform in a cube about the point the cameras look "
+                 "at (used when the capture has no points, e.g. Blender, or with --random-init)")
       ->capture_default_str();
   app.add_option("--init-extent", cfg.random_init_extent,
-                 "random initialisation: the camera-centre box scaled by this about its centre")
+                 "random initialisation: the cube's half-size as a fraction of the cameras' median distance to "
+                 "that point (1/3: Inria's cube for NeRF-synthetic)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_flag("--random-init", cfg.random_init, "start from random points even when the capture has SfM points");
@@ -235,8 +236,8 @@ int main(int argc, char** argv) {
                  trainer.scene_scale(), ctx.device().label.c_str(),
                  trainer.resumed() ? (", resumed at step " + std::to_string(trainer.step_count())).c_str() : "");
     if (!trainer.resumed() && (cfg.random_init || trainer.dataset().points().size() == 0))
-      std::fprintf(stderr, "gsscale-train: %s: %u random initial Gaussians in the camera centres' box x %g "
-                           "(--init-points, --init-extent)\n",
+      std::fprintf(stderr, "gsscale-train: %s: %u random initial Gaussians in a cube of half-size %g x the "
+                           "cameras' distance about where they look (--init-points, --init-extent)\n",
                    cfg.random_init ? "--random-init" : "the capture has no initial points", cfg.random_init_points,
                    double(cfg.random_init_extent));
 

@@ -219,26 +219,76 @@ PointCloud random_point_cloud(size_t n, const std::array<float, 3>& lo, const st
   return cloud;
 }
 
-std::pair<std::array<float, 3>, std::array<float, 3>> camera_centre_box(const std::vector<Camera>& cameras,
-                                                                        float extent) {
-  if (cameras.empty()) throw InputError("camera_centre_box: no cameras");
-  if (!(extent > 0.0f) || !std::isfinite(extent))
-    throw InputError("the random initialisation's extent must be a positive number, got " + std::to_string(extent));
-  std::array<float, 3> lo = camera_centre(cameras[0]), hi = lo;
+std::array<float, 3> camera_focus(const std::vector<Camera>& cameras) {
+  if (cameras.empty()) throw InputError("camera_focus: no cameras");
+  // Least squares over the optical axes: sum_i (I - d_i d_i^T) (p - c_i) = 0, d_i the camera's +Z in
+  // world coordinates (row 2 of R). A small pull towards the centres' mean keeps it defined when the
+  // axes are near parallel, where it then lies among the cameras.
+  const size_t n = cameras.size();
+  double A[3][3] = {}, b[3] = {}, mean[3] = {};
   for (const Camera& cam : cameras) {
     const std::array<float, 3> c = camera_centre(cam);
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min(lo[a], c[a]);
-      hi[a] = std::max(hi[a], c[a]);
+    double d[3];
+    for (int k = 0; k < 3; ++k) d[k] = cam.viewmat[size_t(8 + k)];
+    const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    for (int i = 0; i < 3; ++i) {
+      mean[i] += double(c[size_t(i)]) / double(n);
+      for (int j = 0; j < 3; ++j) {
+        const double m = (i == j ? 1.0 : 0.0) - d[i] * d[j] / (len * len);
+        A[i][j] += m;
+        b[i] += m * c[size_t(j)];
+      }
     }
   }
-  if (lo == hi)
-    throw InputError("random initialisation: all " + std::to_string(cameras.size()) +
-                     " camera centres coincide, so they span no box to place points in");
+  const double ridge = 1e-3 * double(n);
+  for (int i = 0; i < 3; ++i) {
+    A[i][i] += ridge;
+    b[i] += ridge * mean[i];
+  }
+  // Cramer's rule on the 3x3 (symmetric positive definite with the ridge).
+  auto det3 = [](const double M[3][3]) {
+    return M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+           M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
+  };
+  const double det = det3(A);
+  std::array<float, 3> p{};
+  for (int k = 0; k < 3; ++k) {
+    double M[3][3];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) M[i][j] = j == k ? b[i] : A[i][j];
+    p[size_t(k)] = static_cast<float>(det3(M) / det);
+  }
+  // Cameras looking outwards (or away from each other) have no common focus in front of them.
+  size_t in_front = 0;
+  for (const Camera& cam : cameras) {
+    const auto& v = cam.viewmat;
+    if (v[8] * p[0] + v[9] * p[1] + v[10] * p[2] + v[11] > 0) ++in_front;
+  }
+  if (2 * in_front < n) return {float(mean[0]), float(mean[1]), float(mean[2])};
+  return p;
+}
+
+std::pair<std::array<float, 3>, std::array<float, 3>> random_init_box(const std::vector<Camera>& cameras,
+                                                                      float extent) {
+  if (cameras.empty()) throw InputError("random initialisation: no cameras");
+  if (!(extent > 0.0f) || !std::isfinite(extent))
+    throw InputError("the random initialisation's extent must be a positive number, got " + std::to_string(extent));
+  const std::array<float, 3> focus = camera_focus(cameras);
+  std::vector<double> dist;
+  for (const Camera& cam : cameras) {
+    const std::array<float, 3> c = camera_centre(cam);
+    double s = 0;
+    for (int a = 0; a < 3; ++a) s += (double(c[size_t(a)]) - focus[size_t(a)]) * (double(c[size_t(a)]) - focus[size_t(a)]);
+    dist.push_back(std::sqrt(s));
+  }
+  std::nth_element(dist.begin(), dist.begin() + dist.size() / 2, dist.end());
+  const double half = extent * dist[dist.size() / 2];
+  if (!(half > 0) || !std::isfinite(half))
+    throw InputError("random initialisation: the cameras are where they look (no distance to size a box by)");
+  std::array<float, 3> lo, hi;
   for (int a = 0; a < 3; ++a) {
-    const double mid = 0.5 * (double(lo[a]) + hi[a]), half = 0.5 * (double(hi[a]) - lo[a]) * extent;
-    lo[a] = static_cast<float>(mid - half);
-    hi[a] = static_cast<float>(mid + half);
+    lo[size_t(a)] = static_cast<float>(focus[size_t(a)] - half);
+    hi[size_t(a)] = static_cast<float>(focus[size_t(a)] + half);
   }
   return {lo, hi};
 }

@@ -45,10 +45,17 @@ std::vector<std::array<float, 3>> random_points_in_bounds(size_t n, const std::a
 PointCloud random_point_cloud(size_t n, const std::array<float, 3>& lo, const std::array<float, 3>& hi,
                               uint64_t seed);
 
-// The axis-aligned box (lo, hi) of the camera centres, scaled by `extent` about its centre (1 = the box
-// itself). Throws gss::InputError when there are no cameras, extent is not positive, or all centres
-// coincide (no box to fill).
-std::pair<std::array<float, 3>, std::array<float, 3>> camera_centre_box(const std::vector<Camera>& cameras,
-                                                                        float extent);
+// The point the cameras look at: the least-squares closest point to their optical axes (the origin for
+// NeRF-synthetic's rigs). Near-parallel axes (a forward-facing capture) give a point among the cameras;
+// when fewer than half the cameras have it in front, the mean of the camera centres. Throws
+// gss::InputError for no cameras.
+std::array<float, 3> camera_focus(const std::vector<Camera>& cameras);
+
+// Where random initial points go: the cube (lo, hi) about camera_focus with half-size `extent` times the
+// cameras' median distance to it. extent 1/3 is Inria's [-1.3, 1.3]^3 for NeRF-synthetic (cameras 4.03
+// from the origin). Inside the rig, so no point starts beside a held-out camera, where no training view
+// could ever clear it. Throws gss::InputError when extent is not positive or the distance is 0.
+std::pair<std::array<float, 3>, std::array<float, 3>> random_init_box(const std::vector<Camera>& cameras,
+                                                                      float extent);
 
 }  // namespace gss

@@ -107,7 +107,7 @@ void Trainer::Impl::init_model() {
                        (points.size() > 0 ? ": random initialisation"
                                           : ": the capture has no initial points, and random initialisation") +
                        " has random_init_points (--init-points) 0");
-    const auto [lo, hi] = camera_centre_box(cams, config_.random_init_extent);
+    const auto [lo, hi] = random_init_box(cams, config_.random_init_extent);
     const PointCloud cloud = random_point_cloud(config_.random_init_points, lo, hi, config_.seed);
     init = init_from_points(cloud.xyz, cloud.rgb, config_.sh_degree, config_.init_opacity);
   }

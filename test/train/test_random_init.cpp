@@ -1,5 +1,5 @@
 // Random initialisation for captures without points: the cloud (count, box, colours, determinism), the
-// camera-centre box, and the trainer using it (a Blender capture, random_init on a COLMAP one, a resumed
+// cube about the cameras' focus, and the trainer using it (a Blender capture, random_init on a COLMAP one, a resumed
 // run that must not draw again).
 #include <catch2/catch.hpp>
 
@@ -24,6 +24,33 @@
 namespace fs = std::filesystem;
 
 namespace {
+
+// A camera at `eye` looking at `target` (OpenCV axes, +Z world up where possible).
+gss::Camera camera_looking_at(const std::array<float, 3>& eye, const std::array<float, 3>& target) {
+  double f[3], up[3] = {0, 0, 1};
+  double n = 0;
+  for (int k = 0; k < 3; ++k) {
+    f[k] = double(target[size_t(k)]) - eye[size_t(k)];
+    n += f[k] * f[k];
+  }
+  for (double& v : f) v /= std::sqrt(n);
+  double r[3] = {f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2], f[0] * up[1] - f[1] * up[0]};
+  const double rn = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+  for (double& v : r) v /= rn;
+  const double d[3] = {f[1] * r[2] - f[2] * r[1], f[2] * r[0] - f[0] * r[2], f[0] * r[1] - f[1] * r[0]};  // down
+  const double* rows[3] = {r, d, f};
+  gss::Camera cam;
+  for (int i = 0; i < 3; ++i) {
+    double t = 0;
+    for (int k = 0; k < 3; ++k) {
+      cam.viewmat[size_t(i * 4 + k)] = float(rows[i][k]);
+      t -= rows[i][k] * eye[size_t(k)];
+    }
+    cam.viewmat[size_t(i * 4 + 3)] = float(t);
+  }
+  cam.viewmat[15] = 1.0f;
+  return cam;
+}
 
 gss::Camera camera_at(const std::array<float, 3>& c) {
   gss::Camera cam;  // identity rotation, centre c: t = -c
@@ -110,17 +137,33 @@ TEST_CASE("init: random_point_cloud is deterministic, inside the box, with colou
   CHECK(c.rgb != a.rgb);
 }
 
-TEST_CASE("init: camera_centre_box spans the centres, scaled about its middle", "[train]") {
-  const std::vector<gss::Camera> cams = {camera_at({-1, 2, 0}), camera_at({3, 2, 1}), camera_at({1, 4, -1})};
-  const auto [lo, hi] = gss::camera_centre_box(cams, 1.0f);
-  CHECK(lo == std::array<float, 3>{-1, 2, -1});
-  CHECK(hi == std::array<float, 3>{3, 4, 1});
-  const auto [lo2, hi2] = gss::camera_centre_box(cams, 1.5f);
-  CHECK(lo2 == std::array<float, 3>{-2, 1.5f, -1.5f});
-  CHECK(hi2 == std::array<float, 3>{4, 4.5f, 1.5f});
-  CHECK_THROWS_AS(gss::camera_centre_box({}, 1.0f), gss::InputError);
-  CHECK_THROWS_AS(gss::camera_centre_box(cams, 0.0f), gss::InputError);
-  CHECK_THROWS_AS(gss::camera_centre_box({camera_at({1, 1, 1}), camera_at({1, 1, 1})}, 1.0f), gss::InputError);
+TEST_CASE("init: random points go in a cube about the point the cameras look at", "[train]") {
+  // Six cameras on a circle of radius 5 about (1, 2, 3), tilted up and down, all aimed at it.
+  const std::array<float, 3> target{1, 2, 3};
+  std::vector<gss::Camera> ring;
+  for (int i = 0; i < 6; ++i) {
+    const double a = i * 1.0471975511965976;
+    ring.push_back(camera_looking_at({float(1 + 5 * std::cos(a)), float(2 + 5 * std::sin(a)), float(3 + (i % 2 ? 1 : -1))}, target));
+  }
+  const std::array<float, 3> focus = gss::camera_focus(ring);
+  for (int k = 0; k < 3; ++k) CHECK(focus[size_t(k)] == Approx(target[size_t(k)]).margin(0.02));
+  const auto [lo, hi] = gss::random_init_box(ring, 0.5f);
+  const double half = 0.5 * std::sqrt(26.0);  // every camera is sqrt(5^2 + 1) from the target
+  for (int k = 0; k < 3; ++k) {
+    CHECK(lo[size_t(k)] == Approx(focus[size_t(k)] - half));
+    CHECK(hi[size_t(k)] == Approx(focus[size_t(k)] + half));
+  }
+
+  // Parallel axes (a forward-facing row of cameras) have no common point ahead: the centres' mean.
+  const std::vector<gss::Camera> row = {camera_at({-1, 2, 0}), camera_at({3, 2, 1}), camera_at({1, 4, -1})};
+  const std::array<float, 3> mid = gss::camera_focus(row);
+  CHECK(mid[0] == Approx(1.0f));
+  CHECK(mid[1] == Approx(8.0f / 3));
+  CHECK(mid[2] == Approx(0.0f).margin(1e-6));
+
+  CHECK_THROWS_AS(gss::random_init_box({}, 1.0f), gss::InputError);
+  CHECK_THROWS_AS(gss::random_init_box(ring, 0.0f), gss::InputError);
+  CHECK_THROWS_AS(gss::random_init_box({camera_at({1, 1, 1})}, 1.0f), gss::InputError);  // a lone camera
 }
 
 TEST_CASE("trainer: a capture without points starts from random ones, the same for a seed", "[train]") {
@@ -129,10 +172,13 @@ TEST_CASE("trainer: a capture without points starts from random ones, the same f
   gss::Trainer a(gss::test::context(), config);
   REQUIRE(a.gaussian_count() == 400);
   const gss::GaussianSet ga = a.gaussians();
-  std::vector<gss::Camera> cams = a.dataset().cameras();
-  const auto [lo, hi] = gss::camera_centre_box(cams, 1.0f);
-  CHECK(lo[2] == Approx(0.5f));
-  CHECK(hi[2] == Approx(2.0f));
+  // The four cameras look at the origin (up to the pull towards their mean that keeps the focus
+  // defined); their median distance to it is sqrt(10), a third of that the half-size.
+  const auto [lo, hi] = gss::random_init_box(a.dataset().cameras(), config.random_init_extent);
+  for (int k = 0; k < 3; ++k) {
+    CHECK(0.5 * (lo[size_t(k)] + hi[size_t(k)]) == Approx(0.0).margin(0.005));
+    CHECK(0.5 * (hi[size_t(k)] - lo[size_t(k)]) == Approx(std::sqrt(10.0) / 3).margin(0.005));
+  }
   for (size_t i = 0; i < ga.size(); ++i)
     for (int k = 0; k < 3; ++k) {
       CHECK(ga.means[i * 3 + size_t(k)] >= lo[size_t(k)]);
@@ -154,7 +200,7 @@ TEST_CASE("trainer: a capture without points starts from random ones, the same f
   config.random_init_extent = 0.5f;
   gss::Trainer d(gss::test::context(), config);
   const gss::GaussianSet gd = d.gaussians();
-  for (size_t i = 0; i < gd.size(); ++i) CHECK(std::abs(gd.means[i * 3 + 2] - 1.25f) <= 0.375f + 1e-5f);
+  for (size_t i = 0; i < gd.size(); ++i) CHECK(std::abs(gd.means[i * 3 + 2]) <= 0.5 * std::sqrt(10.0) + 1e-3);
 
   config.random_init_points = 0;
   CHECK_THROWS_AS(gss::Trainer(gss::test::context(), config), gss::InputError);

@@ -33,7 +33,7 @@ struct TrainConfig {
   std::string images_dir;  // COLMAP: default data_dir/images
   std::string out_dir;
   int iterations = 30000;
-  int test_every = 8;  // every n-th image by sorted name is held out; 0 = none
+  int test_every = 8;  // every n-th image by sorted name is held out; 0 = none (Blender: the files' split)
   int downscale = 1;
   bool undistort = false;  // undistort SIMPLE_RADIAL / RADIAL / OPENCV cameras on load (else they are refused)
   int sh_degree = 3;
@@ -50,13 +50,14 @@ struct TrainConfig {
   float scales_lr = 5e-3f, quats_lr = 1e-3f, opacities_lr = 5e-2f;
   float sh0_lr = 2.5e-3f, shN_lr = 2.5e-3f / 20.f;
   float init_opacity = 0.1f;
-  // A capture without initial points (Blender) starts from random_init_points Gaussians uniform in the
-  // axis-aligned box of the camera centres, scaled by random_init_extent about its centre, with uniform
-  // random colours, drawn from `seed` (as Inria starts its synthetic scenes); neighbour scales and
-  // init_opacity as for SfM points. random_init = true does so even when the capture has points.
+  // A capture without initial points (Blender) starts from random_init_points Gaussians uniform in a cube
+  // about the point the cameras look at, of half-size random_init_extent times their median distance to
+  // it (1/3: Inria's [-1.3, 1.3]^3 for NeRF-synthetic), with uniform random colours, drawn from `seed`;
+  // neighbour scales and init_opacity as for SfM points. random_init = true does so even when the capture
+  // has points.
   bool random_init = false;
   uint32_t random_init_points = 100000;
-  float random_init_extent = 1.0f;
+  float random_init_extent = 1.0f / 3.0f;
   bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
   DensifyConfig densify;
   // Where the model lives (docs/offload.md): none = everything on the device; gsscale = geometry on the device,
