@@ -24,8 +24,9 @@
 // rounding is accepted): COLMAP DIR/images_N/<name>; Blender and nerfstudio the image's folder with _N
 // (images/a.png -> images_N/a.png as nerfstudio writes them, train/r_0.png -> train_N/r_0.png). Otherwise
 // the original is area-averaged to round(size / N) on first load and written there if those folders can
-// be written, else under the same relative name to $XDG_CACHE_HOME/gsscale/images/<hash of the image
-// folder (COLMAP) or capture folder and N>/. The written copy uses the original's
+// be written (a folder granting no write permission counts as unwritable, even for root), else under the
+// same relative name to $XDG_CACHE_HOME/gsscale/images/<hash of the image folder (COLMAP) or capture
+// folder and N>/. The written copy uses the original's
 // format through write_image (PNG/JPEG 8-bit, EXR float), so a 16-bit PNG capture is cached as 8-bit.
 // Intrinsics are divided by N; width and height are the reduced image's.
 #pragma once
