@@ -118,7 +118,9 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile)
       ->excludes("--eval-only")
       ->excludes("--resume");
-  app.add_flag("--random-background", cfg.random_background, "a random background colour every step");
+  app.add_flag("--random-background", cfg.random_background,
+               "train over a random background colour every step (images with alpha are composited over it too; "
+               "the evaluation stays over --background)");
   app.add_flag("--save-eval-images", cfg.save_eval_images,
                "write OUT/eval/<view>.png for every test view: ground truth | render | error x4");
   app.add_flag("--white-background", white_background,
@@ -245,12 +247,12 @@ int main(int argc, char** argv) {
     keep("--sh-degree-interval", schedule.sh_degree_interval, given.sh_degree_interval);
     gss::set_schedule(cfg, schedule);
     // Blender scenes are rendered over white by convention (and evaluated so): that is their default.
-    const bool background_given = app.count("--background") + app.count("--white-background") +
-                                      app.count("--random-background") > 0;
+    // (--random-background changes the training backgrounds only; the evaluation's stays this one.)
+    const bool background_given = app.count("--background") + app.count("--white-background") > 0;
     if (!background_given && gss::detect_capture_format(cfg.data_dir) == gss::CaptureFormat::blender) {
       white_background = true;
-      std::fprintf(stderr, "gsscale-train: Blender capture: white background (its convention; --background R,G,B "
-                           "to change)\n");
+      std::fprintf(stderr, "gsscale-train: Blender capture: %s white background (its convention; --background R,G,B "
+                           "to change)\n", cfg.random_background ? "evaluated over a" : "a");
     }
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
     if (!background.empty()) cfg.background = {background[0], background[1], background[2]};

@@ -22,6 +22,7 @@ add_library(gss_core OBJECT
   core/npy.cpp
   core/ply.cpp
   core/image_io.cpp
+  core/composite.cpp
   core/procedural.cpp
   core/orbit.cpp
   core/colmap.cpp

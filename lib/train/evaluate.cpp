@@ -11,6 +11,7 @@
 #include <limits>
 #include <optional>
 
+#include "core/composite.h"
 #include "gsscale/errors.h"
 #include "gsscale/image.h"
 #include "gsscale/trainer.h"
@@ -83,7 +84,8 @@ EvalResult evaluate_test_views(Context& ctx, const Dataset& dataset, const Rende
     settings.sh_degree = options.sh_degree;
     std::vector<float> render = render_view(view.camera, settings);
     for (float& v : render) v = std::clamp(v, 0.f, 1.f);
-    const Image target = dataset.image(i);
+    // A dataset that keeps the alpha (trained over random backgrounds) is scored over the evaluation's.
+    const Image target = composite_over(dataset.image(i), options.background);
     ViewMetrics m{view.name, psnr(render, target.pixels),
                   ssim(ctx, render, target.pixels, view.camera.width, view.camera.height)};
     const int w = view.camera.width, h = view.camera.height;

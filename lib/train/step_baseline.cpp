@@ -57,7 +57,7 @@ StepStats Trainer::Impl::step_baseline() {
 
   // 3. Forward, loss and backward on the device.
   const Frame frame = render_forward(ctx_, subset, cam, settings);
-  const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
+  const std::shared_ptr<const Image> target = training_target(view_index, step);
   const LossResult loss = training_loss(frame, view_index, *target, t);
   const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
 

@@ -95,7 +95,7 @@ StepStats Trainer::Impl::step_gsscale() {
 
   // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model), in
   // balanced parts when the view sees too much (or the device budget refuses the whole view).
-  const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
+  const std::shared_ptr<const Image> target = training_target(view_index, step);
   const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree,
                           whole ? &uploaded_opacity : nullptr, whole ? &uploaded_sh : nullptr};
   ViewGrads grads = [&] {

@@ -20,6 +20,7 @@
 #include "render/renderer.h"
 #include "render/bin.h"
 #include "render/stage_timer.h"
+#include "core/composite.h"
 #include "train/checkpoint.h"
 #include "train/init.h"
 #include "train/loss.h"
@@ -62,6 +63,8 @@ DatasetOptions dataset_options(const TrainConfig& config) {
   options.cache_bytes = config.image_cache_bytes;
   options.background = config.background;
   options.undistort = config.undistort;
+  // A random background needs the alpha: each step composites the target over its own colour.
+  if (config.random_background) options.alpha = "mask";
   return options;
 }
 
@@ -184,6 +187,12 @@ bool Trainer::Impl::densify_may_change(int t) const {
   return t < config_.iterations && densify_due(t, config_.densify);
 }
 
+std::shared_ptr<const Image> Trainer::Impl::training_target(size_t view_index, int step) const {
+  std::shared_ptr<const Image> image = dataset_->image_shared(view_index);
+  if (image->channels == 3) return image;
+  return std::make_shared<const Image>(composite_over(*image, background_for(step)));
+}
+
 RenderSettings Trainer::Impl::train_settings(int step) const {
   RenderSettings settings;
   settings.background = background_for(step);
@@ -272,7 +281,7 @@ StepStats Trainer::Impl::step_device() {
   stage_stop(timer, ctx_, "render");
 
   // Loss against the captured image.
-  const std::shared_ptr<const Image> target = dataset_->image_shared(view_index);
+  const std::shared_ptr<const Image> target = training_target(view_index, step);
   const LossResult loss = training_loss(frame, view_index, *target, step + 1);
   stage_stop(timer, ctx_, "loss");
 

@@ -97,6 +97,9 @@ class Trainer::Impl {
   bool load_checkpoint();
   size_t pick_view(int step) const;
   std::array<float, 3> background_for(int step) const;
+  // The captured image of a view as step `step` trains on it: composited over that step's background when
+  // the dataset keeps the alpha (random backgrounds), else the decoded image itself.
+  std::shared_ptr<const Image> training_target(size_t view_index, int step) const;
   float means_lr_at(int step) const;
   void open_train_log();
   void log_step(const StepStats& s, double wall_seconds);

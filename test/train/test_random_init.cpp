@@ -15,6 +15,7 @@
 #include "core/colmap.h"
 #include "core/colmap_write.h"
 #include "gsscale/errors.h"
+#include "gsscale/evaluate.h"
 #include "gsscale/image.h"
 #include "support/device.h"
 #include "support/test_data.h"
@@ -259,4 +260,34 @@ TEST_CASE("trainer: random_init replaces a COLMAP capture's SfM points", "[train
   CHECK(gss::Trainer(gss::test::context(), config).gaussian_count() == 1);  // the one SfM point
   config.random_init = true;
   CHECK(gss::Trainer(gss::test::context(), config).gaussian_count() == 400);
+}
+
+TEST_CASE("trainer: a random background composites an RGBA target each step; the evaluation keeps its own", "[train]") {
+  const fs::path dir = blender_capture("random_background");
+  gss::TrainConfig config = small_config(dir, "run");
+  config.random_background = true;
+  config.eval_lpips = false;
+  gss::Trainer trainer(gss::test::context(), config);
+  CHECK(trainer.dataset().image(0).channels == 4);  // the alpha is kept for the per-step compositing
+  for (int i = 0; i < 3; ++i) CHECK(std::isfinite(trainer.step().loss));
+  // Scored over the configured white, the same as a dataset composited on load.
+  const gss::EvalResult own = trainer.evaluate();
+  gss::DatasetOptions white;
+  white.background = config.background;
+  gss::EvalOptions options;
+  options.background = config.background;
+  options.sh_degree = config.sh_degree;
+  options.lpips = false;
+  const gss::EvalResult other =
+      gss::evaluate_model(gss::test::context(), gss::Dataset::open(dir.string(), white), trainer.gaussians(), options);
+  REQUIRE(own.views.size() == 1);
+  CHECK(own.views[0].psnr == other.views[0].psnr);
+  CHECK(own.views[0].ssim == other.views[0].ssim);
+  // Another step's background: the training view's loss differs from a white-background run's.
+  gss::TrainConfig plain = small_config(dir, "plain");
+  plain.eval_lpips = false;
+  gss::Trainer white_run(gss::test::context(), plain);
+  gss::Trainer random_run(gss::test::context(), config);
+  CHECK(white_run.step().loss != random_run.step().loss);
+  fs::remove_all(dir);
 }

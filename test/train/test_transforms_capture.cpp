@@ -16,6 +16,7 @@
 
 #include "core/colmap.h"
 #include "core/colmap_write.h"
+#include "core/composite.h"
 #include "gsscale/errors.h"
 #include "support/input_error.h"
 #include "gsscale/image.h"
@@ -200,6 +201,31 @@ TEST_CASE("blender capture: intrinsics, the axis conversion, the files' split an
   CHECK(right[1] == 0.0f);
   CHECK(right[2] == 0.0f);
   CHECK(gss::Dataset::open(dir.string()).image(0).pixels[0] == 0.0f);  // the default background is black
+}
+
+TEST_CASE("blender capture: kept alpha composited later gives the bits of compositing on load", "[train]") {
+  const fs::path dir = blender_capture("alpha");
+  // Partial alpha everywhere: a ramp over x, colours over y.
+  gss::Image img;
+  img.width = img.height = kSize;
+  img.channels = 4;
+  for (int y = 0; y < kSize; ++y)
+    for (int x = 0; x < kSize; ++x)
+      for (const float v : {float(y) / kSize, 0.3f, 1.0f - float(y) / kSize, float(x) / (kSize - 1)})
+        img.pixels.push_back(v);
+  gss::write_image((dir / "train/r_1.png").string(), img);
+  const std::array<float, 3> bg = {0.2f, 0.55f, 0.9f};
+  gss::DatasetOptions composite;
+  composite.background = bg;
+  gss::DatasetOptions mask = composite;
+  mask.alpha = "mask";
+  const gss::Dataset a = gss::Dataset::open(dir.string(), composite), b = gss::Dataset::open(dir.string(), mask);
+  const size_t v = view_named(a, "train/r_1.png");
+  const gss::Image kept = b.image(v);
+  REQUIRE(kept.channels == 4);
+  CHECK(gss::composite_over(kept, bg).pixels == a.image(v).pixels);  // bit for bit
+  CHECK(gss::composite_over(a.image(v), bg).pixels == a.image(v).pixels);  // RGB passes through
+  fs::remove_all(dir);
 }
 
 TEST_CASE("blender capture: downscale writes train_2/ and test_2/, or the user cache when read-only", "[train]") {

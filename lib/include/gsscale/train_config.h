@@ -52,6 +52,9 @@ struct TrainConfig {
   float ssim_lambda = 0.2f;
   uint32_t seed = 42;
   int save_every = 0;  // also write ply/step_<N>.ply and a checkpoint every this many steps; 0 = only at the end
+  // A random background colour every step: the render is composited over it, and so is the target where
+  // the images have alpha (the dataset then keeps it), so a Gaussian can no longer hide against the
+  // background (evaluation stays over `background`).
   bool random_background = false;
   std::array<float, 3> background = {0.f, 0.f, 0.f};
   size_t image_cache_bytes = size_t(2) << 30;
