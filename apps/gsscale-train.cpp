@@ -118,6 +118,14 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile)
       ->excludes("--eval-only")
       ->excludes("--resume");
+  app.add_option("--num-downscales", cfg.num_downscales,
+                 "coarse to fine: train the first --resolution-schedule steps on images reduced by 2^N, then by "
+                 "half that, ... down to full size (nerfstudio's splatfacto; 0: full size throughout)")
+      ->check(CLI::Range(0, 6))
+      ->capture_default_str();
+  app.add_option("--resolution-schedule", cfg.resolution_schedule, "coarse to fine: steps per resolution level")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_flag("--random-background", cfg.random_background,
                "train over a random background colour every step (images with alpha are composited over it too; "
                "the evaluation stays over --background)");

@@ -34,7 +34,8 @@ StepStats Trainer::Impl::step_baseline() {
   StepStats stats;
   const int step = step_, t = step + 1;
   const size_t view_index = pick_view(step);
-  const Camera& cam = dataset_->view(view_index).camera;
+  const TrainingView view = training_view(view_index, step);
+  const Camera& cam = view.camera;
   const RenderSettings settings = train_settings(step);
   HostModel& hm = *host_model_;
 
@@ -57,8 +58,8 @@ StepStats Trainer::Impl::step_baseline() {
 
   // 3. Forward, loss and backward on the device.
   const Frame frame = render_forward(ctx_, subset, cam, settings);
-  const std::shared_ptr<const Image> target = training_target(view_index, step);
-  const LossResult loss = training_loss(frame, view_index, *target, t);
+  const Image& target = *view.target;
+  const LossResult loss = training_loss(frame, view_index, target, t);
   const SceneGrads grads = render_backward(ctx_, subset, frame, loss.v_render);
 
   // 4. The gradients come back; dense host Adam over every Gaussian (zero gradient where unseen).
@@ -94,7 +95,7 @@ StepStats Trainer::Impl::step_baseline() {
     model_to_host();
   }
   ctx_.finish();
-  finish_step(stats, loss, download_render(frame), *target, m, t0);
+  finish_step(stats, loss, download_render(frame), target, m, t0);
   return stats;
 }
 

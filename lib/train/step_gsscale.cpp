@@ -24,7 +24,8 @@ StepStats Trainer::Impl::step_gsscale() {
   StepStats stats;
   const int step = step_, t = step + 1;
   const size_t view_index = pick_view(step);
-  const Camera& cam = dataset_->view(view_index).camera;
+  const TrainingView view = training_view(view_index, step);
+  const Camera& cam = view.camera;
   const RenderSettings settings = train_settings(step);
   const uint32_t n = scene_.size();
   const uint32_t K3 = 3 * uint32_t(scene_.params.K());
@@ -95,19 +96,19 @@ StepStats Trainer::Impl::step_gsscale() {
 
   // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model), in
   // balanced parts when the view sees too much (or the device budget refuses the whole view).
-  const std::shared_ptr<const Image> target = training_target(view_index, step);
+  const Image& target = *view.target;
   const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree,
                           whole ? &uploaded_opacity : nullptr, whole ? &uploaded_sh : nullptr};
   ViewGrads grads = [&] {
     try {
-      return view_gradients(ctx_, inputs, cam, settings, *target, config_.ssim_lambda, regions, timer);
+      return view_gradients(ctx_, inputs, cam, settings, target, config_.ssim_lambda, regions, timer);
     } catch (const OutOfDeviceMemory& e) {
       throw OutOfDeviceMemory("view " + dataset_->view(view_index).name +
                               " does not fit the device budget, even rendered in parts (raise --device-budget): " +
                               e.what());
     }
   }();
-  if (grads.regions != regions) split_plans_[view_index] = SplitPlan{grads.regions, true};
+  if (grads.regions != regions && training_reduction(step) == 1) split_plans_[view_index] = SplitPlan{grads.regions, true};
   check_loss(grads.loss, view_index, t);
   stats.parts = uint32_t(grads.regions.size());
 
@@ -157,7 +158,7 @@ StepStats Trainer::Impl::step_gsscale() {
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");
 
-  finish_step(stats, grads.loss, std::move(grads.render), *target, m, t0);
+  finish_step(stats, grads.loss, std::move(grads.render), target, m, t0);
   stage_stop(timer, ctx_, "other");
   return stats;
 }

@@ -22,6 +22,7 @@
 #include "render/stage_timer.h"
 #include "core/composite.h"
 #include "train/checkpoint.h"
+#include "train/dataset.h"
 #include "train/init.h"
 #include "train/loss.h"
 #include "gsscale/ledger.h"
@@ -187,10 +188,43 @@ bool Trainer::Impl::densify_may_change(int t) const {
   return t < config_.iterations && densify_due(t, config_.densify);
 }
 
-std::shared_ptr<const Image> Trainer::Impl::training_target(size_t view_index, int step) const {
+int Trainer::Impl::training_reduction(int step) const {
+  if (config_.num_downscales <= 0 || config_.resolution_schedule <= 0) return 1;
+  return 1 << std::max(0, config_.num_downscales - step / config_.resolution_schedule);
+}
+
+Trainer::Impl::TrainingView Trainer::Impl::training_view(size_t view_index, int step) const {
+  const Camera& full = dataset_->view(view_index).camera;
   std::shared_ptr<const Image> image = dataset_->image_shared(view_index);
-  if (image->channels == 3) return image;
-  return std::make_shared<const Image>(composite_over(*image, background_for(step)));
+  const bool fixed = image->channels == 3;  // else composited over this step's background
+  if (!fixed) image = std::make_shared<const Image>(composite_over(*image, background_for(step)));
+  const int factor = training_reduction(step);
+  if (factor == 1) return {full, image};
+  // The dataset's own downscale rule: round half up, intrinsics divided by the factor.
+  Camera cam = full;
+  cam.width = std::max(1, (full.width + factor / 2) / factor);
+  cam.height = std::max(1, (full.height + factor / 2) / factor);
+  const float s = 1.0f / float(factor);
+  cam.fx *= s;
+  cam.fy *= s;
+  cam.cx *= s;
+  cam.cy *= s;
+  const auto key = std::make_pair(view_index, factor);
+  if (fixed) {
+    const auto it = reduced_images_.find(key);
+    if (it != reduced_images_.end()) return {cam, it->second};
+  }
+  auto reduced = std::make_shared<const Image>(resize_area(*image, cam.width, cam.height));
+  if (fixed) {
+    const size_t bytes = reduced->pixels.size() * sizeof(float);
+    if (reduced_bytes_ + bytes > config_.image_cache_bytes / 4) {
+      reduced_images_.clear();
+      reduced_bytes_ = 0;
+    }
+    reduced_images_[key] = reduced;
+    reduced_bytes_ += bytes;
+  }
+  return {cam, reduced};
 }
 
 RenderSettings Trainer::Impl::train_settings(int step) const {
@@ -243,14 +277,15 @@ std::vector<CheckpointSplit> Trainer::Impl::checkpoint_splits() const {
 
 std::vector<PixelRect> Trainer::Impl::split_regions(size_t view_index, uint32_t visible, const Camera& cam) {
   const bool over = config_.split_threshold > 0 && double(visible) > double(config_.split_threshold) * scene_.size();
+  const bool full_size = training_reduction(step_) == 1;
   const auto it = split_plans_.find(view_index);
-  if (it != split_plans_.end() && (over || it->second.forced)) return it->second.regions;
+  if (full_size && it != split_plans_.end() && (over || it->second.forced)) return it->second.regions;
   if (!over) return {PixelRect{}};
   // Balanced once, with the Gaussians of the first step that needs it (the paper balances before training).
   PixelRect a, b;
   if (!split_balanced(ctx_, scene_.params.geometry(), cam, train_settings(step_).projection, whole_view(cam), a, b))
     return {PixelRect{}};
-  split_plans_[view_index] = SplitPlan{{a, b}, false};
+  if (full_size) split_plans_[view_index] = SplitPlan{{a, b}, false};
   return {a, b};
 }
 
@@ -271,7 +306,8 @@ StepStats Trainer::Impl::step_device() {
   StepStats stats;
   const int step = step_;  // 0-based index of the step being taken
   const size_t view_index = pick_view(step);
-  const Camera& cam = dataset_->view(view_index).camera;
+  const TrainingView view = training_view(view_index, step);
+  const Camera& cam = view.camera;
   StageTimer* timer = stage_timer_;
   stage_start(timer);
 
@@ -281,8 +317,8 @@ StepStats Trainer::Impl::step_device() {
   stage_stop(timer, ctx_, "render");
 
   // Loss against the captured image.
-  const std::shared_ptr<const Image> target = training_target(view_index, step);
-  const LossResult loss = training_loss(frame, view_index, *target, step + 1);
+  const Image& target = *view.target;
+  const LossResult loss = training_loss(frame, view_index, target, step + 1);
   stage_stop(timer, ctx_, "loss");
 
   // Backward to every parameter; gradient statistics for densification.
@@ -316,7 +352,7 @@ StepStats Trainer::Impl::step_device() {
   ctx_.finish();
   stage_stop(timer, ctx_, "densify");
 
-  finish_step(stats, loss, download_render(frame), *target, scene_.size(), t0);
+  finish_step(stats, loss, download_render(frame), target, scene_.size(), t0);
   stage_stop(timer, ctx_, "other");
   return stats;
 }

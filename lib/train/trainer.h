@@ -56,6 +56,16 @@ class Trainer::Impl {
   void save_checkpoint();
   void write_metrics(const EvalResult& result, double wall_seconds) const;
 
+  // What step `step` trains a view on: its camera and captured image at the step's size (coarse to fine,
+  // training_reduction), the image composited over the step's background when the dataset keeps the
+  // alpha (random backgrounds). Reduced images of a fixed background are kept for the next visit.
+  struct TrainingView {
+    Camera camera;
+    std::shared_ptr<const Image> target;
+  };
+  TrainingView training_view(size_t view_index, int step) const;
+  int training_reduction(int step) const;  // 1 = full size
+
  private:
   void init_model();  // from the capture's points, or random ones (TrainConfig::random_init)
   StepStats step_device();
@@ -76,6 +86,7 @@ class Trainer::Impl {
   void finish_step(StepStats& stats, const LossResult& loss, std::vector<float> render, const Image& target,
                    uint32_t visible, std::chrono::steady_clock::time_point start);
   // gsscale: the regions a view is rendered in (one empty region: whole), from its visible count.
+  // `cam` is the step's (training_view); plans of reduced views are made afresh each step, not kept.
   std::vector<PixelRect> split_regions(size_t view_index, uint32_t visible, const Camera& cam);
   std::vector<CheckpointSplit> checkpoint_splits() const;
   std::unique_ptr<HostAppearance> new_host_appearance(size_t rows) const;  // zero rows, this run's settings
@@ -97,9 +108,6 @@ class Trainer::Impl {
   bool load_checkpoint();
   size_t pick_view(int step) const;
   std::array<float, 3> background_for(int step) const;
-  // The captured image of a view as step `step` trains on it: composited over that step's background when
-  // the dataset keeps the alpha (random backgrounds), else the decoded image itself.
-  std::shared_ptr<const Image> training_target(size_t view_index, int step) const;
   float means_lr_at(int step) const;
   void open_train_log();
   void log_step(const StepStats& s, double wall_seconds);
@@ -117,6 +125,10 @@ class Trainer::Impl {
     bool forced = false;  // split because the device budget refused the view: kept whatever the count
   };
   std::map<size_t, SplitPlan> split_plans_;
+  // Coarse to fine: reduced training images of a fixed background, (view, factor) -> image, dropped whole
+  // when they pass a quarter of the image cache's cap.
+  mutable std::map<std::pair<size_t, int>, std::shared_ptr<const Image>> reduced_images_;
+  mutable size_t reduced_bytes_ = 0;
   float scene_scale_ = 1.f;
   int step_ = 0;
   bool resumed_ = false;

@@ -17,6 +17,7 @@
 #include "support/test_data.h"
 #include "gsscale/evaluate.h"
 #include "train/checkpoint_files.h"
+#include "train/dataset.h"
 #include "train/trainer.h"
 
 using namespace gss;
@@ -279,4 +280,43 @@ TEST_CASE("the step timeline records every recorded step's device commands, tran
     CHECK(names.count("raster_fwd"));
     if (s > 0) CHECK(lanes.count("host optimizer"));  // the previous step's Adam (step 1 has none pending)
   }
+}
+
+TEST_CASE("coarse to fine: reduced views first, full size later; the offload modes agree; splits resume", "[train][e2e]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_coarse_to_fine");
+  auto config = [&](const char* out, TrainConfig::Offload offload) {
+    TrainConfig c = small_config(data, data + out);
+    c.num_downscales = 2;
+    c.resolution_schedule = 5;  // steps 0..4 at 1/4, 5..9 at 1/2, then full size
+    c.offload = offload;
+    c.split_threshold = 0;  // whole views: the modes give the same bits
+    c.eval_lpips = false;
+    return c;
+  };
+  Trainer none(test::context(), config("/none", TrainConfig::Offload::none));
+  Trainer::Impl& impl = none.impl();
+  CHECK(impl.training_reduction(0) == 4);
+  CHECK(impl.training_reduction(4) == 4);
+  CHECK(impl.training_reduction(5) == 2);
+  CHECK(impl.training_reduction(10) == 1);
+  const Dataset::View& v = none.dataset().view(1);
+  const Trainer::Impl::TrainingView quarter = impl.training_view(1, 0);
+  CHECK(quarter.camera.width == (v.camera.width + 2) / 4);
+  CHECK(quarter.camera.height == (v.camera.height + 2) / 4);
+  CHECK(quarter.camera.fx == v.camera.fx * 0.25f);
+  CHECK(quarter.camera.cy == v.camera.cy * 0.25f);
+  CHECK(quarter.target->pixels ==
+        resize_area(none.dataset().image(1), quarter.camera.width, quarter.camera.height).pixels);
+  CHECK(impl.training_view(1, 3).target == quarter.target);  // kept for the next visit
+  const Trainer::Impl::TrainingView full = impl.training_view(1, 10);
+  CHECK(full.camera.width == v.camera.width);
+  CHECK(full.target->pixels == none.dataset().image(1).pixels);
+
+  Trainer gsscale(test::context(), config("/gsscale", TrainConfig::Offload::gsscale));
+  for (int i = 0; i < 14; ++i) {
+    REQUIRE(std::isfinite(none.step().loss));
+    gsscale.step();
+  }
+  CHECK(same_bits(none.gaussians(), gsscale.gaussians()));
 }

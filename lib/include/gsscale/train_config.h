@@ -56,6 +56,11 @@ struct TrainConfig {
   // the images have alpha (the dataset then keeps it), so a Gaussian can no longer hide against the
   // background (evaluation stays over `background`).
   bool random_background = false;
+  // Coarse to fine (nerfstudio's splatfacto, OpenSplat): the first resolution_schedule steps train on the
+  // images reduced by 2^num_downscales (area average, intrinsics scaled), the next ones by half that, and
+  // so on down to full size. 0 = full size throughout (gsplat, Inria).
+  int num_downscales = 0;
+  int resolution_schedule = 3000;
   std::array<float, 3> background = {0.f, 0.f, 0.f};
   size_t image_cache_bytes = size_t(2) << 30;
   // Learning rates (gsplat defaults); the means' rate is scaled by the scene scale and decays
