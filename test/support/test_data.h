@@ -24,7 +24,8 @@ std::string shared_data_or_skip(const std::string& relative);
 
 namespace gss::test {
 
-// A fresh, empty folder under the system temp dir, unique per process so parallel ctest runs do not collide.
+// A fresh, empty folder under the system temp dir, unique per process so parallel ctest runs do not collide;
+// removed when the process exits (kept with GSS_KEEP_SCRATCH=1).
 std::filesystem::path scratch_dir(const std::string& name);
 
 }  // namespace gss::test
