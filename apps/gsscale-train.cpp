@@ -216,8 +216,15 @@ int main(int argc, char** argv) {
                  "screen radius (times the larger image side) above which Gaussians are pruned, while "
                  "--refine-scale2d-stop-iter lasts")
       ->capture_default_str();
+  app.add_option("--grow-scale2d", cfg.densify.grow_scale2d,
+                 "a grow candidate wider on screen than this (times the larger image side) splits instead of "
+                 "cloning, while --refine-scale2d-stop-iter lasts")
+      ->capture_default_str();
   app.add_option("--refine-scale2d-stop-iter", cfg.densify.refine_scale2d_stop,
-                 "the screen-size prune applies after the first opacity reset until this step (0: never)")
+                 "the screen-size rules apply until this step (the prune after the first opacity reset; 0: never)")
+      ->capture_default_str();
+  app.add_option("--pause-refine-after-reset", cfg.densify.pause_after_reset,
+                 "no densification in this many steps after each opacity reset")
       ->capture_default_str();
   app.add_flag("--late-prune", cfg.densify.late_prune,
                "after --refine-stop-iter, keep running the prune rules every --refine-every steps to the end of the "

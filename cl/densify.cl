@@ -111,8 +111,10 @@ __kernel void densify_accumulate_subset(const __global float* v_means2d,  // [M,
 // the mean gradient exceeds grow_grad2d and the cap's rule, computed on the host from grow_keys, admits
 // it; without a cap grow_key_min = 0, grow_tie_last = UINT_MAX admit every candidate) and then prune on the
 // grown rows: opacity below prune_opacity or, with prune_big, max scale above prune_scale or (with
-// prune_screen too) a screen size above prune_scale2d. Split children inherit their parent's screen size,
-// as gsplat's split copies the statistics. A clone copies its parent exactly and both split children
+// screen_rules too) a screen size above prune_scale2d. Split children inherit their parent's screen size,
+// as gsplat's split copies the statistics. With screen_rules a candidate whose screen size exceeds
+// grow_scale2d is split rather than cloned (nerfstudio's rule: only candidates; gsplat splits them all).
+// A clone copies its parent exactly and both split children
 // share scale and opacity, so the rows of one Gaussian share a fate, but the code keeps a bit per row so
 // the scatter needs no such knowledge. tally[0] counts clones, tally[1] splits (integer atomics: the totals
 // do not depend on the order).
@@ -128,7 +130,8 @@ __kernel void densify_classify(const __global float* grad2d_sum,      // [N]
                                const uint prune_big,      // 1 after the first opacity reset
                                const __global float* screen_size_max,  // [N] largest screen size since the last refine
                                const float prune_scale2d,
-                               const uint prune_screen,   // 1 while the screen-size prune applies (and prune_big)
+                               const uint screen_rules,   // 1 while the screen-size rules apply
+                               const float grow_scale2d,  // with screen_rules, a candidate this wide splits
                                const uint grow_key_min,   // --max-gaussians: grow only key > grow_key_min,
                                const uint grow_tie_last,  //   or key == grow_key_min and g <= grow_tie_last
                                __global uint* grow_keys,  // [N] or null: candidate keys, DENSIFY_NO_KEY if none
@@ -148,12 +151,13 @@ __kernel void densify_classify(const __global float* grad2d_sum,      // [N]
   const uint key = as_uint(avg);
   if (grow_keys) grow_keys[g] = candidate ? key : DENSIFY_NO_KEY;
   const bool high = candidate && (key > grow_key_min || (key == grow_key_min && g <= grow_tie_last));
-  const bool small = scale <= grow_scale;
+  // A candidate wide on screen splits even when small in the world (nerfstudio's split_screen_size).
+  const bool small = scale <= grow_scale && !(screen_rules && screen_size_max[g] > grow_scale2d);
   const bool clone = high && small;
   const bool split = high && !small;
   const float opacity = 1.0f / (1.0f + exp(-opacity_logits[g]));
   const bool transparent = opacity < prune_opacity;
-  const bool too_wide = prune_big && prune_screen && screen_size_max[g] > prune_scale2d;
+  const bool too_wide = prune_big && screen_rules && screen_size_max[g] > prune_scale2d;
 
   uint code = 0u;
   if (split) {

@@ -54,7 +54,7 @@ GrowLimit grow_limit(const std::vector<uint32_t>& keys, uint64_t budget) {
   return lim;
 }
 
-Plan classify(Context& ctx, TrainableScene& s, bool prune_big, bool prune_screen, float scene_scale,
+Plan classify(Context& ctx, TrainableScene& s, bool prune_big, bool screen_rules, float scene_scale,
               const DensifyConfig& c, const GrowLimit& limit, Buffer* grow_keys) {
   const uint32_t n = s.size();
   Plan p;
@@ -68,7 +68,7 @@ Plan classify(Context& ctx, TrainableScene& s, bool prune_big, bool prune_screen
   set_kernel_args(k, s.grad2d_sum.mem(), s.grad2d_count.mem(), s.params.log_scales.mem(), s.params.opacity_logits.mem(),
                   cl_uint(n), c.grow_grad2d, c.grow_scale3d * scene_scale, c.prune_opacity,
                   c.prune_scale3d * scene_scale, cl_uint(prune_big ? 1 : 0), s.screen_size_max.mem(), c.prune_scale2d,
-                  cl_uint(prune_screen ? 1 : 0), cl_uint(limit.key_min),
+                  cl_uint(screen_rules ? 1 : 0), c.grow_scale2d, cl_uint(limit.key_min),
                   cl_uint(limit.tie_last), grow_keys ? grow_keys->mem() : cl_mem(nullptr), p.codes.mem(), counts.mem(),
                   tally.mem());
   const size_t global = n;
@@ -111,11 +111,11 @@ void refine(Context& ctx, TrainableScene& s, int step, bool grow, float scene_sc
   const uint32_t n = s.size();
   if (n == 0) return;  // nothing to grow or prune; the statistics are empty already
   const bool prune_big = step > c.reset_every;
-  const bool prune_screen = step < c.refine_scale2d_stop;
+  const bool screen_rules = step < c.refine_scale2d_stop;
   const bool capped = grow && c.max_gaussians > 0;
   Buffer grow_keys;
   if (capped) grow_keys = Buffer(ctx, "densify scratch", size_t(n) * sizeof(uint32_t));
-  Plan p = classify(ctx, s, prune_big, prune_screen, scene_scale, c, grow ? GrowLimit{} : GrowLimit{kNoKey, 0},
+  Plan p = classify(ctx, s, prune_big, screen_rules, scene_scale, c, grow ? GrowLimit{} : GrowLimit{kNoKey, 0},
                     capped ? &grow_keys : nullptr);
   if (capped) {
     // Each clone or split adds one row: over the cap, classify again admitting only the best candidates.
@@ -123,7 +123,7 @@ void refine(Context& ctx, TrainableScene& s, int step, bool grow, float scene_sc
     if (uint64_t(p.cloned) + p.split > budget) {
       const GrowLimit limit = grow_limit(grow_keys.download<uint32_t>(n), budget);
       p = Plan{};
-      p = classify(ctx, s, prune_big, prune_screen, scene_scale, c, limit, nullptr);
+      p = classify(ctx, s, prune_big, screen_rules, scene_scale, c, limit, nullptr);
     }
     grow_keys = Buffer();
   }
@@ -221,6 +221,13 @@ bool on_refine_beat(int step, const DensifyConfig& c) {
   return c.refine_every > 0 && step > c.refine_start && step % c.refine_every == 0;
 }
 
+// Before refine_stop. gsplat's pause_refine_after_reset: no refine in the first pause_after_reset steps
+// after a reset, so the reset Gaussians are seen again before they are judged.
+bool refine_due(int step, const DensifyConfig& c) {
+  const bool paused = c.reset_every > 0 && step % c.reset_every < c.pause_after_reset;
+  return on_refine_beat(step, c) && !paused;
+}
+
 bool late_prune_due(int step, const DensifyConfig& c) {
   return c.late_prune && step >= c.refine_stop && on_refine_beat(step, c);
 }
@@ -230,7 +237,7 @@ bool late_prune_due(int step, const DensifyConfig& c) {
 bool densify_due(int step, const DensifyConfig& c) {
   if (step >= c.refine_stop) return late_prune_due(step, c);
   const bool reset = c.reset_every > 0 && step % c.reset_every == 0;
-  return on_refine_beat(step, c) || reset;
+  return refine_due(step, c) || reset;
 }
 
 float opacity_reset_logit(const DensifyConfig& c) {
@@ -253,7 +260,7 @@ DensifyReport densify_step(Context& ctx, TrainableScene& s, int step, float scen
     refine(ctx, s, step, false, scene_scale, c, seed, host, report);
     return report;
   }
-  const bool do_refine = on_refine_beat(step, c);
+  const bool do_refine = refine_due(step, c);
   const bool do_reset = c.reset_every > 0 && step % c.reset_every == 0;
   if (do_refine) refine(ctx, s, step, true, scene_scale, c, seed, host, report);
   if (do_reset) {

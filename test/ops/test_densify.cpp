@@ -67,7 +67,10 @@ HostModel crafted_model(size_t n, uint32_t seed, int sh_degree = 1) {
     const double avg = grad == 4 ? 0.0 : grad < 2 ? r.uniform(0.0, 1e-4) : r.uniform(4e-4, 3e-3);
     h.grad2d_count[i] = count;
     h.grad2d_sum[i] = float(avg * count);
-    h.screen_size_max[i] = count == 0 ? 0.f : float(r.below(6) == 0 ? r.uniform(0.2, 0.9) : r.uniform(0.0, 0.1));
+    // Screen sizes away from both thresholds (0.05 splits, 0.15 prunes): narrow, wide, or very wide.
+    const uint32_t screen = r.below(6);
+    h.screen_size_max[i] =
+        count == 0 ? 0.f : float(screen == 0 ? r.uniform(0.2, 0.9) : screen == 1 ? r.uniform(0.07, 0.12) : r.uniform(0.0, 0.04));
   }
   const size_t widths[5] = {3, 4, 3, 1, K3};
   for (int t = 0; t < 5; ++t)
@@ -200,13 +203,17 @@ TEST_CASE("densify refine matches the float64 gsplat reference", "[kernel][densi
       ref::DensifyRule rule;
       rule.scene_scale = kSceneScale;
       rule.prune_big = step > 3000;
-      rule.prune_screen = step < scale2d_stop;
-      if (rule.prune_big && rule.prune_screen) {
-        ref::DensifyModel without = m;
+      rule.screen_rules = step < scale2d_stop;
+      if (rule.screen_rules) {
+        // The rules do something here: wide candidates split instead of cloning, and (after the first
+        // reset) very wide Gaussians are pruned.
+        ref::DensifyModel with = m, without = m;
         ref::DensifyRule no_screen = rule;
-        no_screen.prune_screen = false;
-        CHECK(ref::refine(m, rule, dbl(normals)).pruned > ref::refine(without, no_screen, dbl(normals)).pruned + 50);
-        m = to_ref(host);
+        no_screen.screen_rules = false;
+        const ref::DensifyCounts a = ref::refine(with, rule, dbl(normals)), b = ref::refine(without, no_screen, dbl(normals));
+        CHECK(a.split > b.split + 50);
+        CHECK(a.cloned + 50 < b.cloned);
+        if (rule.prune_big) CHECK(a.pruned > b.pruned + 50);
       }
       const ref::DensifyCounts counts = ref::refine(m, rule, dbl(normals));
       if (step % 3000 == 0) ref::reset_opacity(m, 2 * 0.005);
@@ -236,6 +243,38 @@ TEST_CASE("densify refine matches the float64 gsplat reference", "[kernel][densi
       CHECK(owner_bytes(ctx, "densify scratch") == 0);
     }
   }
+}
+
+TEST_CASE("densify: the schedule's pause after a reset and the late prune", "[kernel][densify]") {
+  DensifyConfig c;  // refine every 100 from 500 to 15000, reset every 3000
+  CHECK(densify_due(3100, c));
+  c.pause_after_reset = 150;
+  CHECK_FALSE(densify_due(3100, c));  // 100 steps after the reset at 3000: paused
+  CHECK(densify_due(3200, c));
+  CHECK(densify_due(6000, c));  // the reset itself still happens
+  CHECK_FALSE(densify_due(15100, c));
+  c.late_prune = true;
+  CHECK(densify_due(15100, c));
+  CHECK_FALSE(densify_due(15150, c));
+
+  // A late prune grows nothing and prunes as the refine's prune would with nothing to grow.
+  Context& ctx = test::context();
+  const size_t n = 2000;
+  const HostModel host = crafted_model(n, 31);
+  TrainableScene s = upload(ctx, host);
+  const DensifyReport rep = densify_step(ctx, s, 15100, kSceneScale, c, 1);
+  CHECK(rep.cloned == 0);
+  CHECK(rep.split == 0);
+  ref::DensifyModel m = to_ref(host);
+  ref::DensifyRule rule;
+  rule.scene_scale = kSceneScale;
+  rule.prune_big = true;
+  rule.max_gaussians = 1;  // a cap below the model: nothing grows
+  const ref::DensifyCounts counts = ref::refine(m, rule, std::vector<double>(6 * n, 0.0));
+  CHECK(rep.pruned == counts.pruned);
+  CHECK(rep.pruned > 100);
+  REQUIRE(s.size() == m.size());
+  check_against_ref(download(s), m, 0.0);
 }
 
 TEST_CASE("densify: --max-gaussians grows only the largest mean gradients, ties by index", "[kernel][densify]") {

@@ -100,7 +100,8 @@ DensifyCounts refine(DensifyModel& model, const DensifyRule& rule, const std::ve
   for (size_t i = 0; i < n; ++i) {
     const double avg = model.grad2d_sum[i] / std::max<double>(model.grad2d_count[i], 1.0);
     const bool high = avg > rule.grow_grad2d;
-    const bool small = max_scale(model, i) <= rule.grow_scale3d * rule.scene_scale;
+    const bool wide = rule.screen_rules && model.screen_size_max[i] > rule.grow_scale2d;
+    const bool small = max_scale(model, i) <= rule.grow_scale3d * rule.scene_scale && !wide;
     dupli[i] = high && small;
     split[i] = high && !small;
   }
@@ -155,7 +156,7 @@ DensifyCounts refine(DensifyModel& model, const DensifyRule& rule, const std::ve
   for (size_t i = 0; i < next.origin.size(); ++i) {
     bool prune = sigmoid(next.m.opacity.param[i]) < rule.prune_opacity;
     if (rule.prune_big) prune = prune || max_scale(next.m, i) > rule.prune_scale3d * rule.scene_scale;
-    if (rule.prune_big && rule.prune_screen) prune = prune || next.m.screen_size_max[i] > rule.prune_scale2d;
+    if (rule.prune_big && rule.screen_rules) prune = prune || next.m.screen_size_max[i] > rule.prune_scale2d;
     if (prune)
       ++counts.pruned;
     else

@@ -28,9 +28,10 @@ struct DensifyRule {
   double grow_grad2d = 2e-4, grow_scale3d = 0.01, prune_opacity = 0.005, prune_scale3d = 0.1;
   double scene_scale = 1.0;
   bool prune_big = false;  // prune by 3D scale too (gsplat: step > reset_every)
-  // With prune_big, also prune by screen size (gsplat: step < refine_scale2d_stop_iter).
-  bool prune_screen = false;
-  double prune_scale2d = 0.15;
+  // The screen-size rules (gsplat: step < refine_scale2d_stop_iter): with prune_big, prune by screen size;
+  // a candidate wider than grow_scale2d splits instead of cloning (nerfstudio's form).
+  bool screen_rules = false;
+  double prune_scale2d = 0.15, grow_scale2d = 0.05;
   // --max-gaussians (0 = none): at most max(0, cap - N) candidates grow, those with the largest mean
   // 2D gradient, ties broken by the lower index.
   size_t max_gaussians = 0;

@@ -16,11 +16,15 @@ namespace gss {
 struct DensifyConfig {
   int refine_start = 500, refine_stop = 15000, refine_every = 100, reset_every = 3000;
   float grow_grad2d = 2e-4f, grow_scale3d = 0.01f, prune_opacity = 0.005f, prune_scale3d = 0.1f;
-  // gsplat's screen-size prune: with the too-big prune (after the first reset) and before step
-  // refine_scale2d_stop, also prune a Gaussian whose pixel radius exceeded prune_scale2d x the larger image
-  // side in a view since the last refine. refine_scale2d_stop 0 = off (gsplat's default; Inria: always on).
-  float prune_scale2d = 0.15f;
+  // The screen-size rules, before step refine_scale2d_stop (0 = off, gsplat's default; Inria prunes by
+  // screen size throughout, nerfstudio until 4000): a Gaussian whose pixel radius exceeded prune_scale2d x
+  // the larger image side in a view since the last refine is pruned (with the too-big prune, after the
+  // first reset), and a grow candidate wider than grow_scale2d is split, not cloned.
+  float prune_scale2d = 0.15f, grow_scale2d = 0.05f;
   int refine_scale2d_stop = 0;
+  // No refine in the first pause_after_reset steps after each opacity reset (gsplat's
+  // pause_refine_after_reset; 0 = none, nerfstudio: training views + refine_every).
+  int pause_after_reset = 0;
   // After refine_stop, keep running the prune rules (no growth, no reset) every refine_every steps to the
   // end of the run (not in gsplat, whose model is left alone then; off by default, docs/quality.md).
   bool late_prune = false;
