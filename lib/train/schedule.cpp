@@ -10,14 +10,15 @@ namespace gss {
 Schedule recipe_schedule(int iterations) {
   const Schedule recipe;
   if (iterations >= kRecipeIterations) return recipe;
-  const double s = double(std::max(iterations, 0)) / kRecipeIterations;
-  const auto scaled = [s](int steps) { return std::max(1, int(std::lround(steps * s))); };
+  const int n = std::max(iterations, 0);
   Schedule out;
-  out.refine_start = scaled(recipe.refine_start);
-  out.refine_stop = scaled(recipe.refine_stop);
-  out.reset_every = scaled(recipe.reset_every);
-  out.sh_degree_interval = scaled(recipe.sh_degree_interval);
+  // The phase: refinement for the first half of the run.
+  out.refine_stop = std::max(1, int(std::lround(double(recipe.refine_stop) * n / kRecipeIterations)));
+  // The time constants, shortened only where the run has no room for them.
+  out.refine_start = std::max(1, std::min(recipe.refine_start, int(std::lround(out.refine_stop / 3.0))));
   out.refine_every = std::clamp((out.refine_stop - out.refine_start) / 10, 1, recipe.refine_every);
+  out.reset_every = std::max(1, std::min(recipe.reset_every, int(std::lround(out.refine_stop * 2 / 3.0))));
+  out.sh_degree_interval = std::max(1, std::min(recipe.sh_degree_interval, n / 6));
   return out;
 }
 

@@ -15,13 +15,14 @@ void check_schedule(const gss::Schedule& s, int start, int stop, int every, int 
 
 }  // namespace
 
-TEST_CASE("schedule: the recipe is scaled to the run, refine_every only when the window is short", "[unit]") {
+TEST_CASE("schedule: the refine phase is fitted to the run, the time constants kept where they fit", "[unit]") {
   check_schedule(gss::recipe_schedule(30000), 500, 15000, 100, 3000, 1000);
   check_schedule(gss::recipe_schedule(60000), 500, 15000, 100, 3000, 1000);  // longer runs keep the recipe
-  check_schedule(gss::recipe_schedule(7000), 117, 3500, 100, 700, 233);
-  check_schedule(gss::recipe_schedule(3000), 50, 1500, 100, 300, 100);
-  // 1000 steps: a window of 500 - 17 steps holds fewer than 10 refines at 100, so it is cut in 10.
-  check_schedule(gss::recipe_schedule(1000), 17, 500, 48, 100, 33);
+  check_schedule(gss::recipe_schedule(15000), 500, 7500, 100, 3000, 1000);
+  check_schedule(gss::recipe_schedule(7000), 500, 3500, 100, 2333, 1000);
+  check_schedule(gss::recipe_schedule(3000), 500, 1500, 100, 1000, 500);
+  // 1000 steps: a window of 500 - 167 steps holds fewer than 10 refines at 100, so it is cut in 10.
+  check_schedule(gss::recipe_schedule(1000), 167, 500, 33, 333, 166);
   // Degenerate runs still give a schedule every rule can run on (no zero period).
   check_schedule(gss::recipe_schedule(1), 1, 1, 1, 1, 1);
   check_schedule(gss::recipe_schedule(0), 1, 1, 1, 1, 1);
@@ -39,11 +40,11 @@ TEST_CASE("schedule: the recipe is scaled to the run, refine_every only when the
 TEST_CASE("schedule: a config's schedule is set and read back, and described in one line", "[unit]") {
   gss::TrainConfig c;
   check_schedule(gss::schedule_of(c), 500, 15000, 100, 3000, 1000);  // TrainConfig holds the recipe
-  gss::set_schedule(c, gss::recipe_schedule(7000));
-  check_schedule(gss::schedule_of(c), 117, 3500, 100, 700, 233);
-  CHECK(c.densify.refine_start == 117);
-  CHECK(c.sh_degree_interval == 233);
+  gss::set_schedule(c, gss::recipe_schedule(1000));
+  check_schedule(gss::schedule_of(c), 167, 500, 33, 333, 166);
+  CHECK(c.densify.refine_start == 167);
+  CHECK(c.sh_degree_interval == 166);
   CHECK(gss::describe(gss::schedule_of(c)) ==
-        "refine every 100 from 117 to 3500, opacity reset every 700 (too-big prune after the first), SH degree +1 "
-        "every 233");
+        "refine every 33 from 167 to 500, opacity reset every 333 (too-big prune after the first), SH degree +1 "
+        "every 166");
 }

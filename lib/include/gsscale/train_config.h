@@ -112,12 +112,15 @@ struct Schedule {
 constexpr int kRecipeIterations = 30000;
 
 // The recipe's schedule fitted to a run of `iterations` steps, so that a short run goes through every rule
-// of the long one (growth, resets, the too-big prune, every SH degree). At 30000 steps or more: the recipe
-// unchanged. Below, with s = iterations / 30000: refine_start, refine_stop, reset_every and
-// sh_degree_interval are scaled by s (rounded, at least 1); refine_every stays 100, the steps a new
-// Gaussian needs to settle before its gradient is judged again, which do not shrink with the run (scaled
-// to 10, the 3000-step demo run held 99k Gaussians at step 1950 against 22k, docs/quality.md), unless that
-// leaves fewer than 10 refines in the window: then the window is cut in 10.
+// of the long one (growth, an opacity reset and the too-big prune after it, every SH degree). At 30000
+// steps or more: the recipe unchanged. Below, the run's phases keep their share and the recipe's time
+// constants (how long a Gaussian needs to settle) are kept where they fit: refinement stops at half the run
+// (15000 x iterations / 30000) and starts at 500, or a third of that stop if less; it runs every 100 steps,
+// or (stop - start) / 10 if that gives fewer than 10 refines; the opacity resets every 3000 steps, or
+// every two thirds of the refine stop if less (so at least one reset is followed by refines); the SH
+// degree grows every 1000 steps, or every iterations / 6 if less (degree 3 by half the run). Scaling
+// everything by iterations / 30000 instead was measured worse (docs/quality.md): refining every 10 steps
+// grew 4.5x the Gaussians on the demo, and resetting every 700 steps cost statuette 0.9 dB at 7000 steps.
 GSS_API Schedule recipe_schedule(int iterations);
 // The schedule a config holds, and setting it.
 GSS_API Schedule schedule_of(const TrainConfig& config);
