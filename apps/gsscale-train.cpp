@@ -266,8 +266,8 @@ int main(int argc, char** argv) {
     const bool background_given = app.count("--background") + app.count("--white-background") > 0;
     if (!background_given && gss::detect_capture_format(cfg.data_dir) == gss::CaptureFormat::blender) {
       white_background = true;
-      std::fprintf(stderr, "gsscale-train: Blender capture: %s white background (its convention; --background R,G,B "
-                           "to change)\n", cfg.random_background ? "evaluated over a" : "a");
+      std::fprintf(stderr, "gsscale-train: Blender capture: white background%s (its convention; --background R,G,B "
+                           "to change)\n", cfg.random_background ? " for the evaluation" : "");
     }
     if (white_background) cfg.background = {1.f, 1.f, 1.f};
     if (!background.empty()) cfg.background = {background[0], background[1], background[2]};
