@@ -320,6 +320,9 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     if (measured.calls > 0) {
       row["host_adam_gbps"] = double(measured.bytes) / measured.seconds * 1e-9;
       row["host_adam_ms_per_step"] = measured.seconds * 1e3 / measured.calls;
+      row["host_adam_ms"] = measured.seconds * 1e3 / measured.calls;
+      // The share of the host Adam that ran while the step's main thread drove the device (forwarding).
+      row["overlap_fraction"] = measured.seconds > 0 ? measured.hidden_seconds / measured.seconds : 0.0;
       row["host_adam_bytes_per_step"] = measured.bytes / uint64_t(measured.calls);
       row["host_adam_rows_per_step"] = {{"touched", measured.touched_rows / uint64_t(measured.calls)},
                                         {"forced", measured.forced_rows / uint64_t(measured.calls)},
@@ -360,8 +363,8 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
                 gss::format_bytes(row["peak_device_bytes"].get<uint64_t>()).c_str(),
                 row["visible_fraction"].get<double>());
     if (!row["host_adam_gbps"].is_null())
-      std::printf("  host Adam %.2f GB/s (%.1f ms)", row["host_adam_gbps"].get<double>(),
-                  row["host_adam_ms_per_step"].get<double>());
+      std::printf("  host Adam %.2f GB/s (%.1f ms, %.0f%% hidden)", row["host_adam_gbps"].get<double>(),
+                  row["host_adam_ms_per_step"].get<double>(), 100.0 * row["overlap_fraction"].get<double>());
     std::printf("  triad %.2f GB/s\n", row["triad_gbps"].get<double>());
     std::printf("    stages:");
     for (const auto& [name, ms] : row["stages"].items()) std::printf(" %s %.1f", name.c_str(), ms.get<double>());
@@ -459,7 +462,8 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
   j["host_adam_bytes"] =
       "per HostAdam tensor (opacity w=1, SH w=3K): moved rows * w * 4 B * 3 arrays * 2 (read+write) + touched rows "
       "* w * 4 (gradients) + touched * 4 (ids) + rows * 2 (skip counters); moved = touched + forced (deferred) or "
-      "all rows (dense); seconds inside HostAdam::step only";
+      "all rows (dense); seconds inside HostAdam::step only; overlap_fraction = the part of those seconds before the "
+      "step waited for the host Adam thread / seconds";
   write_json(o.json, j);
   if (remove) fs::remove_all(scene);
 }

@@ -128,7 +128,10 @@ void HostAppearance::apply_pending() {
   sh_adam.step(sh.data(), sh_m.raw(), sh_v.raw(), pending.ids.data(), pending.v_sh.data(), m, pending.step,
                lrs.sh0);
   if (traffic) {
-    traffic->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const auto t1 = std::chrono::steady_clock::now();
+    traffic->seconds += std::chrono::duration<double>(t1 - t0).count();
+    traffic->last_start = t0;
+    traffic->last_end = t1;
     const bool dense = sh_adam.mode() == DeferredMode::dense;
     const uint64_t moved = dense ? rows : m + forced;
     const uint64_t element_bytes = 4 + 2 * host_precision_bytes(sh_adam.moment_storage());

@@ -3,6 +3,8 @@
 // memory (CL_MEM_ALLOC_HOST_PTR, so uploads of the visible rows come from pinned pages), updated by the
 // host Adam with deferred updates. The geometry half stays on the device in the TrainableScene.
 #pragma once
+#include <algorithm>
+#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -56,13 +58,22 @@ class HostArray {
 //             + R * 2 (skip counters, read + write);
 //   dense:    R * w * b * 2 + m * w * 4 + m * 4 + R * 2.
 // The forced rows are counted by a scan of the counters before the step, outside the timed interval.
+// hidden_seconds: the part of `seconds` that ran before the step that started it on its thread (parameter
+// forwarding) waited for it, i.e. under the device work of that step; 0 where it runs in the step.
 struct HostAdamTraffic {
   double seconds = 0;  // inside HostAdam::step, both tensors
+  double hidden_seconds = 0;
   uint64_t bytes = 0;
   uint64_t touched_rows = 0, forced_rows = 0, moved_rows = 0;  // summed over calls (moved = rows updated)
   uint64_t row_moves = 0;  // Adam moves of a whole row, exact-mode replays included (arithmetic, not traffic)
   int calls = 0;
+  std::chrono::steady_clock::time_point last_start, last_end;  // the timed interval of the last call
   void clear() { *this = HostAdamTraffic{}; }
+  // The last call ran on another thread, which the caller started waiting for at `wait_start`.
+  void add_hidden(std::chrono::steady_clock::time_point wait_start) {
+    const auto hidden_end = std::min(wait_start, last_end);
+    if (hidden_end > last_start) hidden_seconds += std::chrono::duration<double>(hidden_end - last_start).count();
+  }
 };
 
 struct AppearanceLrs {

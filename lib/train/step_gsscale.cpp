@@ -83,6 +83,7 @@ StepStats Trainer::Impl::step_gsscale() {
     }
   } host_adam;
   std::exception_ptr host_error;
+  const int traffic_calls = host_->traffic ? host_->traffic->calls : 0;
   if (config_.forwarding)
     host_adam.thread = std::thread([this, &host_error] {
       try {
@@ -126,7 +127,12 @@ StepStats Trainer::Impl::step_gsscale() {
 
   // 6. The appearance gradients (on the host already) are applied by the next step (or now, without
   // forwarding).
-  if (host_adam.thread.joinable()) host_adam.thread.join();
+  if (host_adam.thread.joinable()) {
+    const auto wait_start = std::chrono::steady_clock::now();
+    host_adam.thread.join();
+    // What of the host Adam ran before this wait, i.e. under steps 4-5 (benchmarks' overlap_fraction).
+    if (host_->traffic && !host_error && host_->traffic->calls > traffic_calls) host_->traffic->add_hidden(wait_start);
+  }
   if (host_error) std::rethrow_exception(host_error);
   host_->apply_pending();  // no-op after the thread; without forwarding the previous step lands here
   host_->pending.step = t;

@@ -45,7 +45,12 @@ class Trainer::Impl {
   // device, which serializes the pipeline; switch it on or off between steps) and the host Adam's time and
   // bytes. Not owned; null = off.
   void set_stage_timer(StageTimer* timer) { stage_timer_ = timer; }
-  void set_host_adam_traffic(HostAdamTraffic* traffic) { host_adam_traffic_ = traffic; }
+  // The host appearance exists from the constructor on, so the counter is handed to it here too (and to
+  // every one densification builds, through new_host_appearance / refined_appearance).
+  void set_host_adam_traffic(HostAdamTraffic* traffic) {
+    host_adam_traffic_ = traffic;
+    if (host_) host_->traffic = traffic;
+  }
 
   // What gss::Trainer's members of the same names do (gsscale/trainer.h).
   TrainOutcome train(const TrainCallbacks& callbacks = {});

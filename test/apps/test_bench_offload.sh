@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# gsscale-bench offload on a tiny city: every gsscale row reports its host Adam (issue 14: the counter was
+# once left unconnected and every row said null). The figures are not judged, only that they exist and
+# are consistent. Usage: test_bench_offload.sh APPS_DIR
+set -uo pipefail
+apps="$1"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+
+if ! "$apps/gsscale-bench" offload --gaussians 3000 --width 64 --height 48 --grid 3 --warmup 1 --steps 2 \
+    --stage-steps 1 --no-prime --modes none,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-approx \
+    --json "$tmp/offload.json" >"$tmp/out" 2>&1; then
+  echo "FAIL: gsscale-bench offload exited non-zero"; sed 's/^/    /' "$tmp/out"; exit 1
+fi
+python3 - "$tmp/offload.json" <<'PY'
+import json, sys
+runs = json.load(open(sys.argv[1]))["runs"]
+bad = []
+for r in runs:
+    mode = r["mode"]
+    if "error" in r:
+        bad.append(f"{mode}: {r['error']}")
+        continue
+    if not mode.startswith("gsscale"):
+        if r.get("host_adam_gbps") is not None:
+            bad.append(f"{mode}: a host Adam figure in a mode without one")
+        continue
+    for key in ("host_adam_gbps", "host_adam_ms_per_step", "host_adam_ms", "host_adam_bytes_per_step"):
+        if not isinstance(r.get(key), (int, float)) or not r[key] > 0:
+            bad.append(f"{mode}: {key} = {r.get(key)!r}, expected a positive number")
+    rows = r.get("host_adam_rows_per_step") or {}
+    if not rows.get("touched", 0) > 0 or rows.get("moved", 0) < rows.get("touched", 0):
+        bad.append(f"{mode}: host_adam_rows_per_step = {rows!r}")
+    overlap = r.get("overlap_fraction")
+    if not isinstance(overlap, (int, float)) or not 0 <= overlap <= 1:
+        bad.append(f"{mode}: overlap_fraction = {overlap!r}, expected a fraction")
+    elif mode == "gsscale-no-forwarding" and overlap != 0:
+        bad.append(f"{mode}: overlap_fraction = {overlap}, but the host Adam runs inside the step")
+    dense = mode == "gsscale-no-deferred"
+    if dense and rows.get("moved") != r.get("num_gaussians"):
+        bad.append(f"{mode}: dense Adam moved {rows.get('moved')} rows of {r.get('num_gaussians')}")
+if len(runs) != 5:
+    bad.append(f"{len(runs)} rows, expected 5")
+for b in bad:
+    print("FAIL:", b)
+sys.exit(1 if bad else 0)
+PY
