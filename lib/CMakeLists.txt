@@ -67,6 +67,7 @@ add_library(gss_objects OBJECT
   train/loss.cpp
   optim/adam.cpp
   optim/deferred_adam.cpp
+  optim/host_adam_kernels.cpp
   train/model.cpp
   train/dataset.cpp
   train/capture_source.cpp

@@ -59,6 +59,7 @@ gss_add_tests(test_train train gsscale
   train/test_transforms_capture.cpp
   train/test_random_init.cpp
   train/test_deferred_adam.cpp
+  train/test_host_adam_kernels.cpp
   train/test_image_split.cpp
   train/test_trainer.cpp
   train/test_lpips.cpp)

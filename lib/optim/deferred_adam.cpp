@@ -14,12 +14,24 @@
 // What approx loses against exact: (1) eps, which only matters where sqrt(v-hat) is not >> eps (tiny
 // gradients); (2) rounding: b1^k m is one rounding where the replay does k, and the k weight moves
 // become one. The test measures the drift over 10k steps and bounds it.
+//
+// How the rows are scheduled (the arithmetic is host_adam_kernels.h):
+//  - Every constant of a move depends only on its step (and the column's lr scale), so all rows that
+//    skipped the same number of steps c replay the same constants. step(), flush() and forward_rows()
+//    therefore group their rows by c (the paper's update_ids, Fig. 10 line 11, sorted by counter).
+//  - A row narrower than a wide vector (opacity: 1 float) would run its replay one float at a time, a
+//    chain of dependent sqrt and divides per move. Rows of one group are gathered instead, 32 floats at
+//    a time, into one contiguous run the vector kernels sweep, with the column constants repeated per
+//    row. Every element still goes through its own moves in the same order: the same bits.
+//  - Dense mode streams over all rows in order (the hardware prefetcher sees sequential access); the
+//    deferred modes visit only the grouped rows and prefetch the rows a few jobs ahead.
+//  - Rows are handed to threads dynamically: on a shared machine a descheduled thread with a fixed share
+//    would hold the others at the barrier. Each row is read and written by one thread and nothing is
+//    reduced across rows, so the schedule never changes the bits.
 #include "optim/deferred_adam.h"
 
-// Contraction of a*b+c into fma would round differently on the vector and scalar paths and differ from
-// the device kernel (cl/adam.cl has FP_CONTRACT OFF). The default x86-64 build has no FMA; a build with
-// -mfma or -march=native gets contraction turned off here.
-#if defined(__FMA__) && defined(__GNUC__) && !defined(__clang__)
+// The tables are double arithmetic rounded once: keep them free of contraction too (a -mfma build).
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC optimize("fp-contract=off")
 #elif defined(__clang__)
 #pragma clang fp contract(off)
@@ -29,159 +41,366 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 
 #include "gsscale/errors.h"
-
-#if defined(__x86_64__) || defined(_M_X64)
-#define GSS_HADAM_X86 1
-#include <immintrin.h>
-#if defined(__GNUC__) && !defined(__clang__)
-#define GSS_HADAM_AVX2 1  // the AVX2 copy is compiled with GCC's target pragma
-#endif
-#endif
+#include "optim/host_adam_kernels.h"
 
 namespace gss {
 
 namespace {
 
-// Per-step constants of one Adam move, as cl/adam.cl receives them (from double, rounded once).
-struct MoveConsts {
-  const float* step_size;  // [width] lr_s * column scale / (1 - b1^s)
-  float bc2_sqrt;          // sqrt(1 - b2^s)
-};
+using host_adam::ApproxFn;
+using host_adam::ExactFn;
+using host_adam::MoveConsts;
+using host_adam::RowConsts;
 
-struct RowConsts {
-  float b1, one_minus_b1, b2, one_minus_b2, eps;
-};
+constexpr int ring = HostAdam::ring;
 
-struct ScalarMath {
-  static float sqrt(float x) { return std::sqrt(x); }
-};
-
-namespace scalar_path {
-struct V {
-  using T = float;
-  static constexpr uint32_t lanes = 1;
-  static T zero() { return 0.f; }
-  static T set1(float x) { return x; }
-  static T load(const float* p) { return *p; }
-  static void store(float* p, T x) { *p = x; }
-  static T add(T a, T b) { return a + b; }
-  static T sub(T a, T b) { return a - b; }
-  static T mul(T a, T b) { return a * b; }
-  static T div(T a, T b) { return a / b; }
-  static T sqrt(T a) { return std::sqrt(a); }
-};
-using Scal = ScalarMath;
-#include "optim/deferred_adam_rows.inc"
-}  // namespace scalar_path
-
-#ifdef GSS_HADAM_X86
-namespace sse2_path {
-struct V {
-  using T = __m128;
-  static constexpr uint32_t lanes = 4;
-  static T zero() { return _mm_setzero_ps(); }
-  static T set1(float x) { return _mm_set1_ps(x); }
-  static T load(const float* p) { return _mm_loadu_ps(p); }
-  static void store(float* p, T x) { _mm_storeu_ps(p, x); }
-  static T add(T a, T b) { return _mm_add_ps(a, b); }
-  static T sub(T a, T b) { return _mm_sub_ps(a, b); }
-  static T mul(T a, T b) { return _mm_mul_ps(a, b); }
-  static T div(T a, T b) { return _mm_div_ps(a, b); }
-  static T sqrt(T a) { return _mm_sqrt_ps(a); }
-};
-using Scal = ScalarMath;
-#include "optim/deferred_adam_rows.inc"
-}  // namespace sse2_path
-
-#ifdef GSS_HADAM_AVX2
-#pragma GCC push_options
-#pragma GCC target("avx2")
-namespace avx2_path {
-struct V {
-  using T = __m256;
-  static constexpr uint32_t lanes = 8;
-  static T zero() { return _mm256_setzero_ps(); }
-  static T set1(float x) { return _mm256_set1_ps(x); }
-  static T load(const float* p) { return _mm256_loadu_ps(p); }
-  static void store(float* p, T x) { _mm256_storeu_ps(p, x); }
-  static T add(T a, T b) { return _mm256_add_ps(a, b); }
-  static T sub(T a, T b) { return _mm256_sub_ps(a, b); }
-  static T mul(T a, T b) { return _mm256_mul_ps(a, b); }
-  static T div(T a, T b) { return _mm256_div_ps(a, b); }
-  static T sqrt(T a) { return _mm256_sqrt_ps(a); }
-};
-// The tail's scalar sqrt inside this region compiles to vsqrtss: still the correctly rounded sqrt.
-struct AvxScalarMath {
-  static float sqrt(float x) { return std::sqrt(x); }
-};
-using Scal = AvxScalarMath;
-#include "optim/deferred_adam_rows.inc"
-}  // namespace avx2_path
-#pragma GCC pop_options
-#endif  // GSS_HADAM_AVX2
-#endif
-
-using ExactFn = void (*)(float*, float*, float*, const float*, uint32_t, const RowConsts&, const MoveConsts*, int);
-using ApproxFn = void (*)(float*, float*, float*, const float*, uint32_t, const RowConsts&, const float*, float,
-                          float, const MoveConsts*);
-
-int best_simd_level() {
-#ifdef GSS_HADAM_X86
-#ifdef GSS_HADAM_AVX2
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") ? 2 : 1;
-#else
-  return 1;
-#endif
-#else
-  return 0;
-#endif
-}
-
-int g_simd_level = best_simd_level();
+// Rows gathered into one run of the kernels: a wide row is its own run; narrower rows are batched to about
+// 32 floats (two AVX-512 vectors, four AVX2 ones).
+uint32_t batch_rows(uint32_t width) { return width >= 16 ? 1 : (32 + width - 1) / width; }
 
 // A parallel region costs a few microseconds to start and join (much more when the cores are shared),
 // so small updates run on the calling thread. Which thread runs a row never changes its bits.
 bool parallel_worth(size_t floats) { return floats >= (size_t(1) << 16); }
 
-ExactFn exact_fn() {
-#ifdef GSS_HADAM_X86
-#ifdef GSS_HADAM_AVX2
-  if (g_simd_level >= 2) return avx2_path::exact_row;
-#endif
-  if (g_simd_level == 1) return sse2_path::exact_row;
-#endif
-  return scalar_path::exact_row;
-}
-
-ApproxFn approx_fn() {
-#ifdef GSS_HADAM_X86
-#ifdef GSS_HADAM_AVX2
-  if (g_simd_level >= 2) return avx2_path::approx_row;
-#endif
-  if (g_simd_level == 1) return sse2_path::approx_row;
-#endif
-  return scalar_path::approx_row;
-}
-
-}  // namespace
-
 // The constants of the 16 steps ending at `end` (index j = 0 .. 15 is step end - 15 + j), and the approx
 // tables for catch-ups of k = 0 .. 15 skipped steps ending at end - 1 (before the current move of step
-// `end`) and ending at `end` (flush after step `end`).
-struct HostAdam::Window {
+// `end`) and ending at `end` (flush after step `end`). Each table row holds `stride` floats: the column
+// pattern repeated for every row of a batch (batch_rows), so a batch reads its constants contiguously.
+struct Window {
   int end = 0;
-  std::vector<float> step_size;        // [16][width]
-  MoveConsts moves[ring];              // moves[j].step_size -> step_size[j * width]
-  std::vector<float> w_scale_step;     // [16][width]: W_{end-1}(k)
-  std::vector<float> w_scale_flush;    // [16][width]: W_end(k)
+  uint32_t stride = 0;
+  std::vector<float> step_size;      // [16][stride]
+  MoveConsts moves[ring];            // moves[j].step_size -> step_size[j * stride]
+  std::vector<float> w_scale_step;   // [16][stride]: W_{end-1}(k)
+  std::vector<float> w_scale_flush;  // [16][stride]: W_end(k)
   float b1_pow[ring + 1], b2_pow[ring + 1];  // b^k, k = 0 .. 16, from double
   RowConsts rc;
 };
+
+// lr_ring: the lr of step s at [s % 16]; with have_end_lr, step `end` uses end_lr instead.
+void make_window(const HostAdamConfig& cfg, const float* lr_ring, int end, float end_lr, bool have_end_lr,
+                 Window& w) {
+  const uint32_t width = cfg.width;
+  const uint32_t stride = batch_rows(width) * width;
+  const double b1 = cfg.beta1, b2 = cfg.beta2;
+  w.end = end;
+  w.stride = stride;
+  w.rc = RowConsts{cfg.beta1, float(1.0 - b1), cfg.beta2, float(1.0 - b2), cfg.eps};
+  w.step_size.assign(size_t(ring) * stride, 0.f);
+  auto col_scale = [&](uint32_t k) { return cfg.column_lr_scale.empty() ? 1.0 : cfg.column_lr_scale[k % width]; };
+  auto lr_at = [&](int s) { return (have_end_lr && s == end) ? end_lr : lr_ring[unsigned(s) % ring]; };
+  for (int j = 0; j < ring; ++j) {
+    const int s = end - (ring - 1) + j;
+    w.moves[j].step_size = w.step_size.data() + size_t(j) * stride;
+    w.moves[j].bc2_sqrt = 1.f;
+    if (s < 1) continue;  // before the first step: never replayed
+    const double bc1 = 1.0 - std::pow(b1, s), bc2 = 1.0 - std::pow(b2, s);
+    const double lr = lr_at(s);
+    // Same rounding as adam.cpp: lr (float) -> double, divided in double, rounded to float once.
+    for (uint32_t k = 0; k < stride; ++k) w.step_size[size_t(j) * stride + k] = float(lr * col_scale(k) / bc1);
+    w.moves[j].bc2_sqrt = float(std::sqrt(bc2));
+  }
+  for (int k = 0; k <= ring; ++k) {
+    w.b1_pow[k] = float(std::pow(b1, k));
+    w.b2_pow[k] = float(std::pow(b2, k));
+  }
+  if (cfg.mode != DeferredMode::approx) return;
+  w.w_scale_step.assign(size_t(ring) * stride, 0.f);
+  w.w_scale_flush.assign(size_t(ring) * stride, 0.f);
+  // W_e(k) = r W_e(k-1) + r lr_{e-k+1} f(e-k+1) (derivation at the top of this file).
+  const double r = b1 / std::sqrt(b2);
+  auto fill = [&](int e, std::vector<float>& out) {
+    double acc = 0.0;
+    for (int k = 1; k < ring; ++k) {
+      const int s = e - k + 1;
+      if (s < 1) break;  // no row can have skipped more steps than have been taken
+      const double f = std::sqrt(1.0 - std::pow(b2, s)) / (1.0 - std::pow(b1, s));
+      acc = r * acc + r * double(lr_at(s)) * f;
+      for (uint32_t c = 0; c < stride; ++c) out[size_t(k) * stride + c] = float(acc * col_scale(c));
+    }
+  };
+  fill(end - 1, w.w_scale_step);
+  fill(end, w.w_scale_flush);
+}
+
+// What one call does to a row that skipped c steps: the kernels, the window, and whether the move of the
+// window's last step is applied with the row's gradient (step, forward_rows) or only the skipped moves
+// are closed (flush).
+struct Pass {
+  DeferredMode mode;
+  ExactFn exact;
+  ApproxFn approx;
+  const Window* w;
+  bool current;
+
+  // The moves of c skipped steps (+ the current one) on n contiguous floats of one group.
+  void run(float* p, float* m, float* v, const float* g, uint32_t n, int c) const {
+    const Window& win = *w;
+    if (mode == DeferredMode::approx) {
+      if (current)
+        approx(p, m, v, g, n, win.rc, c ? win.w_scale_step.data() + size_t(c) * win.stride : nullptr,
+               win.b1_pow[c + 1], win.b2_pow[c + 1], &win.moves[ring - 1]);
+      else
+        approx(p, m, v, nullptr, n, win.rc, win.w_scale_flush.data() + size_t(c) * win.stride, win.b1_pow[c],
+               win.b2_pow[c], nullptr);
+    } else if (current) {
+      exact(p, m, v, g, n, win.rc, &win.moves[ring - 1 - c], c + 1);
+    } else {
+      exact(p, m, v, nullptr, n, win.rc, &win.moves[ring - c], c);
+    }
+  }
+};
+
+// One tensor's arrays: rows * width params (float) and moments (float or 16-bit, `storage`); grads rows
+// of the step gradient; out: where forward_rows writes (nullptr: update in place).
+struct Tensor {
+  float* p;
+  void* m;
+  void* v;
+  uint32_t width;
+  HostPrecision storage;
+  const float* grads;
+  float* out;
+};
+
+// One row to bring up to date: its id, its skipped steps, the row of its gradient in Tensor::grads (-1:
+// zero gradient) and, when forwarding, its row of Tensor::out.
+struct Job {
+  uint32_t row;
+  uint32_t out;
+  int64_t grad;
+  int skips;
+};
+
+}  // namespace
+
+struct HostAdamScratch::Buffers {
+  std::vector<Job> jobs, grouped;
+  std::vector<uint32_t> forced;
+  std::vector<std::pair<uint32_t, int64_t>> touched;  // dense mode: (row, gradient row), ascending
+};
+
+HostAdamScratch::HostAdamScratch() : buffers_(std::make_unique<Buffers>()) {}
+HostAdamScratch::HostAdamScratch(const HostAdamScratch&) : HostAdamScratch() {}
+HostAdamScratch::~HostAdamScratch() = default;
+
+namespace {
+
+// Per-thread copies of one run: params, moments and gradient of up to `stride` floats.
+struct Scratch {
+  std::vector<float> p, m, v, g;
+  explicit Scratch(uint32_t stride) : p(stride), m(stride), v(stride), g(stride) {}
+};
+
+// A row copy; a one-float row as a plain assignment (a memcpy call per float was most of a narrow step).
+inline void copy_row(float* dst, const float* src, uint32_t n) {
+  if (n == 1) *dst = *src;
+  else std::memcpy(dst, src, n * sizeof(float));
+}
+
+// The moments of `rows` consecutive rows from `row` on, widened to fp32 / rounded back to the storage.
+void load_moments(const Tensor& t, size_t row, float* m, float* v, size_t rows = 1) {
+  const uint32_t n = uint32_t(rows * t.width);
+  const size_t at = row * t.width;
+  if (t.storage == HostPrecision::fp32) {
+    copy_row(m, static_cast<const float*>(t.m) + at, n);
+    copy_row(v, static_cast<const float*>(t.v) + at, n);
+  } else {
+    const host_adam::DecodeFn decode = host_adam::decode_kernel();
+    decode(static_cast<const uint16_t*>(t.m) + at, m, n, t.storage, MomentKind::first);
+    decode(static_cast<const uint16_t*>(t.v) + at, v, n, t.storage, MomentKind::second);
+  }
+}
+
+void store_moments(const Tensor& t, size_t row, const float* m, const float* v, size_t rows = 1) {
+  const uint32_t n = uint32_t(rows * t.width);
+  const size_t at = row * t.width;
+  if (t.storage == HostPrecision::fp32) {
+    copy_row(static_cast<float*>(t.m) + at, m, n);
+    copy_row(static_cast<float*>(t.v) + at, v, n);
+  } else {
+    const host_adam::EncodeFn encode = host_adam::encode_kernel();
+    encode(m, static_cast<uint16_t*>(t.m) + at, n, t.storage, MomentKind::first);
+    encode(v, static_cast<uint16_t*>(t.v) + at, n, t.storage, MomentKind::second);
+  }
+}
+
+// Whether both moments of a row are all +0 bits: no gradient has reached the row yet (or its moments were
+// reset). A zero-gradient move leaves such a row as it is, bit for bit: m and v stay +0, the denominator is
+// eps and the weight moves by +0 (x - +0 == x, -0 included). So its skipped moves can be left out, in exact
+// and approx mode alike (approx's catch-up is w_scale * (+0 / eps) = +0 too).
+bool moments_all_zero(const float* m, const float* v, uint32_t n) {
+  uint32_t bits = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    uint32_t a, b;
+    std::memcpy(&a, m + k, 4);
+    std::memcpy(&b, v + k, 4);
+    bits |= a | b;
+  }
+  return bits == 0;
+}
+
+// The jobs[0 .. n) of one skip count, n <= batch_rows(width): a wide fp32 row in place, anything
+// else through the thread's scratch (gathered, run, written back or forwarded). A wide row whose moments
+// are still zero skips its replay (moments_all_zero); a batch of narrow rows replays them all.
+void run_batch(const Pass& pass, const Tensor& t, const Job* jobs, size_t n, Scratch& s) {
+  const uint32_t w = t.width;
+  int c = jobs[0].skips;
+  if (n == 1 && !t.out && t.storage == HostPrecision::fp32) {
+    const size_t r = jobs[0].row;
+    const float* g = jobs[0].grad >= 0 ? t.grads + size_t(jobs[0].grad) * w : nullptr;
+    float* m = static_cast<float*>(t.m) + r * w;
+    float* v = static_cast<float*>(t.v) + r * w;
+    if (c > 0 && moments_all_zero(m, v, w)) c = 0;
+    pass.run(t.p + r * w, m, v, g, w, c);
+    return;
+  }
+  bool any_grad = false;
+  for (size_t i = 0; i < n; ++i) {
+    const size_t r = jobs[i].row;
+    copy_row(s.p.data() + i * w, t.p + r * w, w);
+    load_moments(t, r, s.m.data() + i * w, s.v.data() + i * w);
+    if (jobs[i].grad >= 0) {
+      copy_row(s.g.data() + i * w, t.grads + size_t(jobs[i].grad) * w, w);
+      any_grad = true;
+    } else {
+      std::fill(s.g.data() + i * w, s.g.data() + (i + 1) * w, 0.f);  // +0: the bits of the zero-gradient path
+    }
+  }
+  if (n == 1 && c > 0 && moments_all_zero(s.m.data(), s.v.data(), w)) c = 0;
+  pass.run(s.p.data(), s.m.data(), s.v.data(), any_grad ? s.g.data() : nullptr, uint32_t(n * w), c);
+  for (size_t i = 0; i < n; ++i) {
+    if (t.out) {
+      copy_row(t.out + size_t(jobs[i].out) * w, s.p.data() + i * w, w);
+      continue;
+    }
+    const size_t r = jobs[i].row;
+    copy_row(t.p + r * w, s.p.data() + i * w, w);
+    store_moments(t, r, s.m.data() + i * w, s.v.data() + i * w);
+  }
+}
+
+// Every job through `pass`, handed to threads dynamically; `moves` (row moves in all) decides whether
+// threads are worth starting. Wide rows run in the order given (ascending rows keep neighbours on the
+// same pages: grouping them by skips would cost a TLB miss per row); narrow rows are grouped by skips
+// (a stable counting sort) and run in batches of batch_rows(width).
+void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, size_t moves) {
+  const uint32_t B = batch_rows(t.width);
+  std::vector<Job>& jobs = buf.jobs;
+  size_t first[ring + 1] = {};  // group c (B > 1): jobs[first[c] .. first[c + 1])
+  if (B > 1) {
+    for (const Job& j : jobs) ++first[j.skips + 1];
+    for (int c = 0; c < ring; ++c) first[c + 1] += first[c];
+    buf.grouped.resize(jobs.size());
+    size_t next[ring];
+    std::copy(first, first + ring, next);
+    for (const Job& j : jobs) buf.grouped[next[j.skips]++] = j;
+    jobs.swap(buf.grouped);
+  }
+  size_t batch_first[ring + 1];  // batches of group c: batch_first[c] .. batch_first[c + 1]
+  batch_first[0] = 0;
+  for (int c = 0; c < ring; ++c)
+    batch_first[c + 1] = batch_first[c] + (B > 1 ? (first[c + 1] - first[c] + B - 1) / B : 0);
+  const long long batches = B > 1 ? (long long)batch_first[ring] : (long long)jobs.size();
+  if (batches == 0) return;
+  const size_t ahead = std::max<size_t>(8, B);  // jobs: eight wide rows, or the next batch of narrow ones
+  const Job* job = jobs.data();
+  const size_t n_jobs = jobs.size();
+  const int chunk = int(std::max<uint32_t>(1, 32 / B));
+  const size_t row_bytes = size_t(t.width) * sizeof(float);
+  const size_t moment_bytes = size_t(t.width) * host_precision_bytes(t.storage);
+  const char* p_bytes = reinterpret_cast<const char*>(t.p);
+  const char* m_bytes = static_cast<const char*>(t.m);
+  const char* v_bytes = static_cast<const char*>(t.v);
+#pragma omp parallel if (parallel_worth(moves * t.width))
+  {
+    Scratch s(B * t.width);
+#pragma omp for schedule(dynamic, chunk)
+    for (long long b = 0; b < batches; ++b) {
+      size_t start = size_t(b), n = 1;
+      if (B > 1) {
+        const int c = int(std::upper_bound(batch_first, batch_first + ring + 1, size_t(b)) - batch_first) - 1;
+        start = first[c] + (size_t(b) - batch_first[c]) * B;
+        n = std::min<size_t>(B, first[c + 1] - start);
+      }
+      // Scattered rows defeat the hardware prefetcher: ask for the rows `ahead` jobs on. (Written here, not
+      // in a function: GCC finds a function of prefetches free of side effects and drops its calls.)
+      for (size_t i = start + ahead; i < std::min(n_jobs, start + ahead + n); ++i) {
+        const size_t r = job[i].row;
+        for (size_t off = 0; off < row_bytes; off += 64) __builtin_prefetch(p_bytes + r * row_bytes + off, 1);
+        for (size_t off = 0; off < moment_bytes; off += 64) {
+          __builtin_prefetch(m_bytes + r * moment_bytes + off, 1);
+          __builtin_prefetch(v_bytes + r * moment_bytes + off, 1);
+        }
+      }
+      run_batch(pass, t, job + start, n, s);
+    }
+  }
+}
+
+// Dense mode: one move on every row, in row order; the touched rows (sorted by id, with their gradient
+// rows) take their gradient, the others zero. Consecutive narrow rows are one contiguous run as they lie.
+void run_dense(const Pass& pass, const Tensor& t, size_t rows, const std::vector<std::pair<uint32_t, int64_t>>& touched) {
+  const uint32_t w = t.width, B = batch_rows(w);
+  const size_t block = size_t(B) * 256;  // rows per scheduled block
+  const long long blocks = (long long)((rows + block - 1) / block);
+  const bool fp32 = t.storage == HostPrecision::fp32;
+#pragma omp parallel if (parallel_worth(rows * w))
+  {
+    Scratch s(B * w);
+#pragma omp for schedule(dynamic, 1)
+    for (long long bi = 0; bi < blocks; ++bi) {
+      const size_t r0 = size_t(bi) * block, r1 = std::min(rows, r0 + block);
+      auto next = std::lower_bound(touched.begin(), touched.end(), std::make_pair(uint32_t(r0), int64_t(-1)));
+      for (size_t r = r0; r < r1; r += B) {
+        const size_t n = std::min<size_t>(B, r1 - r);
+        const float* g = nullptr;
+        if (next != touched.end() && next->first < r + n) {
+          if (n == 1) {
+            g = t.grads + size_t(next->second) * w;
+            ++next;
+          } else {
+            std::fill(s.g.begin(), s.g.begin() + n * w, 0.f);
+            for (; next != touched.end() && next->first < r + n; ++next)
+              copy_row(s.g.data() + (next->first - r) * w, t.grads + size_t(next->second) * w, w);
+            g = s.g.data();
+          }
+        }
+        float* p = t.p + r * w;
+        if (fp32) {
+          pass.run(p, static_cast<float*>(t.m) + r * w, static_cast<float*>(t.v) + r * w, g, uint32_t(n * w), 0);
+          continue;
+        }
+        load_moments(t, r, s.m.data(), s.v.data(), n);
+        pass.run(p, s.m.data(), s.v.data(), g, uint32_t(n * w), 0);
+        store_moments(t, r, s.m.data(), s.v.data(), n);
+      }
+    }
+  }
+}
+
+// Rows whose counter is exactly `value` (< 0x80; a touched row has bit 7 set), ascending, eight counters at
+// a time: z has bit 7 set in exactly the bytes of x equal to value (no borrow between bytes).
+void rows_with_counter(const uint8_t* cnt, size_t rows, uint8_t value, std::vector<uint32_t>& out) {
+  const uint64_t low7 = 0x7F7F7F7F7F7F7F7Full, pattern = 0x0101010101010101ull * value;
+  size_t i = 0;
+  for (; i + 8 <= rows; i += 8) {
+    uint64_t x;
+    std::memcpy(&x, cnt + i, 8);
+    const uint64_t y = x ^ pattern;  // zero bytes where the counter equals value
+    uint64_t z = ~(((y & low7) + low7) | y | low7);
+    for (; z; z &= z - 1) out.push_back(uint32_t(i + size_t(__builtin_ctzll(z) >> 3)));
+  }
+  for (; i < rows; ++i)
+    if (cnt[i] == value) out.push_back(uint32_t(i));
+}
+
+}  // namespace
 
 HostAdam::HostAdam(const HostAdamConfig& cfg, size_t rows) : cfg_(cfg), counters_(rows, 0) {
   if (cfg_.width == 0) throw Error("HostAdam: width must be >= 1");
@@ -198,7 +417,7 @@ HostAdam::HostAdam(const HostAdamConfig& cfg, size_t rows) : cfg_(cfg), counters
     throw Error("HostAdam: approx mode needs beta2 > 0 (w_scale divides by sqrt(beta2))");
 }
 
-void HostAdam::set_simd_level(int level) { g_simd_level = std::max(0, std::min(level, best_simd_level())); }
+void HostAdam::set_simd_level(int level) { host_adam::set_simd_level(level); }
 
 bool HostAdam::pending() const {
   return std::any_of(counters_.begin(), counters_.end(), [](uint8_t c) { return c != 0; });
@@ -213,93 +432,13 @@ void HostAdam::check_next_step(int step, const char* what) const {
                 " while updates are pending (flush() first to jump)");
 }
 
-void HostAdam::make_window(int end, float end_lr, bool have_end_lr, Window& w) const {
-  const uint32_t width = cfg_.width;
-  const double b1 = cfg_.beta1, b2 = cfg_.beta2;
-  w.end = end;
-  w.rc = RowConsts{cfg_.beta1, float(1.0 - b1), cfg_.beta2, float(1.0 - b2), cfg_.eps};
-  w.step_size.assign(size_t(ring) * width, 0.f);
-  w.w_scale_step.assign(size_t(ring) * width, 0.f);
-  w.w_scale_flush.assign(size_t(ring) * width, 0.f);
-  auto col_scale = [&](uint32_t k) { return cfg_.column_lr_scale.empty() ? 1.0 : cfg_.column_lr_scale[k]; };
-  auto lr_at = [&](int s) { return (have_end_lr && s == end) ? end_lr : lr_of(s); };
-  for (int j = 0; j < ring; ++j) {
-    const int s = end - (ring - 1) + j;
-    w.moves[j].step_size = w.step_size.data() + size_t(j) * width;
-    w.moves[j].bc2_sqrt = 1.f;
-    if (s < 1) continue;  // before the first step: never replayed
-    const double bc1 = 1.0 - std::pow(b1, s), bc2 = 1.0 - std::pow(b2, s);
-    const double lr = lr_at(s);
-    // Same rounding as adam.cpp: lr (float) -> double, divided in double, rounded to float once.
-    for (uint32_t k = 0; k < width; ++k) w.step_size[size_t(j) * width + k] = float(lr * col_scale(k) / bc1);
-    w.moves[j].bc2_sqrt = float(std::sqrt(bc2));
-  }
-  for (int k = 0; k <= ring; ++k) {
-    w.b1_pow[k] = float(std::pow(b1, k));
-    w.b2_pow[k] = float(std::pow(b2, k));
-  }
-  // W_e(k) = r W_e(k-1) + r lr_{e-k+1} f(e-k+1) (derivation at the top of this file).
-  const double r = b1 / std::sqrt(b2);
-  auto fill = [&](int e, std::vector<float>& out) {
-    double acc = 0.0;
-    for (int k = 1; k < ring; ++k) {
-      const int s = e - k + 1;
-      if (s < 1) break;  // no row can have skipped more steps than have been taken
-      const double f = std::sqrt(1.0 - std::pow(b2, s)) / (1.0 - std::pow(b1, s));
-      acc = r * acc + r * double(lr_at(s)) * f;
-      for (uint32_t c = 0; c < width; ++c) out[size_t(k) * width + c] = float(acc * col_scale(c));
-    }
-  };
-  fill(end - 1, w.w_scale_step);
-  fill(end, w.w_scale_flush);
-}
-
-namespace {
-
-// Where one row's moments are: the stored arrays themselves (fp32), or a per-thread fp32 copy of a 16-bit
-// row, widened on construction and rounded back by store().
-class MomentRow {
- public:
-  MomentRow(void* m, void* v, size_t row, uint32_t width, HostPrecision p) : p_(p), width_(width) {
-    if (p == HostPrecision::fp32) {
-      m_ = static_cast<float*>(m) + row * width;
-      v_ = static_cast<float*>(v) + row * width;
-      return;
-    }
-    thread_local std::vector<float> scratch;
-    scratch.resize(size_t(2) * width);
-    m_ = scratch.data();
-    v_ = m_ + width;
-    m16_ = static_cast<uint16_t*>(m) + row * width;
-    v16_ = static_cast<uint16_t*>(v) + row * width;
-    decode_moments(m16_, m_, width, p, MomentKind::first);
-    decode_moments(v16_, v_, width, p, MomentKind::second);
-  }
-  float* m() { return m_; }
-  float* v() { return v_; }
-  void store() {
-    if (p_ == HostPrecision::fp32) return;
-    encode_moments(m_, m16_, width_, p_, MomentKind::first);
-    encode_moments(v_, v16_, width_, p_, MomentKind::second);
-  }
-
- private:
-  HostPrecision p_;
-  uint32_t width_;
-  float *m_ = nullptr, *v_ = nullptr;
-  uint16_t *m16_ = nullptr, *v16_ = nullptr;
-};
-
-}  // namespace
-
 void HostAdam::step(float* params, void* exp_avg, void* exp_avg_sq, const uint32_t* ids, const float* grads,
                     size_t n_ids, int step, float lr) {
   check_next_step(step, "step");
   const size_t rows = counters_.size();
-  const uint32_t width = cfg_.width;
   uint8_t* cnt = counters_.data();
   // Validate and mark the touched rows (bit 7) before changing anything, serially: an out-of-range or
-  // repeated id would otherwise be a race in the parallel loop below.
+  // repeated id would otherwise be a race in the parallel loops below.
   for (size_t j = 0; j < n_ids; ++j) {
     const uint32_t id = ids[j];
     if (id >= rows || (cnt[id] & 0x80)) {
@@ -312,75 +451,46 @@ void HostAdam::step(float* params, void* exp_avg, void* exp_avg_sq, const uint32
 
   lr_ring_[unsigned(step) % ring] = lr;
   Window w;
-  make_window(step, lr, true, w);
-  const ExactFn exact = exact_fn();
-  const ApproxFn approx = approx_fn();
-  const RowConsts rc = w.rc;
-  const DeferredMode mode = cfg_.mode;
-  const MoveConsts* cur = &w.moves[ring - 1];
+  make_window(cfg_, lr_ring_, step, lr, true, w);
+  const Pass pass{cfg_.mode, host_adam::exact_kernel(), host_adam::approx_kernel(), &w, true};
+  const Tensor t{params, exp_avg, exp_avg_sq, cfg_.width, cfg_.moments, grads, nullptr};
 
-  // Row update with c skipped steps before this one and gradient g (nullptr: zero). Exact/dense: the c
-  // replayed moves are window entries 15-c .. 14, the current move entry 15.
-  const HostPrecision storage = cfg_.moments;
-  const size_t moment_bytes = host_precision_bytes(storage);
-  auto update = [&](size_t id, int c, const float* g) {
-    float* p = params + id * width;
-    MomentRow row(exp_avg, exp_avg_sq, id, width, storage);
-    if (mode == DeferredMode::approx)
-      approx(p, row.m(), row.v(), g, width, rc, c ? w.w_scale_step.data() + size_t(c) * width : nullptr,
-             w.b1_pow[c + 1], w.b2_pow[c + 1], cur);
-    else
-      exact(p, row.m(), row.v(), g, width, rc, &w.moves[ring - 1 - c], c + 1);
-    row.store();
-  };
-
-  // The touched rows are scattered: prefetch the rows a few ids ahead so their cache misses overlap
-  // with the current row's arithmetic (the hardware prefetcher cannot guess the next id).
-  const long long n = (long long)n_ids;
-  const size_t row_bytes = size_t(width) * sizeof(float), moment_row_bytes = size_t(width) * moment_bytes;
-  const char* m_bytes = static_cast<const char*>(exp_avg);
-  const char* v_bytes = static_cast<const char*>(exp_avg_sq);
-  constexpr long long ahead = 8;
-#pragma omp parallel for schedule(static) if (parallel_worth(size_t(n) * width))
-  for (long long j = 0; j < n; ++j) {
-    if (j + ahead < n) {
-      const size_t nid = ids[j + ahead];
-      for (size_t off = 0; off < row_bytes; off += 64)
-        __builtin_prefetch(reinterpret_cast<const char*>(params + nid * width) + off, 1);
-      for (size_t off = 0; off < moment_row_bytes; off += 64) {
-        __builtin_prefetch(m_bytes + nid * moment_row_bytes + off, 1);
-        __builtin_prefetch(v_bytes + nid * moment_row_bytes + off, 1);
-      }
-    }
-    const uint32_t id = ids[j];
-    update(id, cnt[id] & 0x0F, grads + size_t(j) * width);
+  if (cfg_.mode == DeferredMode::dense) {
+    std::vector<std::pair<uint32_t, int64_t>>& touched = scratch_.get().touched;
+    touched.resize(n_ids);
+    for (size_t j = 0; j < n_ids; ++j) touched[j] = {ids[j], int64_t(j)};
+    if (!std::is_sorted(touched.begin(), touched.end())) std::sort(touched.begin(), touched.end());
+    run_dense(pass, t, rows, touched);
+    for (size_t j = 0; j < n_ids; ++j) cnt[ids[j]] = 0;
+    last_step_ = step;
+    all_current_ = true;
+    return;
   }
 
-  // Every row: clear the touched mark; untouched rows move (dense), are forced after 15 skips (paper
-  // Fig. 10 line 11), or count one more skip.
-  const long long nr = (long long)rows;
-  if (mode == DeferredMode::dense) {
-#pragma omp parallel for schedule(static) if (parallel_worth(rows * width))
-    for (long long i = 0; i < nr; ++i) {
-      if (cnt[i] & 0x80) cnt[i] = 0;
-      else update(size_t(i), 0, nullptr);
-    }
-  } else {
-#pragma omp parallel for schedule(static) if (parallel_worth(rows * 4))
-    for (long long i = 0; i < nr; ++i) {
-      const uint8_t c = cnt[i];
-      if (c & 0x80) {
-        cnt[i] = 0;
-      } else if (c >= max_skips) {
-        update(size_t(i), c, nullptr);
-        cnt[i] = 0;
-      } else {
-        cnt[i] = uint8_t(c + 1);
-      }
-    }
+  // The rows this step moves (paper Fig. 10 line 11): the touched ones and the untouched ones at 15 skips
+  // (forced: 15 replayed moves and a zero-gradient current one), in ascending row order when the ids are.
+  HostAdamScratch::Buffers& buf = scratch_.get();
+  std::vector<uint32_t>& forced = buf.forced;
+  forced.clear();
+  rows_with_counter(cnt, rows, max_skips, forced);
+  std::vector<Job>& jobs = buf.jobs;
+  jobs.resize(n_ids + forced.size());
+  size_t moves = forced.size() * (max_skips + 1), f = 0, next = 0;
+  const bool ascending = std::is_sorted(ids, ids + n_ids);
+  for (size_t j = 0; j < n_ids; ++j) {
+    for (; ascending && f < forced.size() && forced[f] < ids[j]; ++f) jobs[next++] = Job{forced[f], 0, -1, max_skips};
+    const int c = cnt[ids[j]] & 0x0F;
+    jobs[next++] = Job{ids[j], 0, int64_t(j), c};
+    moves += size_t(c) + 1;
   }
+  for (; f < forced.size(); ++f) jobs[next++] = Job{forced[f], 0, -1, max_skips};
+
+  // Counters: moved rows (touched: bit 7 set; forced: at 15) start again at 0, the others count one more
+  // skip. (One unsigned compare covers both, so the loop vectorizes.)
+  for (size_t i = 0; i < rows; ++i) cnt[i] = cnt[i] >= max_skips ? uint8_t(0) : uint8_t(cnt[i] + 1);
+  run_jobs(pass, t, buf, moves);
   last_step_ = step;
-  all_current_ = (mode == DeferredMode::dense) || rows == 0;
+  all_current_ = rows == 0;
 }
 
 void HostAdam::flush(float* params, void* exp_avg, void* exp_avg_sq) {
@@ -388,31 +498,25 @@ void HostAdam::flush(float* params, void* exp_avg, void* exp_avg_sq) {
     all_current_ = true;
     return;
   }
-  const uint32_t width = cfg_.width;
   Window w;
-  make_window(last_step_, 0.f, false, w);
-  const ExactFn exact = exact_fn();
-  const ApproxFn approx = approx_fn();
-  const RowConsts rc = w.rc;
-  const DeferredMode mode = cfg_.mode;
-  uint8_t* cnt = counters_.data();
-  const long long nr = (long long)counters_.size();
+  make_window(cfg_, lr_ring_, last_step_, 0.f, false, w);
+  const Pass pass{cfg_.mode, host_adam::exact_kernel(), host_adam::approx_kernel(), &w, false};
+  const Tensor t{params, exp_avg, exp_avg_sq, cfg_.width, cfg_.moments, nullptr, nullptr};
   // A row with c pending skips catches up steps last-c+1 .. last: window entries 16-c .. 15, all zero
   // gradient, no current move.
-#pragma omp parallel for schedule(static) if (parallel_worth(counters_.size() * width))
-  for (long long i = 0; i < nr; ++i) {
-    const int c = cnt[i];
-    if (c == 0) continue;
-    float* p = params + size_t(i) * width;
-    MomentRow row(exp_avg, exp_avg_sq, size_t(i), width, cfg_.moments);
-    if (mode == DeferredMode::approx)
-      approx(p, row.m(), row.v(), nullptr, width, rc, w.w_scale_flush.data() + size_t(c) * width, w.b1_pow[c],
-             w.b2_pow[c], nullptr);
-    else
-      exact(p, row.m(), row.v(), nullptr, width, rc, &w.moves[ring - c], c);
-    row.store();
-    cnt[i] = 0;
+  uint8_t* cnt = counters_.data();
+  const size_t rows = counters_.size();
+  HostAdamScratch::Buffers& buf = scratch_.get();
+  std::vector<Job>& jobs = buf.jobs;
+  jobs.clear();
+  size_t moves = 0;
+  for (size_t i = 0; i < rows; ++i) {
+    if (cnt[i] == 0) continue;  // up to date
+    jobs.push_back(Job{uint32_t(i), 0, -1, cnt[i]});
+    moves += cnt[i];
   }
+  run_jobs(pass, t, buf, moves);
+  std::fill(counters_.begin(), counters_.end(), uint8_t(0));
   all_current_ = true;
 }
 
@@ -421,53 +525,28 @@ void HostAdam::forward_rows(const float* params, const void* exp_avg, const void
                             int step, float lr, float* out) const {
   check_next_step(step, "forward_rows");
   const size_t rows = counters_.size();
-  const uint32_t width = cfg_.width;
   for (size_t i = 0; i < n_ids; ++i)
     if (ids[i] >= rows)
       throw Error("HostAdam::forward_rows: id " + std::to_string(ids[i]) + " at position " + std::to_string(i) +
                   " is out of range (rows " + std::to_string(rows) + ")");
   Window w;
-  make_window(step, lr, true, w);
-  const ExactFn exact = exact_fn();
-  const ApproxFn approx = approx_fn();
-  const RowConsts rc = w.rc;
-  const DeferredMode mode = cfg_.mode;
-  const MoveConsts* cur = &w.moves[ring - 1];
+  make_window(cfg_, lr_ring_, step, lr, true, w);
+  const Pass pass{cfg_.mode, host_adam::exact_kernel(), host_adam::approx_kernel(), &w, true};
+  // The same kernels as step(), run on private copies of the rows (Tensor::out set): the stored state is
+  // only read.
+  const Tensor t{const_cast<float*>(params), const_cast<void*>(exp_avg), const_cast<void*>(exp_avg_sq),
+                 cfg_.width, cfg_.moments, grads, out};
   const uint8_t* cnt = counters_.data();
-  const long long n = (long long)n_ids;
-#pragma omp parallel if (parallel_worth(n_ids * width))
-  {
-    // The same kernels as step(), run on a private copy of the row so the stored state stays as it is.
-    std::vector<float> scratch(size_t(3) * width);
-    float* p = scratch.data();
-    float* m = p + width;
-    float* v = m + width;
-#pragma omp for schedule(static)
-    for (long long i = 0; i < n; ++i) {
-      const size_t id = ids[i];
-      const int c = (mode == DeferredMode::dense) ? 0 : (cnt[id] & 0x0F);
-      const float* g = nullptr;
-      if (!grad_index) g = grads + size_t(i) * width;
-      else if (grad_index[i] >= 0) g = grads + size_t(grad_index[i]) * width;
-      std::copy(params + id * width, params + id * width + width, p);
-      if (cfg_.moments == HostPrecision::fp32) {
-        const float* m32 = static_cast<const float*>(exp_avg) + id * width;
-        const float* v32 = static_cast<const float*>(exp_avg_sq) + id * width;
-        std::copy(m32, m32 + width, m);
-        std::copy(v32, v32 + width, v);
-      } else {
-        decode_moments(static_cast<const uint16_t*>(exp_avg) + id * width, m, width, cfg_.moments, MomentKind::first);
-        decode_moments(static_cast<const uint16_t*>(exp_avg_sq) + id * width, v, width, cfg_.moments,
-                       MomentKind::second);
-      }
-      if (mode == DeferredMode::approx)
-        approx(p, m, v, g, width, rc, c ? w.w_scale_step.data() + size_t(c) * width : nullptr, w.b1_pow[c + 1],
-               w.b2_pow[c + 1], cur);
-      else
-        exact(p, m, v, g, width, rc, &w.moves[ring - 1 - c], c + 1);
-      std::copy(p, p + width, out + size_t(i) * width);
-    }
+  HostAdamScratch::Buffers& buf = scratch_.get();
+  std::vector<Job>& jobs = buf.jobs;
+  jobs.resize(n_ids);
+  size_t moves = 0;
+  for (size_t i = 0; i < n_ids; ++i) {
+    const int c = cfg_.mode == DeferredMode::dense ? 0 : cnt[ids[i]] & 0x0F;
+    jobs[i] = Job{ids[i], uint32_t(i), grad_index ? grad_index[i] : int64_t(i), c};
+    moves += size_t(c) + 1;
   }
+  run_jobs(pass, t, buf, moves);
 }
 
 void HostAdam::resize(size_t rows) { counters_.resize(rows, 0); }

@@ -21,7 +21,9 @@
 //            skipped zero-gradient moves are replayed with their own step numbers and learning rates,
 //            then the current move is applied. Every move runs the same float operations on the same
 //            values as dense, so exact == dense bit for bit (tests compare with ==). Replaying costs the
-//            same arithmetic as dense but none of its memory traffic for skipped rows.
+//            same arithmetic as dense but none of its memory traffic for skipped rows. A row whose
+//            moments are still all +0 (never reached by a gradient) skips its replay: such moves leave
+//            every bit as it is.
 //  - approx: the paper's closed form (§4.3.1 Eq. 2-3, Fig. 10): m and v catch up as b1^k m, b2^k v and the
 //            weight catches up by w_scale(k) * m / (sqrt(v) + eps), which is exact except that eps is
 //            moved out of the sum (see deferred_adam.cpp for the derivation of the w_scale table).
@@ -31,17 +33,25 @@
 // So any schedule is replayed exactly. Steps must therefore be consecutive (t = previous + 1); after a
 // flush() (or on a fresh object) the next step may be any t >= 1, e.g. when resuming from a checkpoint.
 //
-// Threading: OpenMP `parallel for schedule(static)` over the touched ids and over all rows; every row is
-// read and written by exactly one thread and nothing is reduced across rows, so the results are the same
-// bits for any thread count.
+// Scheduling (deferred_adam.cpp): the rows a call moves become a list of jobs (row, skipped steps,
+// gradient row). Rows of 16 floats or more run one by one in row order; narrower rows (opacity) are
+// grouped by skipped steps, which share every constant of their moves, and gathered about 32 floats to a
+// run so their replays vectorize across rows. Dense mode streams over all rows in order.
+//
+// Threading: OpenMP, one parallel region per call, jobs handed out dynamically (a descheduled thread on a
+// shared machine does not hold a fixed share); every row is read and written by exactly one thread and
+// nothing is reduced across rows, so the results are the same bits for any thread count.
 //
 // 16-bit moments (fp16/bf16): each update widens the row's moments to fp32, runs the same row kernel
 // (replays included) and rounds them back once, so the arithmetic is the fp32 one and only the stored
-// moments are rounded. fp32 storage takes the row kernels on the arrays themselves: today's bits. The inner loop over a row uses AVX2 or SSE2 when the CPU has it; the vector
-// and scalar paths give identical bits (only +, -, *, / and sqrt, all correctly rounded, no FMA).
+// moments are rounded. fp32 storage takes the row kernels on the arrays themselves.
+//
+// Instruction sets (host_adam_kernels.h): the kernels use AVX-512F, AVX2 or SSE2 when the CPU has them;
+// every path gives identical bits (only +, -, *, / and sqrt, all correctly rounded, no FMA).
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "optim/host_precision.h"
@@ -58,6 +68,22 @@ struct HostAdamConfig {
   std::vector<double> column_lr_scale;
   // Storage of exp_avg and exp_avg_sq: fp32 (float arrays) or fp16/bf16 (uint16_t arrays).
   HostPrecision moments = HostPrecision::fp32;
+};
+
+// Buffers a HostAdam reuses from call to call (its job lists; deferred_adam.cpp): a fresh large allocation
+// costs a page fault per 4 KB on first touch, measured at a third of a deferred step at 1M rows. A copy
+// starts with buffers of its own.
+class HostAdamScratch {
+ public:
+  struct Buffers;
+  HostAdamScratch();
+  HostAdamScratch(const HostAdamScratch&);
+  HostAdamScratch& operator=(const HostAdamScratch&) { return *this; }
+  ~HostAdamScratch();
+  Buffers& get() const { return *buffers_; }
+
+ private:
+  std::unique_ptr<Buffers> buffers_;
 };
 
 class HostAdam {
@@ -106,22 +132,21 @@ class HostAdam {
   const uint8_t* counters() const { return counters_.data(); }
   bool pending() const;  // any row with skipped moves (a scan of the counters)
 
-  // For tests: restrict the row kernels to a narrower instruction set (0 scalar, 1 SSE2, 2 AVX2; the
-  // default is the widest the CPU has). All give the same bits; this lets a test prove it.
+  // For tests: restrict the row kernels to a narrower instruction set (0 scalar, 1 SSE2, 2 AVX2,
+  // 3 AVX-512F; the default is the widest the CPU has). All give the same bits; this lets a test prove it.
   static void set_simd_level(int level);
 
- private:
-  struct Window;  // the per-step constants of the 16 steps ending at one step (deferred_adam.cpp)
-  void make_window(int end_step, float end_lr, bool have_end_lr, Window& w) const;
-  void check_next_step(int step, const char* what) const;
-  float lr_of(int step) const { return lr_ring_[unsigned(step) % ring]; }
+  static constexpr int ring = 16;  // steps of learning rates kept: max_skips + 1
 
-  static constexpr int ring = 16;
+ private:
+  void check_next_step(int step, const char* what) const;
+
   HostAdamConfig cfg_;
   std::vector<uint8_t> counters_;  // low 4 bits: skipped steps; bit 7 marks "touched" inside step()
   float lr_ring_[ring] = {};
   int last_step_ = 0;
   bool all_current_ = true;  // every counter is 0 (fresh, after flush or in dense mode)
+  HostAdamScratch scratch_;  // used by every call, forward_rows too: calls on one object never overlap
 };
 
 }  // namespace gss

@@ -41,42 +41,47 @@ inline float float_of(uint32_t u) {
   return x;
 }
 
+// The conversions are written without branches (every case computed, one picked by a mask) so that the
+// loops of decode_moments / encode_moments vectorize: the row updates of --host-precision run through them.
+// Same bits as the branching form for every input (checked over all 2^32 floats and 2^16 halves).
+inline uint32_t pick(bool c, uint32_t if_true, uint32_t if_false) {
+  const uint32_t mask = 0u - uint32_t(c);
+  return (if_true & mask) | (if_false & ~mask);
+}
+
 // IEEE binary16, round to nearest even; |x| above the largest finite half saturates to +-65504 (NaN stays
 // NaN, inf saturates too: the callers want finite moments).
 inline uint16_t fp16_from_float(float x) {
   const uint32_t u = bits_of(x);
-  const uint16_t sign = uint16_t((u >> 16) & 0x8000u);
+  const uint32_t sign = (u >> 16) & 0x8000u;
   const uint32_t a = u & 0x7fffffffu;
-  if (a > 0x7f800000u) return uint16_t(sign | 0x7e00u);  // NaN
-  if (a >= 0x477ff000u) return uint16_t(sign | 0x7bffu);  // >= 65520 rounds past 65504: saturate
-  if (a < 0x38800000u) {                                   // below 2^-14: subnormal half or zero
-    // Subnormal: value = m * 2^-24 with m = round(|x| * 2^24); |x| * 2^24 < 2^10 is exact in float and
-    // the float rounding of (|x| * 2^24 + 2^23) - 2^23 is round-to-nearest-even to an integer.
-    const float scaled = float_of(a) * 16777216.f;  // exact: a power-of-two multiply in range
-    const float r = (scaled + 8388608.f) - 8388608.f;
-    return uint16_t(sign | uint16_t(r));
-  }
+  // Below 2^-14, a subnormal half or zero: m * 2^-24 with m = round(|x| * 2^24); |x| * 2^24 < 2^10 is exact
+  // in float and the float rounding of (|x| * 2^24 + 2^23) - 2^23 is round-to-nearest-even to an integer.
+  // Larger |x| convert a zero here instead (a float-to-int conversion out of range would be undefined).
+  const bool small = a < 0x38800000u;
+  const float scaled = float_of(pick(small, a, 0u)) * 16777216.f;
+  const uint32_t subnormal = uint32_t(int32_t((scaled + 8388608.f) - 8388608.f));
   // Normal: drop 13 mantissa bits with round to nearest even, rebias the exponent (127 -> 15).
-  const uint32_t rounded = a + 0x0fffu + ((a >> 13) & 1u);
-  return uint16_t(sign | uint16_t((rounded - 0x38000000u) >> 13));
+  const uint32_t normal = (a + 0x0fffu + ((a >> 13) & 1u) - 0x38000000u) >> 13;
+  uint32_t r = pick(small, subnormal, normal);
+  r = pick(a >= 0x477ff000u, 0x7bffu, r);  // >= 65520 rounds past 65504: saturate
+  r = pick(a > 0x7f800000u, 0x7e00u, r);   // NaN
+  return uint16_t(sign | r);
 }
 
 inline float float_from_fp16(uint16_t h) {
   const uint32_t sign = uint32_t(h & 0x8000u) << 16;
-  const uint32_t e = (h >> 10) & 0x1fu, m = h & 0x3ffu;
-  if (e == 0) {  // zero or subnormal: m * 2^-24, exact in float
-    const float v = float(m) * (1.f / 16777216.f);
-    return float_of(sign | bits_of(v));
-  }
-  if (e == 31) return float_of(sign | 0x7f800000u | (m << 13));
-  return float_of(sign | ((e + 112u) << 23) | (m << 13));
+  const uint32_t e = (uint32_t(h) >> 10) & 0x1fu, m = h & 0x3ffu;
+  const uint32_t subnormal = bits_of(float(int32_t(m)) * (1.f / 16777216.f));  // zero or m * 2^-24, exact
+  uint32_t r = pick(e == 0, subnormal, ((e + 112u) << 23) | (m << 13));
+  r = pick(e == 31, 0x7f800000u | (m << 13), r);  // inf, NaN
+  return float_of(sign | r);
 }
 
 // bfloat16: the top half of the float, round to nearest even (NaN kept quiet).
 inline uint16_t bf16_from_float(float x) {
   const uint32_t u = bits_of(x);
-  if ((u & 0x7fffffffu) > 0x7f800000u) return uint16_t((u >> 16) | 0x40u);
-  return uint16_t((u + 0x7fffu + ((u >> 16) & 1u)) >> 16);
+  return uint16_t(pick((u & 0x7fffffffu) > 0x7f800000u, (u >> 16) | 0x40u, (u + 0x7fffu + ((u >> 16) & 1u)) >> 16));
 }
 
 inline float float_from_bf16(uint16_t h) { return float_of(uint32_t(h) << 16); }
@@ -92,9 +97,13 @@ inline void decode_moments(const uint16_t* src, float* dst, size_t n, HostPrecis
     for (size_t i = 0; i < n; ++i) dst[i] = half_bits::float_from_bf16(src[i]);
     return;
   }
+  if (kind == MomentKind::first) {
+    for (size_t i = 0; i < n; ++i) dst[i] = half_bits::float_from_fp16(src[i]) * (1.f / kFp16MomentScale);  // exact
+    return;
+  }
   for (size_t i = 0; i < n; ++i) {
-    const float x = half_bits::float_from_fp16(src[i]) * (1.f / kFp16MomentScale);  // exact
-    dst[i] = kind == MomentKind::second ? x * x : x;
+    const float x = half_bits::float_from_fp16(src[i]) * (1.f / kFp16MomentScale);
+    dst[i] = x * x;
   }
 }
 
@@ -103,9 +112,18 @@ inline void encode_moments(const float* src, uint16_t* dst, size_t n, HostPrecis
     for (size_t i = 0; i < n; ++i) dst[i] = half_bits::bf16_from_float(src[i]);
     return;
   }
-  for (size_t i = 0; i < n; ++i) {
-    const float x = kind == MomentKind::second ? std::sqrt(src[i]) : src[i];
-    dst[i] = half_bits::fp16_from_float(x * kFp16MomentScale);
+  if (kind == MomentKind::first) {
+    for (size_t i = 0; i < n; ++i) dst[i] = half_bits::fp16_from_float(src[i] * kFp16MomentScale);
+    return;
+  }
+  // std::sqrt may set errno, which keeps a loop around it scalar: take the square roots first, in blocks,
+  // so the conversion loop still vectorizes.
+  constexpr size_t block = 64;
+  float roots[block];
+  for (size_t i = 0; i < n; i += block) {
+    const size_t b = n - i < block ? n - i : block;
+    for (size_t k = 0; k < b; ++k) roots[k] = std::sqrt(src[i + k]) * kFp16MomentScale;
+    for (size_t k = 0; k < b; ++k) dst[i + k] = half_bits::fp16_from_float(roots[k]);
   }
 }
 

@@ -6,7 +6,31 @@
 
 #include "gsscale/errors.h"
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 namespace gss {
+
+namespace {
+
+// The host Adam visits a few percent of the rows per step, scattered: with 4 KB pages nearly every row
+// of every array is a TLB miss (a page walk), which bounds it more than the bytes do. Asks the kernel for
+// transparent huge pages over the 2 MB blocks inside the array (before the first touch below); where it
+// cannot or will not, nothing changes. Measured at 1M rows, one thread: exact 15-22 -> 11-15 ms a step.
+void advise_huge_pages(void* ptr, size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr uintptr_t huge = uintptr_t(2) << 20;
+  const uintptr_t begin = (reinterpret_cast<uintptr_t>(ptr) + huge - 1) & ~(huge - 1);
+  const uintptr_t end = (reinterpret_cast<uintptr_t>(ptr) + bytes) & ~(huge - 1);
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice: failure is fine
+#else
+  (void)ptr;
+  (void)bytes;
+#endif
+}
+
+}  // namespace
 
 HostArray::HostArray(Context& ctx, const char* owner, size_t count, HostPrecision storage, MomentKind kind)
     : buffer_(ctx, owner, count * host_precision_bytes(storage), Residency::mapped_host),
@@ -15,6 +39,7 @@ HostArray::HostArray(Context& ctx, const char* owner, size_t count, HostPrecisio
       kind_(kind) {
   if (count == 0) return;
   ptr_ = buffer_.map();
+  advise_huge_pages(ptr_, count * host_precision_bytes(storage));
   std::memset(ptr_, 0, count * host_precision_bytes(storage));  // all-zero bits are 0 in every storage
 }
 

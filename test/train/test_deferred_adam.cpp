@@ -142,6 +142,54 @@ TEST_CASE("deferred exact equals dense bit for bit over 10k sparse steps", "[tra
   CHECK(all_finite(exact.p));
 }
 
+// The case above runs 13-float rows, which go through the kernels three to a run. Opacity rows (1 float)
+// are gathered 32 to a run by skip count, SH rows (48) run alone and in place: both against dense, with
+// the ids in shuffled order every other step (any order is allowed) and a mid-run flush.
+TEST_CASE("deferred exact equals dense bit for bit on one-float and wide rows", "[train][optim][stability]") {
+  const uint32_t width = GENERATE(1u, 48u);
+  const size_t rows = width == 1 ? 1500 : 150;
+  const int steps = 2000;
+  State dense(rows, width, 7), exact(rows, width, 7);
+  HostAdam ad(config(width, DeferredMode::dense), rows), ae(config(width, DeferredMode::exact), rows);
+  TouchPlan plan(rows, width, 11);
+  std::mt19937 shuffle_rng(3);
+  std::vector<uint32_t> ids, order;
+  std::vector<float> grads, shuffled;
+  size_t mismatched_current_rows = 0;
+  for (int t = 1; t <= steps; ++t) {
+    plan.make(t, ids, grads);
+    if (t % 2) {
+      order.resize(ids.size());
+      for (size_t j = 0; j < order.size(); ++j) order[j] = uint32_t(j);
+      std::shuffle(order.begin(), order.end(), shuffle_rng);
+      std::vector<uint32_t> ids_in_order(ids.size());
+      shuffled.resize(grads.size());
+      for (size_t j = 0; j < order.size(); ++j) {
+        ids_in_order[j] = ids[order[j]];
+        std::copy_n(&grads[size_t(order[j]) * width], width, &shuffled[j * width]);
+      }
+      ids.swap(ids_in_order);
+      grads.swap(shuffled);
+    }
+    const float lr = lr_of(t, true);
+    ad.step(dense.p.data(), dense.m.data(), dense.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    ae.step(exact.p.data(), exact.m.data(), exact.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    for (size_t i = 0; i < rows; ++i) {
+      if (ae.counters()[i] != 0) continue;
+      const size_t o = i * width;
+      if (std::memcmp(&exact.p[o], &dense.p[o], width * 4) || std::memcmp(&exact.m[o], &dense.m[o], width * 4) ||
+          std::memcmp(&exact.v[o], &dense.v[o], width * 4))
+        ++mismatched_current_rows;
+    }
+    if (t == steps / 2) ae.flush(exact.p.data(), exact.m.data(), exact.v.data());
+  }
+  CHECK(mismatched_current_rows == 0);
+  ae.flush(exact.p.data(), exact.m.data(), exact.v.data());
+  CHECK(same_bits(exact.p, dense.p));
+  CHECK(same_bits(exact.m, dense.m));
+  CHECK(same_bits(exact.v, dense.v));
+}
+
 TEST_CASE("dense host Adam follows the float64 reference", "[train][optim]") {
   const size_t rows = 70;
   const uint32_t width = 13;
@@ -214,8 +262,8 @@ TEST_CASE("deferred approx drift against exact is bounded", "[train][optim][stab
 
 TEST_CASE("forward_rows gives what step then writes", "[train][optim]") {
   const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
+  const uint32_t width = GENERATE(13u, 1u, 48u);  // batched three and 32 to a run, and alone
   const size_t rows = 140;
-  const uint32_t width = 13;
   State st(rows, width, 1), dense(rows, width, 1);
   HostAdam a(config(width, mode), rows), ad(config(width, DeferredMode::dense), rows);
   TouchPlan plan(rows, width, 2);
@@ -335,9 +383,10 @@ TEST_CASE("skip counters saturate at 15, force an update and reset when touched"
 
 TEST_CASE("host Adam gives the same bits for any thread count and instruction set", "[train][optim]") {
   const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
-  // Big enough that every parallel loop really runs on several threads (see parallel_worth()).
-  const size_t rows = 6000;
-  const uint32_t width = 49;
+  // Big enough that every parallel loop really runs on several threads (see parallel_worth()); one-float
+  // rows are gathered into runs, wide ones are not.
+  const uint32_t width = GENERATE(49u, 1u);
+  const size_t rows = width == 1 ? 70000 : 6000;
   auto run = [&](int threads, int simd) {
     omp_set_num_threads(threads);
     HostAdam::set_simd_level(simd);
@@ -354,7 +403,7 @@ TEST_CASE("host Adam gives the same bits for any thread count and instruction se
     return st;
   };
   const State base = run(1, 0);  // one thread, scalar
-  for (int simd = 0; simd <= 2; ++simd)
+  for (int simd = 0; simd <= 3; ++simd)
     for (int threads = 1; threads <= 2; ++threads) {
       INFO("threads " << threads << ", simd level " << simd);
       const State other = run(threads, simd);
@@ -362,7 +411,7 @@ TEST_CASE("host Adam gives the same bits for any thread count and instruction se
       CHECK(same_bits(base.m, other.m));
       CHECK(same_bits(base.v, other.v));
     }
-  HostAdam::set_simd_level(2);
+  HostAdam::set_simd_level(3);  // clamped to the widest this CPU has
   omp_set_num_threads(omp_get_num_procs());
 }
 
