@@ -12,7 +12,7 @@ target_link_libraries(gsscale-render PRIVATE gsscale::gsscale)
 target_link_libraries(gsscale-train PRIVATE gsscale::gsscale)
 target_link_libraries(gsscale-golden PRIVATE gsscale)
 target_link_libraries(gsscale-bench PRIVATE gsscale)
-target_sources(gsscale-bench PRIVATE bench_offload_scene.cpp)
+target_sources(gsscale-bench PRIVATE bench_offload_scene.cpp bench_host_adam.cpp bench_stream.cpp)
 
 # The synthetic capture generator: the gsscale::synth component (Embree).
 add_executable(gsscale-synth gsscale-synth.cpp app_common.cpp)

@@ -2,6 +2,7 @@
 //   gsscale-bench raster [--ply FILE] [--gaussians N] [--width W --height H] [--json FILE]
 //   gsscale-bench limit [--k K] [--json FILE]
 //   gsscale-bench offload [--gaussians N] [--steps S] [--width W --height H] [--device-budget B] --json FILE
+//   gsscale-bench host-adam [--rows N] [--touched F] [--modes dense,exact,approx] [--precision P] [--json FILE]
 // Every figure is a median over repeats after a warm-up. The machine this runs on is shared, so the raster
 // subcommand also runs the ceiling loop in the same process: only ratios measured together mean much.
 #include <nlohmann/json.hpp>
@@ -27,7 +28,9 @@
 #include "gsscale/orbit.h"
 #include "gsscale/ply.h"
 #include "gsscale/procedural.h"
+#include "bench_host_adam.h"
 #include "bench_offload_scene.h"
+#include "bench_stream.h"
 #include "render/renderer.h"
 #include "render/stage_timer.h"
 #include "gsscale/ledger.h"
@@ -214,27 +217,6 @@ struct OffloadOptions {
   std::string json;
 };
 
-// STREAM triad a[i] = b[i] + s * c[i] over doubles (3 x 128 MiB, far beyond the caches), OpenMP static;
-// bytes counted as STREAM does: 3 * 8 per element (no write-allocate). Best of `reps`.
-double triad_gbps(size_t n = size_t(16) << 20, int reps = 10) {
-  std::vector<double> a(n), b(n), c(n);
-  const long long nn = (long long)n;
-#pragma omp parallel for schedule(static)
-  for (long long i = 0; i < nn; ++i) a[i] = 0, b[i] = 1.0 + double(i % 7), c[i] = 2.0;
-  double best = 0;
-  const double s = 3.0;
-  for (int r = 0; r < reps; ++r) {
-    const auto t0 = Clock::now();
-#pragma omp parallel for schedule(static)
-    for (long long i = 0; i < nn; ++i) a[i] = b[i] + s * c[i];
-    const double sec = ms_since(t0) * 1e-3;
-    best = std::max(best, 3.0 * 8.0 * double(n) / sec * 1e-9);
-  }
-  volatile double sink = a[n / 2];
-  (void)sink;
-  return best;
-}
-
 std::string read_first_line(const char* path, const char* key = nullptr) {
   std::ifstream f(path);
   std::string line;
@@ -270,7 +252,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
 
   nlohmann::json row;
   row["mode"] = mode;
-  row["triad_gbps"] = triad_gbps();
+  row["triad_gbps"] = gss::bench::triad_gbps();
 
   gss::Context ctx(device);
   const auto t_init = Clock::now();
@@ -514,7 +496,27 @@ int main(int argc, char** argv) {
   offload->add_flag("!--no-prime", oo.prime, "skip the untimed gsscale pass that warms PoCL's kernel cache");
   offload->add_option("--json", oo.json, "write the figures here");
 
+  gss::bench::HostAdamBenchOptions ho;
+  std::string host_adam_json;
+  CLI::App* host_adam = app.add_subcommand("host-adam", "time the host Adam alone against the triad and a memory floor");
+  host_adam->add_option("--rows", ho.rows, "Gaussians (rows of each tensor)")->capture_default_str();
+  host_adam->add_option("--touched", ho.touched, "fraction of rows with a gradient per step")->capture_default_str();
+  host_adam->add_option("--steps", ho.steps, "measured steps per mode")->capture_default_str();
+  host_adam->add_option("--warmup", ho.warmup, "steps before (the skip counters settle)")->capture_default_str();
+  host_adam->add_option("--sh-degree", ho.sh_degree, "SH degree (SH rows of 3 (d+1)^2 floats)")->capture_default_str();
+  host_adam->add_option("--modes", ho.modes, "comma-separated: dense, exact, approx")->capture_default_str();
+  host_adam->add_option("--precision", ho.precision, "moment storage: fp32, fp16, bf16")->capture_default_str();
+  host_adam->add_option("--json", host_adam_json, "write the figures here");
+
   return gss::app::run(app, argc, argv, [&] {
+    if (host_adam->parsed()) {
+      nlohmann::json j = gss::bench::run_host_adam_bench(device, ho);
+      j["machine"] = {{"cpu", read_first_line("/proc/cpuinfo", "model name")},
+                      {"hardware_threads", std::thread::hardware_concurrency()},
+                      {"omp_max_threads", omp_get_max_threads()},
+                      {"loadavg_after", read_first_line("/proc/loadavg")}};
+      write_json(host_adam_json, j);
+    }
     if (offload->parsed()) run_offload(device, oo);
     if (raster->parsed()) run_raster(device, ro);
     if (limit->parsed()) run_limit_command(device, k, limit_repeats, limit_json);

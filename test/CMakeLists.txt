@@ -99,10 +99,10 @@ if(GSS_BUILD_APPS)
   add_test(NAME e2e:bad_captures COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bad_captures.sh
                                          $<TARGET_FILE_DIR:gsscale-info> ${GSS_SHARED_DATA})
   set_tests_properties(e2e:bad_captures PROPERTIES LABELS e2e)
-  # gsscale-bench offload on a tiny scene: every gsscale row carries its host Adam figures.
-  add_test(NAME e2e:bench_offload COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bench_offload.sh
-                                          $<TARGET_FILE_DIR:gsscale-bench>)
-  set_tests_properties(e2e:bench_offload PROPERTIES LABELS e2e)
+  # gsscale-bench's host Adam figures: every gsscale row of offload on a tiny scene, and host-adam.
+  add_test(NAME e2e:bench_host_adam COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bench_host_adam.sh
+                                            $<TARGET_FILE_DIR:gsscale-bench>)
+  set_tests_properties(e2e:bench_host_adam PROPERTIES LABELS e2e)
 endif()
 
 # Fuzz targets: libFuzzer executables with GSS_FUZZ=ON (clang), corpus replayers under ctest otherwise.

@@ -1,12 +1,12 @@
 // Host Adam with deferred updates (lib/optim/deferred_adam.h): exact deferral against dense (same bits),
 // dense against the float64 reference, the paper's approx restoration's drift, forwarding, counters,
-// tiny gradients, determinism across thread counts and instruction sets; plus a hidden micro-benchmark.
+// tiny gradients, determinism across thread counts and instruction sets. Its speed is measured by
+// `gsscale-bench host-adam` (docs/benchmarks.md), not here.
 #include <catch2/catch.hpp>
 
 #include <omp.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -450,60 +450,6 @@ TEST_CASE("host Adam rejects bad ids and steps, and follows densification", "[tr
   bad = config(2, DeferredMode::exact);
   bad.eps = 0.f;
   CHECK_THROWS_AS(HostAdam(bad, 1), Error);
-}
-
-// Hidden: ./test_train "[.bench]". Width 49 (opacity + SH3), 8% of 1M rows touched per step (a fixed
-// random subset each step), rows/s counted over all rows (the work dense does), and the bytes each mode
-// actually moves.
-TEST_CASE("host Adam throughput", "[.bench]") {
-  const size_t rows = 1000000;
-  const uint32_t width = 49;
-  const size_t touched = rows * 8 / 100;
-  const int warm = 20, steps = 20;
-  std::vector<float> p(rows * width, 0.1f), m(rows * width, 0.f), v(rows * width, 0.f);
-  std::mt19937 rng(1);
-  std::vector<std::vector<uint32_t>> id_sets(8);
-  for (auto& set : id_sets) {
-    std::vector<uint32_t> all(rows);
-    for (size_t i = 0; i < rows; ++i) all[i] = uint32_t(i);
-    std::shuffle(all.begin(), all.end(), rng);
-    set.assign(all.begin(), all.begin() + long(touched));
-    std::sort(set.begin(), set.end());
-  }
-  std::vector<float> grads(touched * width);
-  std::normal_distribution<float> n01(0.f, 1e-2f);
-  for (float& g : grads) g = n01(rng);
-  std::printf("[hadam bench] %d threads, simd level 2, rows %zu, width %u, touched %zu per step\n",
-              omp_get_max_threads(), rows, width, touched);
-  for (DeferredMode mode : {DeferredMode::dense, DeferredMode::exact, DeferredMode::approx}) {
-    HostAdam a(config(width, mode), rows);
-    std::fill(m.begin(), m.end(), 0.f);
-    std::fill(v.begin(), v.end(), 0.f);
-    double secs = 0.0;
-    size_t updated_rows = 0;
-    for (int t = 1; t <= warm + steps; ++t) {
-      const auto& ids = id_sets[size_t(t) % id_sets.size()];
-      size_t forced = 0;
-      if (t > warm && mode != DeferredMode::dense)
-        for (size_t i = 0; i < rows; ++i) forced += a.counters()[i] == HostAdam::max_skips;
-      const auto t0 = std::chrono::steady_clock::now();
-      a.step(p.data(), m.data(), v.data(), ids.data(), grads.data(), ids.size(), t, 1e-3f);
-      const auto t1 = std::chrono::steady_clock::now();
-      if (t > warm) {
-        secs += std::chrono::duration<double>(t1 - t0).count();
-        updated_rows += mode == DeferredMode::dense ? rows : touched + forced;  // upper bound on forced
-      }
-    }
-    const double per_step = secs / steps;
-    // Bytes touched: every updated row reads and writes p, m, v (24 B/float), touched rows read their
-    // gradient (4 B/float), plus the counter pass (2 B/row).
-    const double bytes = double(updated_rows) / steps * width * 24.0 + double(touched) * width * 4.0 +
-                         double(rows) * 2.0;
-    const char* name = mode == DeferredMode::dense ? "dense" : mode == DeferredMode::exact ? "exact" : "approx";
-    std::printf("[hadam bench] %-6s %8.2f ms/step  %7.1f M rows/s (all rows)  updated %5.1f%%  %6.2f GB/s\n",
-                name, per_step * 1e3, double(rows) / per_step * 1e-6,
-                100.0 * double(updated_rows) / steps / double(rows), bytes / per_step * 1e-9);
-  }
 }
 
 TEST_CASE("fp16 and bf16 moment storage: exact round trips, round to nearest even, saturation", "[train][optim]") {

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# gsscale-bench offload on a tiny city: every gsscale row reports its host Adam (issue 14: the counter was
-# once left unconnected and every row said null). The figures are not judged, only that they exist and
-# are consistent. Usage: test_bench_offload.sh APPS_DIR
+# gsscale-bench's host Adam figures exist and are consistent (their values are not judged here):
+# offload on a tiny city, where every gsscale row must report its host Adam (issue 14: the counter was
+# once left unconnected and every row said null), and host-adam on a few thousand rows.
+# Usage: test_bench_host_adam.sh APPS_DIR
 set -uo pipefail
 apps="$1"
 tmp="$(mktemp -d)"
@@ -41,6 +42,32 @@ for r in runs:
         bad.append(f"{mode}: dense Adam moved {rows.get('moved')} rows of {r.get('num_gaussians')}")
 if len(runs) != 5:
     bad.append(f"{len(runs)} rows, expected 5")
+for b in bad:
+    print("FAIL:", b)
+sys.exit(1 if bad else 0)
+PY
+[ $? -eq 0 ] || exit 1
+
+if ! "$apps/gsscale-bench" host-adam --rows 20000 --warmup 17 --steps 2 --json "$tmp/host-adam.json" >"$tmp/out" 2>&1; then
+  echo "FAIL: gsscale-bench host-adam exited non-zero"; sed 's/^/    /' "$tmp/out"; exit 1
+fi
+python3 - "$tmp/host-adam.json" <<'PY'
+import json, sys
+runs = json.load(open(sys.argv[1]))["runs"]
+bad = []
+if [r["mode"] for r in runs] != ["dense", "exact", "approx"]:
+    bad.append(f"modes {[r['mode'] for r in runs]}")
+for r in runs:
+    for key in ("host_adam_ms", "host_adam_gbps", "host_adam_vs_triad", "floor_gbps", "triad_gbps", "forward_ms"):
+        if not isinstance(r.get(key), (int, float)) or not r[key] > 0:
+            bad.append(f"{r['mode']}: {key} = {r.get(key)!r}")
+    rows = r.get("host_adam_rows_per_step", {})
+    if r["mode"] == "dense" and rows.get("moved") != 20000:
+        bad.append(f"dense moved {rows.get('moved')} rows of 20000")
+    if r["mode"] != "dense" and not 0 < rows.get("touched", 0) <= rows.get("moved", 0) < 20000:
+        bad.append(f"{r['mode']}: rows {rows}")
+    if r["mode"] != "dense" and not rows.get("forced", 0) > 0:
+        bad.append(f"{r['mode']}: no forced rows after 17 steps")
 for b in bad:
     print("FAIL:", b)
 sys.exit(1 if bad else 0)

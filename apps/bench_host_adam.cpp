@@ -1,0 +1,230 @@
+#include "bench_host_adam.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <sstream>
+#include <vector>
+
+#include "bench_stream.h"
+#include "gsscale/errors.h"
+#include "train/host_appearance.h"
+
+namespace gss::bench {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Ascending ids, each row in with probability p (gaps drawn from the geometric distribution).
+std::vector<uint32_t> random_rows(size_t rows, double p, std::mt19937_64& rng) {
+  std::vector<uint32_t> ids;
+  std::geometric_distribution<size_t> gap(p);
+  for (size_t i = gap(rng); i < rows; i += 1 + gap(rng)) ids.push_back(uint32_t(i));
+  return ids;
+}
+
+// One array the floor touches: rows of `row_bytes` bytes.
+struct FloorArray {
+  char* data;
+  size_t row_bytes;
+};
+
+// Reads and writes back one row: as one word where it is one (opacity), else 64 bits at a time (rows of
+// 8 floats or more are multiples of 8 bytes); never through char, which would alias everything.
+inline void touch_row(char* row, size_t bytes, uint64_t zero) {
+  if (bytes == 4) {
+    uint32_t x;
+    std::memcpy(&x, row, 4);
+    x ^= uint32_t(zero);
+    std::memcpy(row, &x, 4);
+  } else if (bytes == 2) {
+    uint16_t x;
+    std::memcpy(&x, row, 2);
+    x = uint16_t(x ^ zero);
+    std::memcpy(row, &x, 2);
+  } else {
+    uint64_t* __restrict w = reinterpret_cast<uint64_t*>(row);
+    for (size_t k = 0; k < bytes / 8; ++k) w[k] ^= zero;
+  }
+}
+
+// Reads and writes back every byte of the given rows of the arrays (a runtime zero xor'ed in, so nothing
+// changes and nothing can be optimized away), prefetching eight rows ahead and handing rows to threads
+// as the optimizer does; reads the gradient rows and ids; reads and writes the skip counters.
+double floor_pass(const std::vector<uint32_t>& moved, const std::vector<FloorArray>& arrays, const float* grads,
+                  size_t grad_floats, const std::vector<uint32_t>& ids, std::vector<uint8_t>& counters,
+                  uint8_t zero) {
+  const auto t0 = Clock::now();
+  const long long n = (long long)moved.size();
+  uint64_t sink = 0;
+#pragma omp parallel reduction(^ : sink)
+  {
+#pragma omp for schedule(dynamic, 32) nowait
+    for (long long j = 0; j < n; ++j) {
+      if (j + 8 < n)
+        for (const FloorArray& a : arrays)
+          for (size_t off = 0; off < a.row_bytes; off += 64) __builtin_prefetch(a.data + moved[j + 8] * a.row_bytes + off, 1);
+      for (const FloorArray& a : arrays) touch_row(a.data + moved[j] * a.row_bytes, a.row_bytes, zero);
+    }
+#pragma omp for schedule(static) nowait
+    for (long long k = 0; k < (long long)grad_floats; ++k) {
+      uint32_t u;
+      std::memcpy(&u, grads + k, 4);
+      sink ^= u;
+    }
+#pragma omp for schedule(static)
+    for (long long i = 0; i < (long long)counters.size(); ++i) counters[i] = uint8_t(counters[i] ^ zero);
+  }
+  for (const uint32_t id : ids) sink ^= id;
+  volatile uint64_t keep = sink;
+  (void)keep;
+  return seconds_since(t0);
+}
+
+HostPrecision precision_of(const std::string& s) {
+  if (s == "fp32") return HostPrecision::fp32;
+  if (s == "fp16") return HostPrecision::fp16;
+  if (s == "bf16") return HostPrecision::bf16;
+  throw InputError("--precision must be fp32, fp16 or bf16, got '" + s + "'");
+}
+
+DeferredMode mode_of(const std::string& s) {
+  if (s == "dense") return DeferredMode::dense;
+  if (s == "exact") return DeferredMode::exact;
+  if (s == "approx") return DeferredMode::approx;
+  throw InputError("unknown host Adam mode '" + s + "' (dense, exact, approx)");
+}
+
+nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::string& mode_name) {
+  const DeferredMode mode = mode_of(mode_name);
+  const HostPrecision prec = precision_of(o.precision);
+  const int K = (o.sh_degree + 1) * (o.sh_degree + 1);
+  const size_t rows = o.rows, w = size_t(3) * K;
+  nlohmann::json row;
+  row["mode"] = mode_name;
+  row["triad_gbps"] = triad_gbps();
+
+  // The gsplat learning rates; the parameters start as the trainer's do (opacity logit of 0.1, SH small).
+  HostAppearance h(ctx, rows, K, mode, AppearanceLrs{5e-2f, 2.5e-3f, 2.5e-3f / 20}, prec);
+  std::fill(h.opacity.data(), h.opacity.data() + rows, -2.197f);
+  float* sh = h.sh.data();
+  for (size_t i = 0; i < rows * w; ++i) sh[i] = float(int(i % 17) - 8) * 0.01f;
+  HostAdamTraffic traffic;
+  h.traffic = &traffic;
+
+  std::mt19937_64 rng(o.seed);
+  const int total = o.warmup + o.steps;
+  std::vector<std::vector<uint32_t>> sets(size_t(total) + 2);
+  for (auto& s : sets) s = random_rows(rows, o.touched, rng);
+  size_t most = 0;
+  for (const auto& s : sets) most = std::max(most, s.size());
+  // Gradients of 3DGS size (1e-6 .. 1e-4), a fixed pattern: the arithmetic does not depend on them.
+  std::vector<float> g_opacity(most), g_sh(most * w);
+  for (size_t i = 0; i < g_opacity.size(); ++i) g_opacity[i] = float(int(i % 13) - 6) * 1e-5f;
+  for (size_t i = 0; i < g_sh.size(); ++i) g_sh[i] = float(int(i % 29) - 14) * 1e-6f;
+
+  std::vector<float> fwd_opacity(most), fwd_sh(most * w);
+  double forward_s = 0;
+  std::vector<std::vector<uint32_t>> moved_sets;  // the rows each measured step moved, for the floor
+  for (int t = 1; t <= total; ++t) {
+    const std::vector<uint32_t>& ids = sets[size_t(t)];
+    h.pending.step = t;
+    h.pending.ids = ids;
+    h.pending.v_opacity.assign(g_opacity.begin(), g_opacity.begin() + std::ptrdiff_t(ids.size()));
+    h.pending.v_sh.assign(g_sh.begin(), g_sh.begin() + std::ptrdiff_t(ids.size() * w));
+    const bool measured = t > o.warmup;
+    if (measured) {
+      // As in the trainer: the next view's rows through the pending step, then the step itself.
+      const std::vector<uint32_t>& next = sets[size_t(t) + 1];
+      const auto t0 = Clock::now();
+      h.forward_rows(next, fwd_opacity.data(), fwd_sh.data());
+      forward_s += seconds_since(t0);
+      std::vector<uint32_t> moved;
+      if (mode == DeferredMode::dense) {
+        moved.resize(rows);
+        for (size_t i = 0; i < rows; ++i) moved[i] = uint32_t(i);
+      } else {
+        const uint8_t* c = h.sh_adam.counters();
+        for (size_t i = 0, j = 0; i < rows; ++i) {
+          const bool touched = j < ids.size() && ids[j] == i;
+          j += touched;
+          if (touched || (c[i] & 0x0F) >= HostAdam::max_skips) moved.push_back(uint32_t(i));
+        }
+      }
+      moved_sets.push_back(std::move(moved));
+    }
+    if (t == o.warmup + 1) traffic.clear();
+    h.apply_pending();
+  }
+  const HostAdamTraffic measured = traffic;
+
+  // The floor, over the same rows in the same order, after the measured steps.
+  const size_t mb = host_precision_bytes(prec);
+  const std::vector<FloorArray> arrays = {
+      {reinterpret_cast<char*>(h.opacity.data()), 4},        {static_cast<char*>(h.opacity_m.raw()), mb},
+      {static_cast<char*>(h.opacity_v.raw()), mb},           {reinterpret_cast<char*>(h.sh.data()), w * 4},
+      {static_cast<char*>(h.sh_m.raw()), w * mb},            {static_cast<char*>(h.sh_v.raw()), w * mb}};
+  std::vector<uint8_t> counters(rows * 2);  // both tensors' counters
+  volatile uint8_t zero_source = 0;
+  double floor_s = 0;
+  for (int t = 0; t < o.steps; ++t) {
+    const std::vector<uint32_t>& ids = sets[size_t(o.warmup + 1 + t)];
+    floor_s += floor_pass(moved_sets[size_t(t)], arrays, g_sh.data(), ids.size() * (w + 1), ids, counters, zero_source);
+  }
+
+  const double per_step_s = measured.seconds / measured.calls;
+  const double bytes = double(measured.bytes) / measured.calls;
+  row["rows"] = rows;
+  row["touched_fraction"] = o.touched;
+  row["precision"] = o.precision;
+  row["host_adam_ms"] = per_step_s * 1e3;
+  row["host_adam_gbps"] = bytes / per_step_s * 1e-9;
+  row["host_adam_vs_triad"] = bytes / per_step_s * 1e-9 / row["triad_gbps"].get<double>();
+  row["host_adam_bytes_per_step"] = uint64_t(bytes);
+  row["host_adam_rows_per_step"] = {{"touched", measured.touched_rows / uint64_t(measured.calls)},
+                                    {"forced", measured.forced_rows / uint64_t(measured.calls)},
+                                    {"moved", measured.moved_rows / uint64_t(measured.calls)}};
+  row["host_adam_row_moves_per_step"] = measured.row_moves / uint64_t(measured.calls);
+  row["floor_ms"] = floor_s * 1e3 / o.steps;
+  row["floor_gbps"] = bytes / (floor_s / o.steps) * 1e-9;
+  row["floor_vs_triad"] = row["floor_gbps"].get<double>() / row["triad_gbps"].get<double>();
+  row["forward_ms"] = forward_s * 1e3 / o.steps;
+  std::printf("  %-6s %s: %7.2f ms/step %6.2f GB/s (%.2f x triad %.2f GB/s); floor %6.2f ms %6.2f GB/s (%.2f x triad); "
+              "forward_rows %.2f ms; %.1f MB, %llu rows, %llu row moves a step\n",
+              mode_name.c_str(), o.precision.c_str(), per_step_s * 1e3, row["host_adam_gbps"].get<double>(),
+              row["host_adam_vs_triad"].get<double>(), row["triad_gbps"].get<double>(), row["floor_ms"].get<double>(),
+              row["floor_gbps"].get<double>(), row["floor_vs_triad"].get<double>(), row["forward_ms"].get<double>(),
+              bytes * 1e-6, (unsigned long long)(measured.moved_rows / uint64_t(measured.calls)),
+              (unsigned long long)(measured.row_moves / uint64_t(measured.calls)));
+  std::fflush(stdout);
+  return row;
+}
+
+}  // namespace
+
+nlohmann::json run_host_adam_bench(const std::string& device, const HostAdamBenchOptions& o) {
+  if (o.rows == 0 || o.rows > (size_t(1) << 32)) throw InputError("--rows must be in [1, 2^32]");
+  if (!(o.touched > 0 && o.touched <= 1)) throw InputError("--touched must be in (0, 1]");
+  if (o.steps < 1 || o.warmup < 0) throw InputError("bad --steps/--warmup");
+  if (o.sh_degree < 0 || o.sh_degree > 3) throw InputError("--sh-degree must be 0..3");
+  Context ctx(device);
+  std::printf("host Adam alone: %zu rows (opacity + SH degree %d), %.3f touched a step, %d threads\n", o.rows,
+              o.sh_degree, o.touched, omp_get_max_threads());
+  nlohmann::json runs = nlohmann::json::array();
+  std::stringstream ss(o.modes);
+  std::string m;
+  while (std::getline(ss, m, ',')) runs.push_back(run_mode(ctx, o, m));
+  nlohmann::json j;
+  j["runs"] = runs;
+  j["steps"] = {{"warmup", o.warmup}, {"measured", o.steps}};
+  return j;
+}
+
+}  // namespace gss::bench
