@@ -47,12 +47,17 @@ static inline void exact_vectors(float* __restrict p, float* __restrict m, float
 // n Adam moves on one row, in place. Move s (0-based) uses the constants mc[s]; the last move uses the
 // gradient g (nullptr: zero), the others are zero-gradient moves (the replay of skipped steps). With
 // n = 1 this is the dense step. Each float goes through its n moves in order; rows are done in blocks of
-// up to 4 vectors (exact_vectors), the floats past the last vector one at a time.
+// up to 4 vectors (exact_vectors; an SH row of 48 floats is one block of 3 AVX-512 vectors), the floats
+// past the last vector one at a time.
 static void exact_row(float* __restrict p, float* __restrict m, float* __restrict v, const float* __restrict g,
                       uint32_t width, const RowConsts& rc, const MoveConsts* mc, int n) {
   uint32_t k = 0;
   for (; k + 4 * V::lanes <= width; k += 4 * V::lanes) exact_vectors<4>(p, m, v, g, k, rc, mc, n);
-  for (; k + V::lanes <= width; k += V::lanes) exact_vectors<1>(p, m, v, g, k, rc, mc, n);
+  const uint32_t left = (width - k) / V::lanes;  // 0 .. 3 whole vectors, done together
+  if (left == 3) exact_vectors<3>(p, m, v, g, k, rc, mc, n);
+  if (left == 2) exact_vectors<2>(p, m, v, g, k, rc, mc, n);
+  if (left == 1) exact_vectors<1>(p, m, v, g, k, rc, mc, n);
+  k += left * V::lanes;
   for (; k < width; ++k) {
     float pk = p[k], mk = m[k], vk = v[k];
     for (int s = 0; s < n; ++s) {
