@@ -211,7 +211,7 @@ void load_moments(const Tensor& t, size_t row, float* m, float* v, size_t rows =
     copy_row(m, static_cast<const float*>(t.m) + at, n);
     copy_row(v, static_cast<const float*>(t.v) + at, n);
   } else {
-    const host_adam::DecodeFn decode = host_adam::decode_kernel();
+    const host_adam::DecodeFn decode = host_adam::kernels().decode;
     decode(static_cast<const uint16_t*>(t.m) + at, m, n, t.storage, MomentKind::first);
     decode(static_cast<const uint16_t*>(t.v) + at, v, n, t.storage, MomentKind::second);
   }
@@ -224,7 +224,7 @@ void store_moments(const Tensor& t, size_t row, const float* m, const float* v, 
     copy_row(static_cast<float*>(t.m) + at, m, n);
     copy_row(static_cast<float*>(t.v) + at, v, n);
   } else {
-    const host_adam::EncodeFn encode = host_adam::encode_kernel();
+    const host_adam::EncodeFn encode = host_adam::kernels().encode;
     encode(m, static_cast<uint16_t*>(t.m) + at, n, t.storage, MomentKind::first);
     encode(v, static_cast<uint16_t*>(t.v) + at, n, t.storage, MomentKind::second);
   }
@@ -452,7 +452,7 @@ void HostAdam::step(float* params, void* exp_avg, void* exp_avg_sq, const uint32
   lr_ring_[unsigned(step) % ring] = lr;
   Window w;
   make_window(cfg_, lr_ring_, step, lr, true, w);
-  const Pass pass{cfg_.mode, host_adam::exact_kernel(), host_adam::approx_kernel(), &w, true};
+  const Pass pass{cfg_.mode, host_adam::kernels().exact, host_adam::kernels().approx, &w, true};
   const Tensor t{params, exp_avg, exp_avg_sq, cfg_.width, cfg_.moments, grads, nullptr};
 
   if (cfg_.mode == DeferredMode::dense) {
@@ -500,7 +500,7 @@ void HostAdam::flush(float* params, void* exp_avg, void* exp_avg_sq) {
   }
   Window w;
   make_window(cfg_, lr_ring_, last_step_, 0.f, false, w);
-  const Pass pass{cfg_.mode, host_adam::exact_kernel(), host_adam::approx_kernel(), &w, false};
+  const Pass pass{cfg_.mode, host_adam::kernels().exact, host_adam::kernels().approx, &w, false};
   const Tensor t{params, exp_avg, exp_avg_sq, cfg_.width, cfg_.moments, nullptr, nullptr};
   // A row with c pending skips catches up steps last-c+1 .. last: window entries 16-c .. 15, all zero
   // gradient, no current move.
@@ -531,7 +531,7 @@ void HostAdam::forward_rows(const float* params, const void* exp_avg, const void
                   " is out of range (rows " + std::to_string(rows) + ")");
   Window w;
   make_window(cfg_, lr_ring_, step, lr, true, w);
-  const Pass pass{cfg_.mode, host_adam::exact_kernel(), host_adam::approx_kernel(), &w, true};
+  const Pass pass{cfg_.mode, host_adam::kernels().exact, host_adam::kernels().approx, &w, true};
   // The same kernels as step(), run on private copies of the rows (Tensor::out set): the stored state is
   // only read.
   const Tensor t{const_cast<float*>(params), const_cast<void*>(exp_avg), const_cast<void*>(exp_avg_sq),

@@ -146,48 +146,16 @@ int best_simd_level() { return g_best_level; }
 int simd_level() { return g_level; }
 void set_simd_level(int level) { g_level = std::max(0, std::min(level, g_best_level)); }
 
-ExactFn exact_kernel() {
+Kernels kernels() {
 #ifdef GSS_HADAM_X86
 #ifdef GSS_HADAM_WIDE
-  if (g_level >= 3) return avx512_path::exact_row;
-  if (g_level == 2) return avx2_path::exact_row;
+  if (g_level >= 3)
+    return {avx512_path::exact_row, avx512_path::approx_row, avx512_path::decode_row, avx512_path::encode_row};
+  if (g_level == 2) return {avx2_path::exact_row, avx2_path::approx_row, avx2_path::decode_row, avx2_path::encode_row};
 #endif
-  if (g_level == 1) return sse2_path::exact_row;
+  if (g_level == 1) return {sse2_path::exact_row, sse2_path::approx_row, sse2_path::decode_row, sse2_path::encode_row};
 #endif
-  return scalar_path::exact_row;
-}
-
-ApproxFn approx_kernel() {
-#ifdef GSS_HADAM_X86
-#ifdef GSS_HADAM_WIDE
-  if (g_level >= 3) return avx512_path::approx_row;
-  if (g_level == 2) return avx2_path::approx_row;
-#endif
-  if (g_level == 1) return sse2_path::approx_row;
-#endif
-  return scalar_path::approx_row;
-}
-
-DecodeFn decode_kernel() {
-#ifdef GSS_HADAM_X86
-#ifdef GSS_HADAM_WIDE
-  if (g_level >= 3) return avx512_path::decode_row;
-  if (g_level == 2) return avx2_path::decode_row;
-#endif
-  if (g_level == 1) return sse2_path::decode_row;
-#endif
-  return scalar_path::decode_row;
-}
-
-EncodeFn encode_kernel() {
-#ifdef GSS_HADAM_X86
-#ifdef GSS_HADAM_WIDE
-  if (g_level >= 3) return avx512_path::encode_row;
-  if (g_level == 2) return avx2_path::encode_row;
-#endif
-  if (g_level == 1) return sse2_path::encode_row;
-#endif
-  return scalar_path::encode_row;
+  return {scalar_path::exact_row, scalar_path::approx_row, scalar_path::decode_row, scalar_path::encode_row};
 }
 
 }  // namespace gss::host_adam

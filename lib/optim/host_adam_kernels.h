@@ -34,10 +34,15 @@ using ApproxFn = void (*)(float* p, float* m, float* v, const float* g, uint32_t
 using DecodeFn = void (*)(const uint16_t* src, float* dst, uint32_t n, HostPrecision p, MomentKind kind);
 using EncodeFn = void (*)(const float* src, uint16_t* dst, uint32_t n, HostPrecision p, MomentKind kind);
 
-ExactFn exact_kernel();
-ApproxFn approx_kernel();
-DecodeFn decode_kernel();
-EncodeFn encode_kernel();
+// The kernels of one instruction set.
+struct Kernels {
+  ExactFn exact;
+  ApproxFn approx;
+  DecodeFn decode;
+  EncodeFn encode;
+};
+
+Kernels kernels();  // those of simd_level()
 
 // 0 scalar, 1 SSE2, 2 AVX2, 3 AVX-512F: the widest this CPU and build have, and the one in use.
 int best_simd_level();

@@ -144,7 +144,8 @@ TEST_CASE("deferred exact equals dense bit for bit over 10k sparse steps", "[tra
 
 // The case above runs 13-float rows, which go through the kernels three to a run. Opacity rows (1 float)
 // are gathered 32 to a run by skip count, SH rows (48) run alone and in place: both against dense, with
-// the ids in shuffled order every other step (any order is allowed) and a mid-run flush.
+// the ids in shuffled order every other step (any order is allowed), compared whole after a flush every
+// 97 steps (a wrong bit anywhere stays in the state until then).
 TEST_CASE("deferred exact equals dense bit for bit on one-float and wide rows", "[train][optim][stability]") {
   const uint32_t width = GENERATE(1u, 48u);
   const size_t rows = width == 1 ? 1500 : 150;
@@ -155,7 +156,7 @@ TEST_CASE("deferred exact equals dense bit for bit on one-float and wide rows", 
   std::mt19937 shuffle_rng(3);
   std::vector<uint32_t> ids, order;
   std::vector<float> grads, shuffled;
-  size_t mismatched_current_rows = 0;
+  int flushes = 0, flushes_unlike_dense = 0;
   for (int t = 1; t <= steps; ++t) {
     plan.make(t, ids, grads);
     if (t % 2) {
@@ -174,20 +175,14 @@ TEST_CASE("deferred exact equals dense bit for bit on one-float and wide rows", 
     const float lr = lr_of(t, true);
     ad.step(dense.p.data(), dense.m.data(), dense.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
     ae.step(exact.p.data(), exact.m.data(), exact.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
-    for (size_t i = 0; i < rows; ++i) {
-      if (ae.counters()[i] != 0) continue;
-      const size_t o = i * width;
-      if (std::memcmp(&exact.p[o], &dense.p[o], width * 4) || std::memcmp(&exact.m[o], &dense.m[o], width * 4) ||
-          std::memcmp(&exact.v[o], &dense.v[o], width * 4))
-        ++mismatched_current_rows;
-    }
-    if (t == steps / 2) ae.flush(exact.p.data(), exact.m.data(), exact.v.data());
+    if (t % 97 && t != steps) continue;
+    ae.flush(exact.p.data(), exact.m.data(), exact.v.data());
+    ++flushes;
+    if (!same_bits(exact.p, dense.p) || !same_bits(exact.m, dense.m) || !same_bits(exact.v, dense.v))
+      ++flushes_unlike_dense;
   }
-  CHECK(mismatched_current_rows == 0);
-  ae.flush(exact.p.data(), exact.m.data(), exact.v.data());
-  CHECK(same_bits(exact.p, dense.p));
-  CHECK(same_bits(exact.m, dense.m));
-  CHECK(same_bits(exact.v, dense.v));
+  CHECK(flushes == steps / 97 + 1);
+  CHECK(flushes_unlike_dense == 0);
 }
 
 TEST_CASE("dense host Adam follows the float64 reference", "[train][optim]") {

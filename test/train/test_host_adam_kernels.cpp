@@ -71,9 +71,9 @@ TEST_CASE("16-bit moment conversions give the same bits at every instruction set
     std::vector<float> dec(h.size());
     // In rows of 49 (an SH row and more), as the optimizer calls them: vector bodies and tails.
     for (size_t i = 0; i < x.size(); i += 49)
-      host_adam::encode_kernel()(x.data() + i, enc.data() + i, uint32_t(std::min<size_t>(49, x.size() - i)), prec, kind);
+      host_adam::kernels().encode(x.data() + i, enc.data() + i, uint32_t(std::min<size_t>(49, x.size() - i)), prec, kind);
     for (size_t i = 0; i < h.size(); i += 49)
-      host_adam::decode_kernel()(h.data() + i, dec.data() + i, uint32_t(std::min<size_t>(49, h.size() - i)), prec, kind);
+      host_adam::kernels().decode(h.data() + i, dec.data() + i, uint32_t(std::min<size_t>(49, h.size() - i)), prec, kind);
     CHECK(same_bits(enc.data(), want_enc.data(), enc.size() * 2));
     CHECK(same_bits(dec.data(), want_dec.data(), dec.size() * 4));
     // The header's bulk forms too (HostArray uses them).
