@@ -59,6 +59,7 @@ gss_add_tests(test_train train gsscale
   train/test_transforms_capture.cpp
   train/test_random_init.cpp
   train/test_deferred_adam.cpp
+  train/test_host_adam_kernels.cpp
   train/test_image_split.cpp
   train/test_trainer.cpp
   train/test_lpips.cpp)
@@ -98,6 +99,10 @@ if(GSS_BUILD_APPS)
   add_test(NAME e2e:bad_captures COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bad_captures.sh
                                          $<TARGET_FILE_DIR:gsscale-info> ${GSS_SHARED_DATA})
   set_tests_properties(e2e:bad_captures PROPERTIES LABELS e2e)
+  # gsscale-bench's host Adam figures: every gsscale row of offload on a tiny scene, and host-adam.
+  add_test(NAME e2e:bench_host_adam COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bench_host_adam.sh
+                                            $<TARGET_FILE_DIR:gsscale-bench>)
+  set_tests_properties(e2e:bench_host_adam PROPERTIES LABELS e2e)
 endif()
 
 # Fuzz targets: libFuzzer executables with GSS_FUZZ=ON (clang), corpus replayers under ctest otherwise.

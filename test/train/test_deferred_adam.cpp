@@ -1,12 +1,12 @@
 // Host Adam with deferred updates (lib/optim/deferred_adam.h): exact deferral against dense (same bits),
 // dense against the float64 reference, the paper's approx restoration's drift, forwarding, counters,
-// tiny gradients, determinism across thread counts and instruction sets; plus a hidden micro-benchmark.
+// tiny gradients, determinism across thread counts and instruction sets. Its speed is measured by
+// `gsscale-bench host-adam` (docs/benchmarks.md), not here.
 #include <catch2/catch.hpp>
 
 #include <omp.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -142,6 +142,49 @@ TEST_CASE("deferred exact equals dense bit for bit over 10k sparse steps", "[tra
   CHECK(all_finite(exact.p));
 }
 
+// The case above runs 13-float rows, which go through the kernels three to a run. Opacity rows (1 float)
+// are gathered 32 to a run by skip count, SH rows (48) run alone and in place: both against dense, with
+// the ids in shuffled order every other step (any order is allowed), compared whole after a flush every
+// 97 steps (a wrong bit anywhere stays in the state until then).
+TEST_CASE("deferred exact equals dense bit for bit on one-float and wide rows", "[train][optim][stability]") {
+  const uint32_t width = GENERATE(1u, 48u);
+  const size_t rows = width == 1 ? 1500 : 150;
+  const int steps = 2000;
+  State dense(rows, width, 7), exact(rows, width, 7);
+  HostAdam ad(config(width, DeferredMode::dense), rows), ae(config(width, DeferredMode::exact), rows);
+  TouchPlan plan(rows, width, 11);
+  std::mt19937 shuffle_rng(3);
+  std::vector<uint32_t> ids, order;
+  std::vector<float> grads, shuffled;
+  int flushes = 0, flushes_unlike_dense = 0;
+  for (int t = 1; t <= steps; ++t) {
+    plan.make(t, ids, grads);
+    if (t % 2) {
+      order.resize(ids.size());
+      for (size_t j = 0; j < order.size(); ++j) order[j] = uint32_t(j);
+      std::shuffle(order.begin(), order.end(), shuffle_rng);
+      std::vector<uint32_t> ids_in_order(ids.size());
+      shuffled.resize(grads.size());
+      for (size_t j = 0; j < order.size(); ++j) {
+        ids_in_order[j] = ids[order[j]];
+        std::copy_n(&grads[size_t(order[j]) * width], width, &shuffled[j * width]);
+      }
+      ids.swap(ids_in_order);
+      grads.swap(shuffled);
+    }
+    const float lr = lr_of(t, true);
+    ad.step(dense.p.data(), dense.m.data(), dense.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    ae.step(exact.p.data(), exact.m.data(), exact.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    if (t % 97 && t != steps) continue;
+    ae.flush(exact.p.data(), exact.m.data(), exact.v.data());
+    ++flushes;
+    if (!same_bits(exact.p, dense.p) || !same_bits(exact.m, dense.m) || !same_bits(exact.v, dense.v))
+      ++flushes_unlike_dense;
+  }
+  CHECK(flushes == steps / 97 + 1);
+  CHECK(flushes_unlike_dense == 0);
+}
+
 TEST_CASE("dense host Adam follows the float64 reference", "[train][optim]") {
   const size_t rows = 70;
   const uint32_t width = 13;
@@ -214,8 +257,8 @@ TEST_CASE("deferred approx drift against exact is bounded", "[train][optim][stab
 
 TEST_CASE("forward_rows gives what step then writes", "[train][optim]") {
   const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
+  const uint32_t width = GENERATE(13u, 1u, 48u);  // batched three and 32 to a run, and alone
   const size_t rows = 140;
-  const uint32_t width = 13;
   State st(rows, width, 1), dense(rows, width, 1);
   HostAdam a(config(width, mode), rows), ad(config(width, DeferredMode::dense), rows);
   TouchPlan plan(rows, width, 2);
@@ -335,9 +378,10 @@ TEST_CASE("skip counters saturate at 15, force an update and reset when touched"
 
 TEST_CASE("host Adam gives the same bits for any thread count and instruction set", "[train][optim]") {
   const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
-  // Big enough that every parallel loop really runs on several threads (see parallel_worth()).
-  const size_t rows = 6000;
-  const uint32_t width = 49;
+  // Big enough that every parallel loop really runs on several threads (see parallel_worth()); one-float
+  // rows are gathered into runs, wide ones are not.
+  const uint32_t width = GENERATE(49u, 1u);
+  const size_t rows = width == 1 ? 70000 : 6000;
   auto run = [&](int threads, int simd) {
     omp_set_num_threads(threads);
     HostAdam::set_simd_level(simd);
@@ -354,7 +398,7 @@ TEST_CASE("host Adam gives the same bits for any thread count and instruction se
     return st;
   };
   const State base = run(1, 0);  // one thread, scalar
-  for (int simd = 0; simd <= 2; ++simd)
+  for (int simd = 0; simd <= 3; ++simd)
     for (int threads = 1; threads <= 2; ++threads) {
       INFO("threads " << threads << ", simd level " << simd);
       const State other = run(threads, simd);
@@ -362,7 +406,7 @@ TEST_CASE("host Adam gives the same bits for any thread count and instruction se
       CHECK(same_bits(base.m, other.m));
       CHECK(same_bits(base.v, other.v));
     }
-  HostAdam::set_simd_level(2);
+  HostAdam::set_simd_level(3);  // clamped to the widest this CPU has
   omp_set_num_threads(omp_get_num_procs());
 }
 
@@ -401,60 +445,6 @@ TEST_CASE("host Adam rejects bad ids and steps, and follows densification", "[tr
   bad = config(2, DeferredMode::exact);
   bad.eps = 0.f;
   CHECK_THROWS_AS(HostAdam(bad, 1), Error);
-}
-
-// Hidden: ./test_train "[.bench]". Width 49 (opacity + SH3), 8% of 1M rows touched per step (a fixed
-// random subset each step), rows/s counted over all rows (the work dense does), and the bytes each mode
-// actually moves.
-TEST_CASE("host Adam throughput", "[.bench]") {
-  const size_t rows = 1000000;
-  const uint32_t width = 49;
-  const size_t touched = rows * 8 / 100;
-  const int warm = 20, steps = 20;
-  std::vector<float> p(rows * width, 0.1f), m(rows * width, 0.f), v(rows * width, 0.f);
-  std::mt19937 rng(1);
-  std::vector<std::vector<uint32_t>> id_sets(8);
-  for (auto& set : id_sets) {
-    std::vector<uint32_t> all(rows);
-    for (size_t i = 0; i < rows; ++i) all[i] = uint32_t(i);
-    std::shuffle(all.begin(), all.end(), rng);
-    set.assign(all.begin(), all.begin() + long(touched));
-    std::sort(set.begin(), set.end());
-  }
-  std::vector<float> grads(touched * width);
-  std::normal_distribution<float> n01(0.f, 1e-2f);
-  for (float& g : grads) g = n01(rng);
-  std::printf("[hadam bench] %d threads, simd level 2, rows %zu, width %u, touched %zu per step\n",
-              omp_get_max_threads(), rows, width, touched);
-  for (DeferredMode mode : {DeferredMode::dense, DeferredMode::exact, DeferredMode::approx}) {
-    HostAdam a(config(width, mode), rows);
-    std::fill(m.begin(), m.end(), 0.f);
-    std::fill(v.begin(), v.end(), 0.f);
-    double secs = 0.0;
-    size_t updated_rows = 0;
-    for (int t = 1; t <= warm + steps; ++t) {
-      const auto& ids = id_sets[size_t(t) % id_sets.size()];
-      size_t forced = 0;
-      if (t > warm && mode != DeferredMode::dense)
-        for (size_t i = 0; i < rows; ++i) forced += a.counters()[i] == HostAdam::max_skips;
-      const auto t0 = std::chrono::steady_clock::now();
-      a.step(p.data(), m.data(), v.data(), ids.data(), grads.data(), ids.size(), t, 1e-3f);
-      const auto t1 = std::chrono::steady_clock::now();
-      if (t > warm) {
-        secs += std::chrono::duration<double>(t1 - t0).count();
-        updated_rows += mode == DeferredMode::dense ? rows : touched + forced;  // upper bound on forced
-      }
-    }
-    const double per_step = secs / steps;
-    // Bytes touched: every updated row reads and writes p, m, v (24 B/float), touched rows read their
-    // gradient (4 B/float), plus the counter pass (2 B/row).
-    const double bytes = double(updated_rows) / steps * width * 24.0 + double(touched) * width * 4.0 +
-                         double(rows) * 2.0;
-    const char* name = mode == DeferredMode::dense ? "dense" : mode == DeferredMode::exact ? "exact" : "approx";
-    std::printf("[hadam bench] %-6s %8.2f ms/step  %7.1f M rows/s (all rows)  updated %5.1f%%  %6.2f GB/s\n",
-                name, per_step * 1e3, double(rows) / per_step * 1e-6,
-                100.0 * double(updated_rows) / steps / double(rows), bytes / per_step * 1e-9);
-  }
 }
 
 TEST_CASE("fp16 and bf16 moment storage: exact round trips, round to nearest even, saturation", "[train][optim]") {
