@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "gsscale/errors.h"
 #include "render/renderer.h"
 #include "runtime/timeline.h"
 #include "train/host_model.h"
@@ -37,6 +38,7 @@ StepStats Trainer::Impl::step_baseline() {
   const TrainingView view = training_view(view_index, step);
   const Camera& cam = view.camera;
   const RenderSettings settings = train_settings(step);
+  if (!host_model_) throw Error("baseline offload: the host model was lost when an earlier step failed");
   HostModel& hm = *host_model_;
 
   // 1. Host culling (OpenMP): a conservative superset of the Gaussians the view sees.
@@ -88,12 +90,11 @@ StepStats Trainer::Impl::step_baseline() {
     }
   }
 
-  // 6. Densification needs the whole model on the device.
-  if (densify_may_change(t)) {
-    model_to_device();
-    stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
-    model_to_host();
-  }
+  // 6. Densification needs the whole model on the device: a copy goes up, and the densified model
+  // replaces the host one only when densify_step returns (on a throw the host model stays as it is).
+  if (densify_may_change(t))
+    stats.densify = with_full_model(
+        [&] { return densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed); }, true);
   ctx_.finish();
   finish_step(stats, loss, download_render(frame), target, m, t0);
   return stats;
@@ -102,14 +103,14 @@ StepStats Trainer::Impl::step_baseline() {
 void Trainer::Impl::model_to_host() {
   const size_t n = scene_.size();
   const int K = scene_.params.K();
-  host_model_ = std::make_unique<HostModel>(ctx_, n, K, double(config_.shN_lr) / double(config_.sh0_lr));
-  HostModel& hm = *host_model_;
+  // The old host model goes first, so host memory never holds two (the ledger's mapped-host peak).
+  host_model_.reset();
+  auto fresh = std::make_unique<HostModel>(ctx_, n, K, double(config_.shN_lr) / double(config_.sh0_lr));
+  HostModel& hm = *fresh;
   auto down = [&](HostModel::Group& g, Buffer& p, AdamState& a) {
     p.read(g.param.data(), n * g.width * sizeof(float));
     a.exp_avg.read(g.m.data(), n * g.width * sizeof(float));
     a.exp_avg_sq.read(g.v.data(), n * g.width * sizeof(float));
-    p = Buffer();
-    a = AdamState{};
   };
   down(hm.means, scene_.params.means, scene_.means_adam);
   down(hm.quats, scene_.params.quats, scene_.quats_adam);
@@ -119,9 +120,20 @@ void Trainer::Impl::model_to_host() {
   scene_.grad2d_sum.read(hm.grad2d_sum.data(), n * sizeof(float));
   scene_.grad2d_count.read(hm.grad2d_count.data(), n * sizeof(uint32_t));
   scene_.screen_size_max.read(hm.screen_size_max.data(), n * sizeof(float));
-  scene_.grad2d_sum = Buffer();
-  scene_.grad2d_count = Buffer();
-  scene_.screen_size_max = Buffer();
+  host_model_ = std::move(fresh);
+  drop_device_model();
+}
+
+void Trainer::Impl::drop_device_model() noexcept {
+  for (Buffer* b :
+       {&scene_.params.means, &scene_.params.quats, &scene_.params.log_scales, &scene_.params.opacity_logits,
+        &scene_.params.sh_coeffs, &scene_.grad2d_sum, &scene_.grad2d_count, &scene_.screen_size_max})
+    *b = Buffer();
+  for (AdamState* a :
+       {&scene_.means_adam, &scene_.quats_adam, &scene_.log_scales_adam, &scene_.opacity_adam, &scene_.sh_adam})
+    *a = AdamState{};
+  // A densification that threw part-way may have left its row count behind: the host model's holds.
+  if (host_model_) scene_.params.n = uint32_t(host_model_->rows);
 }
 
 void Trainer::Impl::model_to_device() {
@@ -145,7 +157,6 @@ void Trainer::Impl::model_to_device() {
   scene_.grad2d_count = Buffer(ctx_, "densify stats", n * sizeof(uint32_t));
   scene_.grad2d_count.write(hm.grad2d_count.data(), n * sizeof(uint32_t));
   scene_.screen_size_max = up(hm.screen_size_max.data(), n, "densify stats");
-  host_model_.reset();
 }
 
 }  // namespace gss

@@ -8,22 +8,23 @@
 #include <chrono>
 #include <cstdint>
 #include <fstream>
-#include <map>
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <vector>
 
+#include "gsscale/trainer.h"
+#include "optim/deferred_adam.h"
 #include "train/checkpoint_files.h"
 #include "train/dataset.h"
-#include "optim/deferred_adam.h"
 #include "train/densify.h"
 #include "train/host_appearance.h"
 #include "train/host_model.h"
 #include "train/image_split.h"
 #include "train/loss.h"
 #include "train/model.h"
-#include "gsscale/trainer.h"
 
 namespace gss {
 
@@ -79,8 +80,11 @@ class Trainer::Impl {
   GaussianSet gaussians_offloaded();
   StepStats step_gsscale();   // step_gsscale.cpp: the GS-Scale scheduler
   StepStats step_baseline();  // step_baseline.cpp: naive offloading, everything on the host
+  // Baseline: the device's whole model becomes the host model (at the start, and after densification);
+  // a device copy of the host model (with_full_model); the device copy released (never throws).
   void model_to_host();
   void model_to_device();
+  void drop_device_model() noexcept;
   bool densify_may_change(int step) const;
   RenderSettings train_settings(int step) const;  // background and SH degree of a training step
   // The loss of a rendered training view against its image (uploaded here); throws when not finite.
@@ -99,16 +103,26 @@ class Trainer::Impl {
   // gsscale checkpoints: the appearance tensors by checkpoint name, to and from the host arrays.
   std::vector<float> host_tensor(const std::string& name) const;
   void appearance_from_checkpoint(const std::map<std::string, std::vector<float>>& tensors);
-  // Runs f with the whole model on the device (baseline mode brings it over and back; gsscale never needs it).
+  // Runs f with the whole model on the device (gsscale never needs it). Baseline mode uploads a copy of
+  // its host model for f and drops the copy on every way out, so the host model stays the model whatever
+  // f does or throws; an f that changes the model (densification) passes adopt = true, and only once f
+  // has returned does the device's model replace the host one.
   template <typename F>
-  auto with_full_model(F&& f) {
+  auto with_full_model(F&& f, bool adopt = false) {
     if (!host_model_) return f();
-    model_to_device();
-    struct Back {
+    struct DropDeviceCopy {
       Impl* t;
-      ~Back() { t->model_to_host(); }
-    } back{this};
-    return f();
+      ~DropDeviceCopy() { t->drop_device_model(); }
+    } drop{this};
+    model_to_device();
+    if constexpr (std::is_void_v<std::invoke_result_t<F&>>) {
+      f();
+      if (adopt) model_to_host();
+    } else {
+      auto result = f();
+      if (adopt) model_to_host();
+      return result;
+    }
   }
   bool load_checkpoint();
   size_t pick_view(int step) const;

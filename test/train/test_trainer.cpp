@@ -1,21 +1,22 @@
 // The trainer end to end on a small real capture (statuette at 1/8 resolution): the loss falls,
 // runs are bit-identical, and a resumed run continues exactly where the interrupted one stopped.
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <tuple>
 #include <utility>
 
-#include <nlohmann/json.hpp>
-
 #include "gsscale/errors.h"
-#include "support/device.h"
-#include "support/test_data.h"
 #include "gsscale/evaluate.h"
+#include "gsscale/ledger.h"
+#include "runtime/kernel_sources.h"
+#include "support/device.h"
+#include "support/scoped_env.h"
+#include "support/test_data.h"
 #include "train/checkpoint_files.h"
 #include "train/dataset.h"
 #include "train/trainer.h"
@@ -231,6 +232,56 @@ TEST_CASE("gsscale and baseline offloading train the same model as the device-re
       CHECK(eval.views[i].ssim == resident_eval.views[i].ssim);
     }
   }
+}
+
+// Baseline densification runs on a device copy of the host model: a densify_step that throws (here
+// densify.cl fails to build, from a broken copy of the kernels) must leave the host model and the mode as
+// they were, never the device-resident path training on silently.
+TEST_CASE("a baseline densification that throws keeps the host model and the mode", "[train][offload]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_densify_throws");
+  const fs::path kernels = test::scratch_dir("gss_trainer_broken_densify_cl");
+  for (const KernelSource& k : embedded_kernel_sources()) {
+    std::ofstream out(kernels / std::string(k.name), std::ios::binary);
+    out << k.text << (k.name == "densify.cl" ? "\nthis is not OpenCL C;\n" : "");
+  }
+  Context ctx;  // a program cache of its own, so densify.cl is built from the broken copy
+  auto held = [&](Residency r, const std::string& owner) {
+    uint64_t bytes = 0;
+    for (const Ledger::Holder& h : ctx.ledger().holders(r))
+      if (h.owner == owner) bytes += h.bytes;
+    return bytes;
+  };
+  TrainConfig c = small_config(data, data + "/out");
+  c.offload = TrainConfig::Offload::baseline;
+  c.densify.refine_start = 1;
+  c.densify.refine_every = 2;  // the first refine comes after step 2
+  Trainer t(ctx, c);
+  const uint32_t n = t.gaussian_count();
+  {
+    const test::ScopedEnv broken("GSS_KERNEL_DIR", kernels.string());
+    REQUIRE(t.step().step == 1);  // baseline mode builds no densify.cl kernel before its first refine
+    const uint64_t host_model = held(Residency::mapped_host, "host model");
+    REQUIRE(host_model > 0);
+    REQUIRE(held(Residency::device, "gaussians") == 0);
+    for (int attempt = 0; attempt < 2; ++attempt) {  // the failed step, then the next step()
+      CHECK_THROWS_WITH(t.step(), Catch::Contains("densify.cl"));
+      CHECK(t.step_count() == 1);
+      CHECK(t.gaussian_count() == n);
+      CHECK(held(Residency::mapped_host, "host model") == host_model);  // the host model is the model
+      CHECK(held(Residency::device, "gaussians") == 0);                 // and no device-resident copy
+      CHECK(held(Residency::device, "adam") == 0);
+    }
+  }
+  // The kernels mended, the run goes on in baseline mode.
+  const StepStats s = t.step();
+  CHECK(s.step == 2);
+  CHECK(s.densify.before == n);
+  CHECK(held(Residency::device, "gaussians") == 0);
+  CHECK(held(Residency::mapped_host, "host model") > 0);
+  const GaussianSet g = t.gaussians();
+  CHECK(g.size() == t.gaussian_count());
+  CHECK(std::all_of(g.means.begin(), g.means.end(), [](float v) { return std::isfinite(v); }));
 }
 
 TEST_CASE("50 steps on the undistorted book capture lower the loss", "[train][e2e]") {
