@@ -38,8 +38,7 @@ StepStats Trainer::Impl::step_baseline() {
   const TrainingView view = training_view(view_index, step);
   const Camera& cam = view.camera;
   const RenderSettings settings = train_settings(step);
-  if (!host_model_) throw Error("baseline offload: the host model was lost when an earlier step failed");
-  HostModel& hm = *host_model_;
+  HostModel& hm = host_model();
 
   // 1. Host culling (OpenMP): a conservative superset of the Gaussians the view sees.
   const std::vector<uint32_t> ids = [&] {
@@ -136,8 +135,14 @@ void Trainer::Impl::drop_device_model() noexcept {
   if (host_model_) scene_.params.n = uint32_t(host_model_->rows);
 }
 
+HostModel& Trainer::Impl::host_model() {
+  // Only a failure between dropping the old host model and adopting the densified one leaves none.
+  if (!host_model_) throw Error("baseline offload: the host model was lost when an earlier step failed");
+  return *host_model_;
+}
+
 void Trainer::Impl::model_to_device() {
-  HostModel& hm = *host_model_;
+  HostModel& hm = host_model();
   const size_t n = hm.rows;
   auto up = [&](const float* data, size_t count, const char* owner) {
     Buffer b(ctx_, owner, count * sizeof(float));

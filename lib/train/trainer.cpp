@@ -76,7 +76,8 @@ double psnr(const std::vector<float>& a, const std::vector<float>& b) {
   return mse > 0 ? -10.0 * std::log10(mse) : INFINITY;
 }
 
-Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), config_(std::move(config)) {
+Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume)
+    : ctx_(ctx), config_(std::move(config)), mode_(config_.offload) {
   if (config_.iterations < 0) throw InputError("--iterations must be >= 0");
   if (config_.sh_degree < 0 || config_.sh_degree > 3) throw InputError("--sh-degree must be in 0..3");
   dataset_ = std::make_unique<Dataset>(Dataset::open(config_.data_dir, dataset_options(config_)));
@@ -85,11 +86,11 @@ Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), 
   if (config_.device_budget > 0) ctx_.ledger().set_device_budget(config_.device_budget);
   try {
     if (!(resume && load_checkpoint())) init_model();  // a resumed run never draws again
-    if (config_.offload == TrainConfig::Offload::baseline) model_to_host();
+    if (mode_ == Offload::baseline) model_to_host();
   } catch (const OutOfDeviceMemory& e) {
     // Before the first step: nothing would fit, so say what the resident model needs.
     throw OutOfDeviceMemory(std::string("the model does not fit the device budget before training starts (") +
-                            (config_.offload == TrainConfig::Offload::none
+                            (mode_ == Offload::none
                                  ? "--offload none keeps everything on the device; try --offload gsscale"
                                  : "the geometry and its Adam moments stay on the device: 120 bytes per Gaussian") +
                             "): " + e.what());
@@ -116,7 +117,7 @@ void Trainer::Impl::init_model() {
     init = init_from_points(cloud.xyz, cloud.rgb, config_.sh_degree, config_.init_opacity);
   }
   // gsscale: the appearance goes straight to host memory, so the device never holds the whole model.
-  const bool appearance_on_host = config_.offload == TrainConfig::Offload::gsscale;
+  const bool appearance_on_host = mode_ == Offload::gsscale;
   scene_ = make_trainable_scene(ctx_, init, !appearance_on_host);
   if (appearance_on_host) appearance_to_host(init);
   step_ = 0;
@@ -127,7 +128,7 @@ bool Trainer::Impl::load_checkpoint() {
   if (!fs::exists(dir / "state.json")) return false;
   CheckpointInfo info;
   // gsscale: the appearance goes straight to host memory, as at initialisation.
-  const bool appearance_on_host = config_.offload == TrainConfig::Offload::gsscale;
+  const bool appearance_on_host = mode_ == Offload::gsscale;
   std::map<std::string, std::vector<float>> host_tensors;
   scene_ = gss::load_checkpoint(ctx_, dir.string(), dataset_fingerprint(*dataset_), info,
                                 appearance_on_host ? &host_tensors : nullptr);
@@ -291,8 +292,8 @@ std::vector<PixelRect> Trainer::Impl::split_regions(size_t view_index, uint32_t 
 
 StepStats Trainer::Impl::step() {
   if (Timeline* timeline = Timeline::active()) timeline->begin_step(step_ + 1);
-  if (host_) return step_gsscale();
-  if (host_model_) return step_baseline();
+  if (mode_ == Offload::gsscale) return step_gsscale();
+  if (mode_ == Offload::baseline) return step_baseline();
   try {
     return step_device();
   } catch (const OutOfDeviceMemory& e) {
@@ -367,7 +368,7 @@ EvalResult Trainer::Impl::evaluate() {
   options.lpips = config_.eval_lpips;
   options.lpips_weights = config_.lpips_weights;
   EvalResult r;
-  if (host_) {
+  if (mode_ == Offload::gsscale) {
     host_->sync();
     r = evaluate_test_views(ctx_, *dataset_, [this](const Camera& cam, const RenderSettings& s) {
       return render_offloaded(cam, s);
@@ -385,7 +386,7 @@ EvalResult Trainer::Impl::evaluate() {
 }
 
 GaussianSet Trainer::Impl::gaussians() {
-  if (host_) return gaussians_offloaded();
+  if (mode_ == Offload::gsscale) return gaussians_offloaded();
   return with_full_model([this] { return download_gaussians(scene_); });
 }
 
@@ -398,7 +399,7 @@ void Trainer::Impl::save_checkpoint() {
   fs::create_directories(config_.out_dir);
   const std::string dir = (fs::path(config_.out_dir) / "checkpoint").string();
   const CheckpointInfo info{step_, scene_scale_, dataset_fingerprint(*dataset_), checkpoint_splits()};
-  if (host_) {  // gsscale: the appearance tensors are written from host memory
+  if (mode_ == Offload::gsscale) {  // the appearance tensors are written from host memory
     host_->sync();
     gss::save_checkpoint(dir, scene_, info, [this](const std::string& name) { return host_tensor(name); });
     return;

@@ -50,7 +50,7 @@ class Trainer::Impl {
   // every one densification builds, through new_host_appearance / refined_appearance).
   void set_host_adam_traffic(HostAdamTraffic* traffic) {
     host_adam_traffic_ = traffic;
-    if (host_) host_->traffic = traffic;
+    if (mode_ == Offload::gsscale) host_->traffic = traffic;
   }
 
   // What gss::Trainer's members of the same names do (gsscale/trainer.h).
@@ -85,6 +85,7 @@ class Trainer::Impl {
   void model_to_host();
   void model_to_device();
   void drop_device_model() noexcept;
+  HostModel& host_model();  // throws when an earlier failure lost it
   bool densify_may_change(int step) const;
   RenderSettings train_settings(int step) const;  // background and SH degree of a training step
   // The loss of a rendered training view against its image (uploaded here); throws when not finite.
@@ -109,7 +110,7 @@ class Trainer::Impl {
   // has returned does the device's model replace the host one.
   template <typename F>
   auto with_full_model(F&& f, bool adopt = false) {
-    if (!host_model_) return f();
+    if (mode_ != Offload::baseline) return f();
     struct DropDeviceCopy {
       Impl* t;
       ~DropDeviceCopy() { t->drop_device_model(); }
@@ -131,8 +132,13 @@ class Trainer::Impl {
   void open_train_log();
   void log_step(const StepStats& s, double wall_seconds);
 
+  using Offload = TrainConfig::Offload;
+
   Context& ctx_;
   TrainConfig config_;
+  // Where the model lives, fixed at construction (config_.offload): none = the device holds it all;
+  // baseline = host_model_ holds it all; gsscale = the device holds the geometry, host_ the appearance.
+  const Offload mode_;
   std::unique_ptr<Dataset> dataset_;
   std::vector<size_t> train_views_;
   TrainableScene scene_;
