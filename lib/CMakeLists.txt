@@ -77,6 +77,7 @@ add_library(gss_objects OBJECT
   train/init.cpp
   train/densify.cpp
   train/checkpoint.cpp
+  train/param_groups.cpp
   train/trainer.cpp
   train/trainer_handle.cpp
   train/evaluate.cpp

@@ -51,11 +51,8 @@ StepStats Trainer::Impl::step_baseline() {
   SceneBuffers subset;
   subset.n = m;
   subset.sh_degree = config_.sh_degree;
-  subset.means = make_buffer(ctx_, "visible model", gather(hm.means, ids));
-  subset.quats = make_buffer(ctx_, "visible model", gather(hm.quats, ids));
-  subset.log_scales = make_buffer(ctx_, "visible model", gather(hm.log_scales, ids));
-  subset.opacity_logits = make_buffer(ctx_, "visible model", gather(hm.opacity, ids));
-  subset.sh_coeffs = make_buffer(ctx_, "visible model", gather(hm.sh, ids));
+  for (const ParamGroup& g : kParamGroups)
+    subset.*g.param = make_buffer(ctx_, "visible model", gather(hm.*g.host, ids));
 
   // 3. Forward, loss and backward on the device.
   const Frame frame = render_forward(ctx_, subset, cam, settings);
@@ -66,11 +63,8 @@ StepStats Trainer::Impl::step_baseline() {
   // 4. The gradients come back; dense host Adam over every Gaussian (zero gradient where unseen).
   {
     HostSpan span(Lane::host_optimizer, "dense host Adam");
-    dense_adam(hm.means, ids, grads.geometry.v_means, t, means_lr_at(step));
-    dense_adam(hm.quats, ids, grads.geometry.v_quats, t, config_.quats_lr);
-    dense_adam(hm.log_scales, ids, grads.geometry.v_log_scales, t, config_.scales_lr);
-    dense_adam(hm.opacity, ids, grads.geometry.v_opacity_logits, t, config_.opacities_lr);
-    dense_adam(hm.sh, ids, grads.v_sh_coeffs, t, config_.sh0_lr);
+    // A rate's tail (SH's higher bands) is the host model's column scale (model_to_host).
+    for (const ParamGroup& g : kParamGroups) dense_adam(hm.*g.host, ids, g.scene_grad(grads), t, lr_at(g, step).lr);
   }
 
   // 5. Densification statistics on the host (the device kernel's float operations).
@@ -104,18 +98,15 @@ void Trainer::Impl::model_to_host() {
   const int K = scene_.params.K();
   // The old host model goes first, so host memory never holds two (the ledger's mapped-host peak).
   host_model_.reset();
-  auto fresh = std::make_unique<HostModel>(ctx_, n, K, double(config_.shN_lr) / double(config_.sh0_lr));
+  const GroupLr sh = lr_at(kParamGroups[kShGroup], 0);
+  auto fresh = std::make_unique<HostModel>(ctx_, n, K, double(sh.tail_lr) / double(sh.lr));
   HostModel& hm = *fresh;
   auto down = [&](HostModel::Group& g, Buffer& p, AdamState& a) {
     p.read(g.param.data(), n * g.width * sizeof(float));
     a.exp_avg.read(g.m.data(), n * g.width * sizeof(float));
     a.exp_avg_sq.read(g.v.data(), n * g.width * sizeof(float));
   };
-  down(hm.means, scene_.params.means, scene_.means_adam);
-  down(hm.quats, scene_.params.quats, scene_.quats_adam);
-  down(hm.log_scales, scene_.params.log_scales, scene_.log_scales_adam);
-  down(hm.opacity, scene_.params.opacity_logits, scene_.opacity_adam);
-  down(hm.sh, scene_.params.sh_coeffs, scene_.sh_adam);
+  for (const ParamGroup& g : kParamGroups) down(hm.*g.host, scene_.params.*g.param, scene_.*g.adam);
   scene_.grad2d_sum.read(hm.grad2d_sum.data(), n * sizeof(float));
   scene_.grad2d_count.read(hm.grad2d_count.data(), n * sizeof(uint32_t));
   scene_.screen_size_max.read(hm.screen_size_max.data(), n * sizeof(float));
@@ -124,13 +115,11 @@ void Trainer::Impl::model_to_host() {
 }
 
 void Trainer::Impl::drop_device_model() noexcept {
-  for (Buffer* b :
-       {&scene_.params.means, &scene_.params.quats, &scene_.params.log_scales, &scene_.params.opacity_logits,
-        &scene_.params.sh_coeffs, &scene_.grad2d_sum, &scene_.grad2d_count, &scene_.screen_size_max})
-    *b = Buffer();
-  for (AdamState* a :
-       {&scene_.means_adam, &scene_.quats_adam, &scene_.log_scales_adam, &scene_.opacity_adam, &scene_.sh_adam})
-    *a = AdamState{};
+  for (const ParamGroup& g : kParamGroups) {
+    scene_.params.*g.param = Buffer();
+    scene_.*g.adam = AdamState{};
+  }
+  for (Buffer* b : {&scene_.grad2d_sum, &scene_.grad2d_count, &scene_.screen_size_max}) *b = Buffer();
   // A densification that threw part-way may have left its row count behind: the host model's holds.
   if (host_model_) scene_.params.n = uint32_t(host_model_->rows);
 }
@@ -153,11 +142,7 @@ void Trainer::Impl::model_to_device() {
     p = up(g.param.data(), n * g.width, "gaussians");
     a = AdamState{up(g.m.data(), n * g.width, "adam"), up(g.v.data(), n * g.width, "adam")};
   };
-  group(hm.means, scene_.params.means, scene_.means_adam);
-  group(hm.quats, scene_.params.quats, scene_.quats_adam);
-  group(hm.log_scales, scene_.params.log_scales, scene_.log_scales_adam);
-  group(hm.opacity, scene_.params.opacity_logits, scene_.opacity_adam);
-  group(hm.sh, scene_.params.sh_coeffs, scene_.sh_adam);
+  for (const ParamGroup& g : kParamGroups) group(hm.*g.host, scene_.params.*g.param, scene_.*g.adam);
   scene_.grad2d_sum = up(hm.grad2d_sum.data(), n, "densify stats");
   scene_.grad2d_count = Buffer(ctx_, "densify stats", n * sizeof(uint32_t));
   scene_.grad2d_count.write(hm.grad2d_count.data(), n * sizeof(uint32_t));

@@ -116,12 +116,12 @@ StepStats Trainer::Impl::step_gsscale() {
   // 5. Geometry: device Adam over every Gaussian (zero gradient where unseen, as in the resident mode) reading
   // the compact subset gradients through the slot map, so no full-size gradient is ever allocated; then the
   // densification statistics of the visible rows.
-  adam_step_slots(ctx_, scene_.params.means, scene_.means_adam.exp_avg, scene_.means_adam.exp_avg_sq,
-                  grads.v_means, visible.slots, n, 3, AdamParams{means_lr_at(step)}, t);
-  adam_step_slots(ctx_, scene_.params.quats, scene_.quats_adam.exp_avg, scene_.quats_adam.exp_avg_sq,
-                  grads.v_quats, visible.slots, n, 4, AdamParams{config_.quats_lr}, t);
-  adam_step_slots(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
-                  grads.v_log_scales, visible.slots, n, 3, AdamParams{config_.scales_lr}, t);
+  for (const ParamGroup& g : kParamGroups) {
+    if (!g.geometry) continue;
+    AdamState& moments = scene_.*g.adam;
+    adam_step_slots(ctx_, scene_.params.*g.param, moments.exp_avg, moments.exp_avg_sq, grads.*g.view_grad,
+                    visible.slots, n, g.width, adam_params(lr_at(g, step), g.width), t);
+  }
   stage_stop(timer, ctx_, "adam");
   accumulate_grad_stats_subset(ctx_, scene_, grads.v_means2d, grads.radii, visible.ids, m, cam.width, cam.height);
   stage_stop(timer, ctx_, "stats");
@@ -191,9 +191,10 @@ GaussianSet Trainer::Impl::gaussians_offloaded() {
 }
 
 std::unique_ptr<HostAppearance> Trainer::Impl::new_host_appearance(size_t rows) const {
+  // The appearance's rates do not change with the step (param_groups.h).
+  const GroupLr opacity = lr_at(kParamGroups[kOpacityGroup], 0), sh = lr_at(kParamGroups[kShGroup], 0);
   auto h = std::make_unique<HostAppearance>(ctx_, rows, scene_.params.K(), config_.deferred,
-                                            AppearanceLrs{config_.opacities_lr, config_.sh0_lr, config_.shN_lr},
-                                            config_.host_precision);
+                                            AppearanceLrs{opacity.lr, sh.lr, sh.tail_lr}, config_.host_precision);
   h->traffic = host_adam_traffic_;
   return h;
 }

@@ -176,12 +176,6 @@ std::array<float, 3> Trainer::Impl::background_for(int step) const {
   return bg;
 }
 
-float Trainer::Impl::means_lr_at(int step) const {
-  // gsplat: ExponentialLR with gamma = final_factor^(1 / iterations), stepped once per step.
-  const double t = config_.iterations > 0 ? double(step) / config_.iterations : 0.0;
-  return float(config_.means_lr * scene_scale_ * std::pow(double(config_.means_lr_final_factor), t));
-}
-
 bool Trainer::Impl::densify_may_change(int t) const {
   // Never on the run's last step: its model is evaluated and saved right after, and a refine or opacity
   // reset would be measured before it could settle (gsplat's 0-based schedule never does it either when
@@ -331,20 +325,12 @@ StepStats Trainer::Impl::step_device() {
   // Adam on each parameter group (dense: every Gaussian every step, as torch.optim.Adam in gsplat).
   const uint32_t n = scene_.size();
   const int t = step + 1;
-  adam_step(ctx_, scene_.params.means, scene_.means_adam.exp_avg, scene_.means_adam.exp_avg_sq,
-            grads.geometry.v_means, 3 * size_t(n), AdamParams{means_lr_at(step)}, t);
-  adam_step(ctx_, scene_.params.quats, scene_.quats_adam.exp_avg, scene_.quats_adam.exp_avg_sq,
-            grads.geometry.v_quats, 4 * size_t(n), AdamParams{config_.quats_lr}, t);
-  adam_step(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
-            grads.geometry.v_log_scales, 3 * size_t(n), AdamParams{config_.scales_lr}, t);
-  adam_step(ctx_, scene_.params.opacity_logits, scene_.opacity_adam.exp_avg, scene_.opacity_adam.exp_avg_sq,
-            grads.geometry.v_opacity_logits, n, AdamParams{config_.opacities_lr}, t);
-  AdamParams sh{config_.sh0_lr};
-  sh.period = 3 * uint32_t(scene_.params.K());
-  sh.head = 3;  // DC, then the higher bands at their own rate
-  sh.tail_lr = config_.shN_lr;
-  adam_step(ctx_, scene_.params.sh_coeffs, scene_.sh_adam.exp_avg, scene_.sh_adam.exp_avg_sq, grads.v_sh_coeffs,
-            size_t(n) * sh.period, sh, t);
+  for (const ParamGroup& g : kParamGroups) {
+    AdamState& moments = scene_.*g.adam;
+    const uint32_t width = g.row_width(scene_.params.K());
+    adam_step(ctx_, scene_.params.*g.param, moments.exp_avg, moments.exp_avg_sq, g.scene_grad(grads), size_t(n) * width,
+              adam_params(lr_at(g, step), width), t);
+  }
   stage_stop(timer, ctx_, "adam");
 
   // Densification and pruning (gsplat's default strategy), on the device.

@@ -25,6 +25,7 @@
 #include "train/image_split.h"
 #include "train/loss.h"
 #include "train/model.h"
+#include "train/param_groups.h"
 
 namespace gss {
 
@@ -128,7 +129,8 @@ class Trainer::Impl {
   bool load_checkpoint();
   size_t pick_view(int step) const;
   std::array<float, 3> background_for(int step) const;
-  float means_lr_at(int step) const;
+  // A parameter group's learning rate at 0-based step `step` (train/param_groups.h).
+  GroupLr lr_at(const ParamGroup& group, int step) const { return group.lr(config_, scene_scale_, step); }
   void open_train_log();
   void log_step(const StepStats& s, double wall_seconds);
 
