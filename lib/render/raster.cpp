@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "core/env.h"
 #include "gsscale/errors.h"
 
 namespace gss {
@@ -18,8 +19,8 @@ constexpr int kGradsPerIsect = 10;  // NGRAD in raster_bwd.cl
 // its preferred vector width (narrower SIMD runs a float16 as 2 or 4 registers).
 // GSS_RASTER_PIX=1|4|8|16 overrides the choice (A/B runs, tests).
 int pixels_per_item(const Context& ctx) {
-  if (const char* e = std::getenv("GSS_RASTER_PIX"); e && *e) {
-    const int v = std::atoi(e);
+  if (const std::string e = env_text("GSS_RASTER_PIX"); !e.empty()) {
+    const int v = std::atoi(e.c_str());
     if (v != 1 && v != 4 && v != 8 && v != 16) throw Error("GSS_RASTER_PIX must be 1, 4, 8 or 16");
     return v;
   }

@@ -1,19 +1,14 @@
 #include "runtime/context.h"
 
-#include "runtime/timeline.h"
-
 #include <cstdlib>
 #include <string>
 
+#include "core/env.h"
 #include "gsscale/errors.h"
+#include "runtime/timeline.h"
 
 namespace gss {
 namespace {
-
-bool env_flag(const char* name) {
-  const char* v = std::getenv(name);
-  return v && *v && std::string(v) != "0";
-}
 
 std::string precision_options(const KernelPrecision& p) {
   std::string o;
@@ -109,10 +104,7 @@ void enqueue_kernel(cl_command_queue queue, cl_kernel kernel, const char* name, 
   if (err != CL_SUCCESS)
     throw ClError(std::string("launching kernel ") + name + " failed: " + cl_error_name(err), err);
   if (event) timeline->device_event(event, Lane::device, name);
-  static const bool sync = [] {
-    const char* s = std::getenv("GSS_SYNC_LAUNCHES");
-    return s && *s && *s != '0';
-  }();
+  static const bool sync = env_flag("GSS_SYNC_LAUNCHES");
   if (sync) {
     const cl_int e = clFinish(queue);
     if (e != CL_SUCCESS) throw ClError(std::string("kernel ") + name + " failed: " + cl_error_name(e), e);

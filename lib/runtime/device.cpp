@@ -1,9 +1,9 @@
-#include "gsscale/devices.h"
-
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
 
+#include "core/env.h"
+#include "gsscale/devices.h"
 #include "gsscale/errors.h"
 #include "runtime/cl_check.h"
 
@@ -112,8 +112,7 @@ DeviceChoice choose_device(const std::string& spec_in) {
 
   std::string spec = spec_in, source = "--device";
   if (spec.empty()) {
-    const char* env = std::getenv("GSS_DEVICE");
-    if (env && *env) spec = env, source = "GSS_DEVICE";
+    if (std::string env = env_text("GSS_DEVICE"); !env.empty()) spec = std::move(env), source = "GSS_DEVICE";
   }
   if (!spec.empty()) {
     const bool numeric = std::all_of(spec.begin(), spec.end(), [](unsigned char c) { return std::isdigit(c); });

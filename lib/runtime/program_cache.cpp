@@ -6,6 +6,7 @@
 #include <sstream>
 #include <vector>
 
+#include "core/env.h"
 #include "runtime/cl_check.h"
 #include "runtime/kernel_sources.h"
 
@@ -46,17 +47,16 @@ std::string build_log(cl_program program, cl_device_id device) {
 ProgramCache::ProgramCache(cl_context context, const DeviceInfo& device) : context_(context), device_(device) {}
 
 std::filesystem::path ProgramCache::cache_dir() {
-  if (const char* d = std::getenv("GSS_CACHE_DIR"); d && *d) return d;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::filesystem::path(x) / "gsscale";
-  if (const char* h = std::getenv("HOME"); h && *h) return std::filesystem::path(h) / ".cache" / "gsscale";
-  return {};
+  if (const std::string d = env_text("GSS_CACHE_DIR"); !d.empty()) return d;
+  const std::filesystem::path user = user_cache_dir();
+  return user.empty() ? user : user / "gsscale";
 }
 
 std::string ProgramCache::source_text(const std::string& file) const {
   // GSS_KERNEL_DIR points at cl/ to edit kernels without rebuilding the library.
-  if (const char* dir = std::getenv("GSS_KERNEL_DIR"); dir && *dir) {
+  if (const std::string dir = env_text("GSS_KERNEL_DIR"); !dir.empty()) {
     const std::string text = read_file(std::filesystem::path(dir) / file);
-    if (text.empty()) throw Error("GSS_KERNEL_DIR=" + std::string(dir) + ": cannot read " + file);
+    if (text.empty()) throw Error("GSS_KERNEL_DIR=" + dir + ": cannot read " + file);
     return text;
   }
   for (const KernelSource& s : embedded_kernel_sources())
@@ -78,7 +78,7 @@ cl_program ProgramCache::get(const std::string& file, const std::string& options
       dir.empty() ? std::filesystem::path() : dir / (file.substr(0, file.find('.')) + "-" + hex64(h) + ".bin");
 
   ClProgram program;
-  if (!path.empty() && !std::getenv("GSS_NO_KERNEL_CACHE")) program = load_binary(path, full_options);
+  if (!path.empty() && !env_flag("GSS_NO_KERNEL_CACHE")) program = load_binary(path, full_options);
   if (program) {
     ++binary_loads_;
   } else {

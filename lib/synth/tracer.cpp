@@ -5,6 +5,7 @@
 #include <cstring>
 #include <string>
 
+#include "core/env.h"
 #include "gsscale/errors.h"
 
 namespace gss::synth {
@@ -20,7 +21,7 @@ void check(RTCDevice device, const char* what) {
 Tracer::Tracer(const Mesh& mesh) {
   const auto t0 = std::chrono::steady_clock::now();
   if (mesh.triangle_count() == 0) throw Error("Embree: the scene has no triangles");
-  if (const char* s = std::getenv("GSS_SYNTH_STREAMS")) streams_ = std::strcmp(s, "0") != 0;
+  streams_ = env_flag("GSS_SYNTH_STREAMS", streams_);
   device_ = rtcNewDevice(nullptr);
   if (device_ == nullptr) throw Error("Embree: rtcNewDevice failed (unsupported CPU?)");
   try {

@@ -5,6 +5,7 @@
 #include "train/dataset.h"
 
 #include <OpenImageIO/imageio.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
@@ -15,17 +16,16 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
-#include <map>
 #include <list>
+#include <map>
 #include <mutex>
 #include <set>
 #include <sstream>
 #include <unordered_map>
 #include <utility>
 
-#include <unistd.h>
-
 #include "core/colmap.h"
+#include "core/env.h"
 #include "gsscale/errors.h"
 #include "train/capture_source.h"
 #include "train/lens.h"
@@ -85,9 +85,8 @@ bool writable_dir(const fs::path& dir) {
 }
 
 fs::path user_cache_root() {
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return fs::path(x);
-  if (const char* h = std::getenv("HOME"); h && *h) return fs::path(h) / ".cache";
-  return fs::temp_directory_path();
+  const fs::path user = user_cache_dir();
+  return user.empty() ? fs::temp_directory_path() : user;
 }
 
 // Decodes `path` to float RGB [H, W, 3] (composite) or RGBA [H, W, 4] (mask).

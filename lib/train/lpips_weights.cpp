@@ -10,6 +10,7 @@
 #include <iterator>
 #include <type_traits>
 
+#include "core/env.h"
 #include "gsscale/errors.h"
 #include "gsscale/evaluate.h"
 
@@ -110,14 +111,9 @@ void put_u32(std::string& out, uint32_t v) {
 }  // namespace
 
 std::string lpips_weights_path() {
-  if (const char* p = std::getenv("GSS_LPIPS_WEIGHTS"); p && *p) return p;
-  fs::path root;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
-    root = x;
-  else if (const char* h = std::getenv("HOME"); h && *h)
-    root = fs::path(h) / ".cache";
-  else
-    return {};
+  if (std::string p = env_text("GSS_LPIPS_WEIGHTS"); !p.empty()) return p;
+  const fs::path root = user_cache_dir();
+  if (root.empty()) return {};
   return (root / "gsscale" / "lpips" / "alex-v0.1.bin").string();
 }
 

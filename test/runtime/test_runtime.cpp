@@ -1,15 +1,15 @@
 // The OpenCL runtime layer: checked calls, device choice, the ledger, buffers and the program cache.
 #include <catch2/catch.hpp>
-
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
-#include "runtime/buffer.h"
-#include "runtime/context.h"
 #include "gsscale/devices.h"
 #include "gsscale/ledger.h"
+#include "runtime/buffer.h"
+#include "runtime/context.h"
 #include "support/device.h"
+#include "support/scoped_env.h"
 #include "support/test_data.h"
 
 using namespace gss;
@@ -17,23 +17,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Sets an environment variable for the scope of a test.
-struct ScopedEnv {
-  std::string name;
-  std::string old;
-  bool had;
-  ScopedEnv(const char* n, const std::string& value) : name(n) {
-    const char* o = std::getenv(n);
-    had = o != nullptr;
-    if (had) old = o;
-    setenv(n, value.c_str(), 1);
-  }
-  ~ScopedEnv() {
-    if (had) setenv(name.c_str(), old.c_str(), 1);
-    else unsetenv(name.c_str());
-  }
-};
-
+using test::ScopedEnv;
 
 }  // namespace
 

@@ -2,9 +2,8 @@
 // (cameras checked against hand computations, the split, white compositing, downscale and its cache,
 // distortion refused or undistorted like COLMAP's OPENCV, initial points, bad files), and the real lego
 // scene when ../shared/data has it.
-#include <catch2/catch.hpp>
-
 #include <array>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -18,8 +17,9 @@
 #include "core/colmap_write.h"
 #include "core/composite.h"
 #include "gsscale/errors.h"
-#include "support/input_error.h"
 #include "gsscale/image.h"
+#include "support/input_error.h"
+#include "support/scoped_env.h"
 #include "support/test_data.h"
 #include "train/dataset.h"
 #include "train/init.h"
@@ -137,16 +137,7 @@ size_t view_named(const gss::Dataset& ds, const std::string& name) {
   return 0;
 }
 
-// Sets an environment variable for the lifetime of the object.
-struct ScopedEnv {
-  std::string name, old;
-  bool had;
-  ScopedEnv(const char* n, const std::string& value) : name(n), had(std::getenv(n) != nullptr) {
-    if (had) old = std::getenv(n);
-    ::setenv(n, value.c_str(), 1);
-  }
-  ~ScopedEnv() { had ? ::setenv(name.c_str(), old.c_str(), 1) : ::unsetenv(name.c_str()); }
-};
+using gss::test::ScopedEnv;
 
 }  // namespace
 
