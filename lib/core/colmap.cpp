@@ -22,6 +22,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "core/bytes.h"
 #include "gsscale/errors.h"
 
 namespace gss {
@@ -99,13 +100,6 @@ std::vector<unsigned char> read_whole_file(const std::string& path) {
   std::vector<unsigned char> bytes(static_cast<size_t>(size));
   if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size)) fail(path, "read error");
   return bytes;
-}
-
-bool host_is_little_endian() {
-  const uint16_t one = 1;
-  unsigned char b;
-  std::memcpy(&b, &one, 1);
-  return b == 1;
 }
 
 // A cursor over a whole file. COLMAP writes little-endian; big-endian hosts swap.

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "core/ply_points.h"
+#include "core/bytes.h"
 #include "gsscale/errors.h"
 
 namespace gss {
@@ -109,13 +110,6 @@ double decode_scalar(const unsigned char* p, ScalarType t, bool swap) {
     case ScalarType::Float64: { double v; std::memcpy(&v, b, 8); return v; }
   }
   return 0;
-}
-
-bool host_is_little_endian() {
-  const uint16_t one = 1;
-  unsigned char b;
-  std::memcpy(&b, &one, 1);
-  return b == 1;
 }
 
 std::vector<std::string> split_words(const std::string& line) {

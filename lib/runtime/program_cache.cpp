@@ -1,5 +1,6 @@
 #include "runtime/program_cache.h"
 
+#include "core/bytes.h"
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -13,17 +14,6 @@
 namespace gss {
 namespace {
 
-// FNV-1a, 64 bit: a cache key, not a security boundary.
-uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
-
-std::string hex64(uint64_t v) {
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(v));
-  return buf;
-}
 
 std::string read_file(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);

@@ -25,6 +25,7 @@
 #include <utility>
 
 #include "core/colmap.h"
+#include "core/bytes.h"
 #include "core/env.h"
 #include "gsscale/errors.h"
 #include "train/capture_source.h"
@@ -42,18 +43,6 @@ bool is_file(const fs::path& p) {
 
 // Reduced size for a factor: round half up, so 657 / 2 -> 329 (what ImageMagick's -resize 50% gives).
 int reduced(int full, int factor) { return std::max(1, (full + factor / 2) / factor); }
-
-// 64-bit FNV-1a: a stable name for the per-capture cache folder.
-std::string fnv1a_hex(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
-  return buf;
-}
 
 // True when the nearest existing folder at or above `dir` grants nobody write permission: read-only by
 // its owner's intent, which root (who may write anyway) respects too, so a shared data folder is left alone.
@@ -368,7 +357,8 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
     }
     fs::path target = reduced_root;
     if (!in_place) {
-      target = user_cache_root() / "gsscale" / "images" / fnv1a_hex(cap.cache_key);
+      // A stable name for the per-capture cache folder.
+      target = user_cache_root() / "gsscale" / "images" / hex64(fnv1a(cap.cache_key));
       if (!writable_dir(target)) {
         throw InputError("dataset '" + dir + "': cannot write reduced images to '" + reduced_root.string() +
                          "' nor to '" + target.string() + "'");

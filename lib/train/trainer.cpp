@@ -17,6 +17,7 @@
 #include "gsscale/image.h"
 #include "gsscale/ply.h"
 #include "optim/adam.h"
+#include "core/bytes.h"
 #include "render/renderer.h"
 #include "render/bin.h"
 #include "render/stage_timer.h"
@@ -43,10 +44,10 @@ uint64_t mix(uint64_t x) {
 }
 
 std::string dataset_fingerprint(const Dataset& d) {
-  uint64_t h = 1469598103934665603ull;
+  uint64_t h = kFnv1aOffset;
   for (size_t i = 0; i < d.size(); ++i) {
     const Dataset::View& v = d.view(i);
-    for (unsigned char c : v.name) h = (h ^ c) * 1099511628211ull;
+    h = fnv1a(v.name, h);
     h = mix(h ^ uint64_t(v.camera.width) << 32 ^ uint64_t(v.camera.height));
   }
   char buf[64];
