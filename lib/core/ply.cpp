@@ -18,8 +18,8 @@
 #include <string>
 #include <vector>
 
-#include "core/ply_points.h"
 #include "core/bytes.h"
+#include "core/ply_points.h"
 #include "gsscale/errors.h"
 
 namespace gss {

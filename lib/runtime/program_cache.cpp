@@ -1,19 +1,18 @@
 #include "runtime/program_cache.h"
 
-#include "core/bytes.h"
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <vector>
 
+#include "core/bytes.h"
 #include "core/env.h"
 #include "runtime/cl_check.h"
 #include "runtime/kernel_sources.h"
 
 namespace gss {
 namespace {
-
 
 std::string read_file(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);

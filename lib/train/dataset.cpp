@@ -24,8 +24,8 @@
 #include <unordered_map>
 #include <utility>
 
-#include "core/colmap.h"
 #include "core/bytes.h"
+#include "core/colmap.h"
 #include "core/env.h"
 #include "gsscale/errors.h"
 #include "train/capture_source.h"

@@ -1,8 +1,5 @@
 #include "train/trainer.h"
 
-#include "train/evaluate.h"
-
-
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
@@ -13,21 +10,22 @@
 #include <numeric>
 #include <sstream>
 
+#include "core/bytes.h"
+#include "core/composite.h"
 #include "gsscale/errors.h"
 #include "gsscale/image.h"
+#include "gsscale/ledger.h"
 #include "gsscale/ply.h"
 #include "optim/adam.h"
-#include "core/bytes.h"
-#include "render/renderer.h"
 #include "render/bin.h"
+#include "render/renderer.h"
 #include "render/stage_timer.h"
-#include "core/composite.h"
+#include "runtime/timeline.h"
 #include "train/checkpoint.h"
 #include "train/dataset.h"
+#include "train/evaluate.h"
 #include "train/init.h"
 #include "train/loss.h"
-#include "gsscale/ledger.h"
-#include "runtime/timeline.h"
 
 namespace gss {
 namespace {
