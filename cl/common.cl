@@ -99,7 +99,6 @@ typedef double8 real8;
 typedef double16 real16;
 #define convert_real16 convert_double16
 #define REXP exp  // native_ functions are float only
-#define RSQRT sqrt
 #define R_ALPHA_MAX 0.999
 #define R_ALPHA_MIN (1.0 / 255.0)
 #define R_T_MIN 1e-4
@@ -111,7 +110,6 @@ typedef float8 real8;
 typedef float16 real16;
 #define convert_real16 convert_float16
 #define REXP GSS_EXP
-#define RSQRT GSS_SQRT
 #define R_ALPHA_MAX GSS_ALPHA_MAX
 #define R_ALPHA_MIN GSS_ALPHA_MIN
 #define R_T_MIN GSS_T_MIN

@@ -12,7 +12,7 @@
 // BWD_BATCH comes from the host (device local memory size).
 
 #define NPIX (GSS_TILE * GSS_TILE)
-#define NGRAD 10  // v_mean2d x, y; v_conic a, b, c; v_color r, g, b; v_opacity; |v_mean2d| per pixel
+#define NGRAD 9  // v_mean2d x, y; v_conic a, b, c; v_color r, g, b; v_opacity
 
 // Pixel-row vector types (float or, with GSS_FP64, double arithmetic), NX and sigma_cut: cl/common.cl
 // (GSS_PIX section). With GSS_FP64 the work-item partials in local memory stay float (the host sizes
@@ -135,7 +135,6 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
             out[6 * NITEMS] = HSUM(fac * vg);
             out[7 * NITEMS] = HSUM(fac * vb);
             out[8 * NITEMS] = HSUM(select((realv)(0.f), vis * v_a, pass));
-            out[9 * NITEMS] = HSUM(RSQRT(v_x * v_x + v_y * v_y));
             s_taken[j] = 1;  // every writer stores the same value
             wrote = true;
           }
@@ -170,17 +169,15 @@ __kernel void raster_reduce(const __global uint* offsets,    // [N + 1]
                             __global float* v_means2d,       // [N, 2]
                             __global float* v_conics,        // [N, 3]
                             __global float* v_colors,        // [N, 3]
-                            __global float* v_opacities,     // [N]
-                            __global float* v_means2d_abs)   // [N]
+                            __global float* v_opacities)     // [N]
 {
   const uint g = get_global_id(0);
   if (g >= n) return;
-  real s[NGRAD] = {0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f};
+  real s[NGRAD] = {0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f};
   for (uint j = offsets[g]; j < offsets[g + 1]; ++j)
     for (int k = 0; k < NGRAD; ++k) s[k] += partials[(size_t)j * NGRAD + k];
   vstore2((float2)((float)s[0], (float)s[1]), g, v_means2d);
   vstore3((float3)((float)s[2], (float)s[3], (float)s[4]), g, v_conics);
   vstore3((float3)((float)s[5], (float)s[6], (float)s[7]), g, v_colors);
   v_opacities[g] = (float)s[8];
-  v_means2d_abs[g] = (float)s[9];
 }

@@ -9,7 +9,7 @@
 namespace gss {
 namespace {
 
-constexpr int kGradsPerIsect = 10;  // NGRAD in raster_bwd.cl
+constexpr int kGradsPerIsect = 9;  // NGRAD in raster_bwd.cl
 
 // Pixels per work-item (GSS_PIX in raster_fwd.cl / raster_bwd.cl): each work-item owns that many
 // consecutive pixels of a tile row as one float vector. A CPU device runs a work-group as a loop over its
@@ -88,7 +88,6 @@ RasterGrads raster_bwd(Context& ctx, const Splats& s, const TileBins& bins, cons
   r.v_conics = Buffer(ctx, "gradients", n * 3 * sizeof(float));
   r.v_colors = Buffer(ctx, "gradients", n * 3 * sizeof(float));
   r.v_opacities = Buffer(ctx, "gradients", n * sizeof(float));
-  r.v_means2d_abs = Buffer(ctx, "gradients", n * sizeof(float));
   if (n == 0) return r;
   Buffer partials(ctx, "raster partials", size_t(bins.n_isects) * kGradsPerIsect * sizeof(float));
   if (size_t(img.width) * img.height > 0 && bins.n_isects > 0) {
@@ -104,7 +103,7 @@ RasterGrads raster_bwd(Context& ctx, const Splats& s, const TileBins& bins, cons
   }
   cl_kernel reduce = ctx.impl().kernel("raster_bwd.cl", "raster_reduce", options);
   set_kernel_args(reduce, bins.offsets.mem(), partials.mem(), cl_uint(n), r.v_means2d.mem(), r.v_conics.mem(),
-                  r.v_colors.mem(), r.v_opacities.mem(), r.v_means2d_abs.mem());
+                  r.v_colors.mem(), r.v_opacities.mem());
   const size_t global = n;
   enqueue_kernel(ctx.compute_queue(), reduce, "raster_reduce", 1, &global, nullptr);
   return r;

@@ -33,7 +33,6 @@ struct RasterGrads {
   Buffer v_conics;       // [N, 3]
   Buffer v_colors;       // [N, 3]
   Buffer v_opacities;    // [N]
-  Buffer v_means2d_abs;  // [N] sum over pixels of |dL/dmean2d|, for densification
 };
 
 // v_alphas may be null (zero cotangent on the alpha image).

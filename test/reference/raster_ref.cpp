@@ -77,7 +77,6 @@ RasterGrads raster_bwd(const Splats2D& splats, const TileBins& bins, int width, 
   gr.v_conics.assign(n * 3, 0.0);
   gr.v_colors.assign(n * 3, 0.0);
   gr.v_opacities.assign(n, 0.0);
-  gr.v_means2d_abs.assign(n, 0.0);
   std::vector<Hit> hits;
   for (int py = 0; py < height; ++py)
     for (int px = 0; px < width; ++px) {
@@ -113,7 +112,6 @@ RasterGrads raster_bwd(const Splats2D& splats, const TileBins& bins, int width, 
         const double gy = v_sigma * (c * h.dy + b * h.dx);
         gr.v_means2d[2 * g] += gx;
         gr.v_means2d[2 * g + 1] += gy;
-        gr.v_means2d_abs[g] += std::sqrt(gx * gx + gy * gy);
       }
     }
   return gr;

@@ -29,7 +29,6 @@ struct RasterGrads {
   std::vector<double> v_conics;       // [N, 3]
   std::vector<double> v_colors;       // [N, 3]
   std::vector<double> v_opacities;    // [N]
-  std::vector<double> v_means2d_abs;  // [N] sum over pixels of |dL/dmean2d| (per-pixel norm), for densification
 };
 
 // VJP of raster_fwd with cotangents v_render [H, W, 3] and v_alpha [H, W]. The clamp at 0.999 passes no

@@ -199,31 +199,6 @@ TEST_CASE("raster_bwd matches central differences", "[reference]") {
     CHECK(e_c < 1e-6);
     CHECK(e_col < 1e-6);
     CHECK(e_o < 1e-6);
-
-    // |dL/dmean2d| summed per pixel bounds the norm of the summed gradient, strictly somewhere.
-    size_t strict = 0;
-    for (size_t i = 0; i < n; ++i) {
-      const double norm = std::hypot(g.v_means2d[2 * i], g.v_means2d[2 * i + 1]);
-      CHECK(g.v_means2d_abs[i] >= norm * (1 - 1e-12));
-      strict += g.v_means2d_abs[i] > norm * 1.01;
-    }
-    CHECK(strict > n / 2);
-  }
-}
-
-TEST_CASE("raster_bwd v_means2d_abs is the per-pixel gradient norm", "[reference]") {
-  // On a one-pixel image the sum has a single term: it equals |v_means2d| per Gaussian.
-  Splats2D s;
-  std::vector<int> radii;
-  std::vector<double> depths;
-  const double rgb[3] = {0.8, 0.3, 0.5};
-  add_splat(s, radii, depths, 1.3, -0.4, 1.5, 2.0, 0.3, 0.7, rgb, 1.0);
-  add_splat(s, radii, depths, -0.6, 1.1, 2.0, 1.2, -0.4, 0.5, rgb, 2.0);
-  const TileBins bins = gss::ref::bin_ref(s.means2d, radii, depths, 1, 1);
-  const auto g = gss::ref::raster_bwd(s, bins, 1, 1, kBg, {0.3, -1.2, 0.7}, {0.4});
-  for (int i = 0; i < 2; ++i) {
-    CHECK(g.v_means2d_abs[i] > 0);
-    CHECK(g.v_means2d_abs[i] == Approx(std::hypot(g.v_means2d[2 * i], g.v_means2d[2 * i + 1])).epsilon(1e-14));
   }
 }
 
