@@ -1,4 +1,4 @@
-// Projection of 3D Gaussians to the image (DESIGN.md §4, gsplat's fully fused pinhole projection):
+// Projection of 3D Gaussians to the image (gsplat's fully fused pinhole projection):
 // covariance from the normalized quaternion and exp(log-scale), EWA splatting with the Jacobian's x/z, y/z
 // clamped to the frustum widened by 30%, eps2d dilation, near/far culling, conic and per-axis radius.
 // Both kernels: one work-item per Gaussian.

@@ -1,4 +1,4 @@
-// Tile rasterizer, forward (DESIGN.md §4, gsplat's rasterize_to_pixels): one work-group per 16x16 tile.
+// Tile rasterizer, forward (gsplat's rasterize_to_pixels): one work-group per 16x16 tile.
 // Each work-item owns GSS_PIX consecutive pixels of one tile row, held as one realv vector (the host
 // picks GSS_PIX from the device: 16 on a wide-SIMD CPU, 1 on a GPU, see raster.cpp), so the work-group
 // is (16 / GSS_PIX) x 16 work-items. The tile's depth-sorted Gaussians are staged through local memory in

@@ -1,4 +1,4 @@
-// Host-side Adam for the offloaded appearance parameters (GS-Scale §4.3, DESIGN.md §1 item 3 and §3),
+// Host-side Adam for the offloaded appearance parameters (GS-Scale §4.3; docs/offload.md, "One step"),
 // with the paper's deferred optimizer update and parameter forwarding, parallelized with OpenMP.
 //
 // Layout: one row of `width` floats per Gaussian (e.g. opacity 1 + SH 48 = 49). params, exp_avg and
@@ -104,7 +104,7 @@ class HostAdam {
   // moves, no current move); all counters become 0. Run before densification, evaluation and saving.
   void flush(float* params, void* exp_avg, void* exp_avg_sq);
 
-  // Parameter forwarding (paper §4.3.3, DESIGN §3): the value each row ids[i] will have after step
+  // Parameter forwarding (paper §4.3.3; docs/offload.md): the value each row ids[i] will have after step
   // `step`, written to out[i*width ..], without modifying params, moments or counters. Call it before
   // step(step, ...) (i.e. step == last_step() + 1, or any step when nothing is pending).
   // grad_index: for ids[i], the row of `grads` holding its step gradient, or -1 for a zero gradient;

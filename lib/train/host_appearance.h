@@ -1,7 +1,8 @@
-// The appearance half of the model in gsscale offload mode (GS-Scale's selective offloading, DESIGN.md
-// §1-2): opacity logits and SH coefficients of every Gaussian with their Adam moments, in mapped host
-// memory (CL_MEM_ALLOC_HOST_PTR, so uploads of the visible rows come from pinned pages), updated by the
-// host Adam with deferred updates. The geometry half stays on the device in the TrainableScene.
+// The appearance half of the model in gsscale offload mode (GS-Scale's selective offloading;
+// docs/offload.md, "Where things live"): opacity logits and SH coefficients of every Gaussian with their
+// Adam moments, in mapped host memory (CL_MEM_ALLOC_HOST_PTR, so uploads of the visible rows come from
+// pinned pages), updated by the host Adam with deferred updates. The geometry half stays on the device in the
+// TrainableScene.
 #pragma once
 #include <algorithm>
 #include <chrono>

@@ -1,5 +1,5 @@
-// The whole model in host memory, for offload mode "baseline" (the paper's naive offloading, DESIGN.md
-// §2): every parameter, Adam moment and densification statistic lives on the host; per step the host
+// The whole model in host memory, for offload mode "baseline" (the paper's naive offloading):
+// every parameter, Adam moment and densification statistic lives on the host; per step the host
 // culls, gathers the visible rows for the device, and runs a dense Adam over every Gaussian.
 #pragma once
 #include <cstdint>

@@ -1,4 +1,4 @@
-// Balance-aware image splitting (GS-Scale §4.4, DESIGN.md §1.4): a view whose visible set is too large for
+// Balance-aware image splitting (GS-Scale §4.4; docs/offload.md): a view whose visible set is too large for
 // the device is rendered in parts. Each part owns a tile-aligned region of the view; it is culled, rendered
 // and back-propagated on its own (with a halo, so the SSIM loss sees the neighbouring pixels), and the
 // parts' gradients are summed row by row. The result is the whole view's gradient up to the order of float

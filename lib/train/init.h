@@ -1,4 +1,4 @@
-// Initial Gaussians and scene measures for training (the gsplat/Inria recipe, DESIGN.md §5).
+// Initial Gaussians and scene measures for training (the gsplat/Inria recipe).
 #pragma once
 #include <array>
 #include <cstdint>

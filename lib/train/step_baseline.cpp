@@ -1,4 +1,4 @@
-// One training step in baseline offload mode (the paper's comparison, DESIGN.md §2), top to bottom: the
+// One training step in baseline offload mode (the paper's comparison; docs/offload.md), top to bottom: the
 // whole model lives in host memory; the host culls, gathers every parameter of the visible rows for the
 // device, and after the device's forward and backward runs a dense Adam over every Gaussian.
 #include <algorithm>

@@ -1,4 +1,4 @@
-// One training step in gsscale offload mode (GS-Scale, DESIGN.md §3), top to bottom. Geometry (means,
+// One training step in gsscale offload mode (GS-Scale; docs/offload.md), top to bottom. Geometry (means,
 // log-scales, quaternions) and its Adam moments stay on the device, so culling runs there; appearance
 // (opacity logits, SH) and its moments live in mapped host memory. Per step only the visible rows travel:
 // their appearance, forwarded through the pending host Adam, goes up; their gradients come back and are

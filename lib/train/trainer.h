@@ -1,4 +1,4 @@
-// gss::Trainer::Impl: trains a COLMAP capture to a 3DGS model with the gsplat/Inria recipe (DESIGN.md §5).
+// gss::Trainer::Impl: trains a COLMAP capture to a 3DGS model with the gsplat/Inria recipe.
 // In the device-resident mode (--offload none) parameters, Adam moments and gradient statistics all live
 // on the OpenCL device; the host only picks views, uploads target images and reads loss values. The
 // offload modes are in step_gsscale.cpp and step_baseline.cpp.
