@@ -15,6 +15,7 @@ add_subdirectory(reference)
 function(gss_add_tests name label lib)
   add_executable(${name} ${ARGN} $<TARGET_OBJECTS:gss_catch_main>)
   target_link_libraries(${name} PRIVATE ${lib} gss_test_support gss_reference Catch2::Catch2 gss_warnings)
+  set_property(GLOBAL APPEND PROPERTY GSS_TEST_BINARIES $<TARGET_FILE:${name}>)
   if(label STREQUAL "stability")
     catch_discover_tests(${name} TEST_PREFIX "${label}:" PROPERTIES LABELS ${label}
                          WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
@@ -105,6 +106,12 @@ if(GSS_BUILD_APPS)
                                             $<TARGET_FILE_DIR:gsscale-bench>)
   set_tests_properties(e2e:bench_host_adam PROPERTIES LABELS e2e)
 endif()
+
+# A case whose name holds a ';' is cut in two by catch_discover_tests (a CMake list), and each piece
+# matches no case: ctest reports it passed and nothing ran. This test lists every binary's cases instead.
+get_property(gss_test_binaries GLOBAL PROPERTY GSS_TEST_BINARIES)
+add_test(NAME unit:test_case_names COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_case_names.sh ${gss_test_binaries})
+set_tests_properties(unit:test_case_names PROPERTIES LABELS unit)
 
 # Fuzz targets: libFuzzer executables with GSS_FUZZ=ON (clang), corpus replayers under ctest otherwise.
 add_subdirectory(fuzz)

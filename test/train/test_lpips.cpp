@@ -145,7 +145,7 @@ TEST_CASE("LPIPS on the device matches the float64 reference layer by layer", "[
   }
 }
 
-TEST_CASE("LPIPS of an image with itself is 0; reruns give the same bits; argument errors", "[train][lpips]") {
+TEST_CASE("LPIPS of an image with itself is 0, reruns give the same bits, argument errors", "[train][lpips]") {
   Context& ctx = test::context();
   Lpips lpips(ctx, random_weights(8));
   const int w = 64, h = 40;

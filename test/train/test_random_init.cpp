@@ -262,7 +262,7 @@ TEST_CASE("trainer: random_init replaces a COLMAP capture's SfM points", "[train
   CHECK(gss::Trainer(gss::test::context(), config).gaussian_count() == 400);
 }
 
-TEST_CASE("trainer: a random background composites an RGBA target each step; the evaluation keeps its own", "[train]") {
+TEST_CASE("trainer: a random background composites an RGBA target each step, the evaluation keeps its own", "[train]") {
   const fs::path dir = blender_capture("random_background");
   gss::TrainConfig config = small_config(dir, "run");
   config.random_background = true;

@@ -104,7 +104,7 @@ TEST_CASE("evaluate_model scores a trained model on the test views exactly as th
   CHECK(evaluate_model(test::context(), dataset, model, options).psnr != own.psnr);
 }
 
-TEST_CASE("two training runs with the same seed give identical bits; a resumed run matches", "[train][e2e]") {
+TEST_CASE("two training runs with the same seed give identical bits, a resumed run matches", "[train][e2e]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
   const std::string data = writable_copy(src, "gss_trainer_resume");
   GaussianSet straight;
@@ -333,7 +333,7 @@ TEST_CASE("the step timeline records every recorded step's device commands, tran
   }
 }
 
-TEST_CASE("coarse to fine: reduced views first, full size later; the offload modes agree; splits resume", "[train][e2e]") {
+TEST_CASE("coarse to fine: reduced views first, full size later, the offload modes agree, splits resume", "[train][e2e]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
   const std::string data = writable_copy(src, "gss_trainer_coarse_to_fine");
   auto config = [&](const char* out, TrainConfig::Offload offload) {
