@@ -42,7 +42,15 @@ Vec3 textured_albedo(const Material& m, Vec3 p, Vec3 n) {
   switch (m.texture) {
     case Texture::kNone: return m.albedo;
     case Texture::kChecker: {
-      const int64_t k = int64_t(std::floor(p.x / s)) + int64_t(std::floor(p.y / s)) + int64_t(std::floor(p.z / s));
+      // Squares in the surface's plane: the coordinate along the normal's largest axis is left out. A solid
+      // checker would sum it too, and a face lying on a cell boundary (the table's top at y = 0) would then
+      // flip its squares with the hit point's rounding, a different noise in every view.
+      const double c[3] = {p.x / s, p.y / s, p.z / s};
+      const double an[3] = {std::fabs(n.x), std::fabs(n.y), std::fabs(n.z)};
+      const int skip = an[1] >= an[0] && an[1] >= an[2] ? 1 : (an[0] >= an[2] ? 0 : 2);
+      int64_t k = 0;
+      for (int a = 0; a < 3; ++a)
+        if (a != skip) k += int64_t(std::floor(c[a]));
       return m.albedo * ((k & 1) ? 1.0 : 0.6);
     }
     case Texture::kStripes: return m.albedo * (std::sin(6.283185307179586 * (p.x + p.y + p.z) / s) > 0 ? 1.0 : 0.7);

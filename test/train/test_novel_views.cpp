@@ -60,8 +60,9 @@ TEST_CASE("quality: the synthetic object is clean from 17 poses it never trained
                                                [](const ViewMetrics& a, const ViewMetrics& b) { return a.psnr < b.psnr; });
   INFO("novel views: mean " << r.psnr << " dB, worst " << worst.name << " " << worst.psnr << " dB, " << model.size()
                             << " Gaussians");
-  CHECK(r.psnr > 27.0);  // measured 29.5
-  CHECK(worst.psnr >= r.psnr - 3.0);  // measured 2.0 below
+  // Measured 34.2 dB, worst 2.0 below (docs/quality.md).
+  CHECK(r.psnr > 32.0);
+  CHECK(worst.psnr >= r.psnr - 3.0);
   // No Gaussian larger than the too-big prune's bound: the schedule's reset brings that prune into a
   // 1000-step run.
   float largest = 0;

@@ -12,7 +12,7 @@ namespace gss {
 
 // Adaptive density control: gsplat 1.5's DefaultStrategy (absgrad off, revised opacity off, no 2D-scale
 // rules). Steps count completed optimizer steps, 1-based; the schedule is in the library's densify.h.
-// The step counts are the 30000-step recipe's; gss::fit_schedule scales them to a shorter run.
+// The step counts are the 30000-step recipe's; gss::recipe_schedule fits them to a shorter run.
 struct DensifyConfig {
   int refine_start = 500, refine_stop = 15000, refine_every = 100, reset_every = 3000;
   float grow_grad2d = 2e-4f, grow_scale3d = 0.01f, prune_opacity = 0.005f, prune_scale3d = 0.1f;
