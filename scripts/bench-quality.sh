@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Novel-view quality on standard and synthetic data, one run per row (a benchmark, not a test: about
-# 1.5 h on 2 cores; docs/quality.md holds the results and their discussion):
+# an hour on 2 cores: lego 33 min, statuette 20, the demo rows 2-3 each; docs/quality.md holds the results and their discussion):
 #   lego       NeRF-synthetic lego at 400x400 (--downscale 2), 7000 steps, all 200 test views
 #   statuette  the shared COLMAP capture at 1/4 size, 7000 steps, its 3 held-out views
 #   demo       the demo's synthetic object (48 views, 256x192), 3000 steps, its 6 held-out views and 40
