@@ -21,6 +21,7 @@ include(GNUInstallDirs)
 include(third_party/dependencies.cmake)
 add_subdirectory(cl)
 add_subdirectory(lib)
+add_subdirectory(apps/devtools)  # the developer tools' library: the apps' and the tests' (golden sets)
 if(GSS_BUILD_APPS)
   add_subdirectory(apps)
   # cmake --install also installs every program of apps/ (the library and package: lib/CMakeLists.txt).

@@ -2,7 +2,7 @@
 # link the package target gsscale::gsscale (libgsscale.so in a BUILD_SHARED_LIBS build, so the linker
 # checks that they need nothing but the exported API). gsscale-golden and gsscale-bench are developer
 # tools that drive internals (golden sets, stage timers, raw pipeline stages; docs/api.md): they link
-# gsscale, the static archive of every object.
+# gsscale_devtools and through it gsscale, the static archive of every object.
 foreach(app gsscale-info gsscale-render gsscale-train gsscale-golden gsscale-bench)
   add_executable(${app} ${app}.cpp app_common.cpp)
   target_link_libraries(${app} PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json gss_warnings)
@@ -10,8 +10,8 @@ endforeach()
 target_link_libraries(gsscale-info PRIVATE gsscale::gsscale)
 target_link_libraries(gsscale-render PRIVATE gsscale::gsscale)
 target_link_libraries(gsscale-train PRIVATE gsscale::gsscale)
-target_link_libraries(gsscale-golden PRIVATE gsscale)
-target_link_libraries(gsscale-bench PRIVATE gsscale)
+target_link_libraries(gsscale-golden PRIVATE gsscale_devtools)
+target_link_libraries(gsscale-bench PRIVATE gsscale_devtools)
 target_sources(gsscale-bench PRIVATE bench_offload_scene.cpp bench_host_adam.cpp bench_stream.cpp)
 
 # The synthetic capture generator: the gsscale::synth component (Embree).

@@ -5,8 +5,6 @@
 //   gsscale-bench host-adam [--rows N] [--touched F] [--modes dense,exact,approx] [--precision P] [--json FILE]
 // Every figure is a median over repeats after a warm-up. The machine this runs on is shared, so the raster
 // subcommand also runs the ceiling loop in the same process: only ratios measured together mean much.
-#include <nlohmann/json.hpp>
-
 #include <omp.h>
 #include <stdlib.h>
 
@@ -17,6 +15,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 #include <string>
@@ -24,16 +23,17 @@
 #include <vector>
 
 #include "app_common.h"
-#include "gsscale/errors.h"
-#include "gsscale/orbit.h"
-#include "gsscale/ply.h"
-#include "gsscale/procedural.h"
 #include "bench_host_adam.h"
 #include "bench_offload_scene.h"
 #include "bench_stream.h"
+#include "devtools/kernels.h"
+#include "gsscale/errors.h"
+#include "gsscale/ledger.h"
+#include "gsscale/orbit.h"
+#include "gsscale/ply.h"
+#include "gsscale/procedural.h"
 #include "render/renderer.h"
 #include "render/stage_timer.h"
-#include "gsscale/ledger.h"
 #include "train/trainer.h"
 
 namespace {
@@ -55,7 +55,7 @@ struct LimitResult {
   double pairs_per_s = 0;  // pixels * k / seconds
 };
 
-// The idealized ceiling (cl/raster_limit.cl) on 640x416 pixels with the reference tool's synthetic
+// The idealized ceiling (cl/devtools/raster_limit.cl) on 640x416 pixels with the reference tool's synthetic
 // Gaussians (shared/bench/raster_limit.cpp): same seed and distributions, so figures are comparable.
 LimitResult run_limit(gss::Context& ctx, int k, int repeats) {
   if (k <= 0) throw gss::InputError("--k must be positive, got " + std::to_string(k));
@@ -80,7 +80,8 @@ LimitResult run_limit(gss::Context& ctx, int k, int repeats) {
   }
   gss::Buffer a = gss::make_buffer(ctx, "bench", xy_ab), b = gss::make_buffer(ctx, "bench", c_rest);
   gss::Buffer out(ctx, "bench", size_t(W) * H * sizeof(float));
-  cl_kernel kern = ctx.impl().kernel("raster_limit.cl", "raster_limit");
+  gss::devtools::register_kernels();
+  cl_kernel kern = ctx.impl().kernel("devtools/raster_limit.cl", "raster_limit");
   gss::set_kernel_args(kern, a.mem(), b.mem(), cl_int(k), cl_int(W), out.mem());
   const size_t global[2] = {W, H}, local[2] = {gss::kTileSize, gss::kTileSize};
   std::vector<double> times;

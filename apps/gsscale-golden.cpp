@@ -5,7 +5,7 @@
 
 #include "app_common.h"
 #include "core/npy.h"
-#include "render/golden.h"
+#include "devtools/golden.h"
 
 int main(int argc, char** argv) {
   CLI::App app("Compute a golden set's outputs and gradients on the OpenCL device", "gsscale-golden");

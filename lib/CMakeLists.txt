@@ -62,7 +62,6 @@ add_library(gss_objects OBJECT
   render/sort.cpp
   render/raster.cpp
   render/renderer.cpp
-  render/golden.cpp
   render/gather.cpp
   render/window.cpp
   train/loss.cpp

@@ -71,14 +71,4 @@ ProjectGrads project_bwd(Context& ctx, const GaussianBuffers& g, const Projectio
   return r;
 }
 
-Buffer covariance_fwd(Context& ctx, const GaussianBuffers& g) {
-  Buffer covars(ctx, "covariances", size_t(g.n) * 9 * sizeof(float));
-  if (g.n == 0) return covars;
-  cl_kernel k = ctx.impl().kernel("project.cl", "covariance_fwd");
-  set_kernel_args(k, g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), covars.mem());
-  const size_t global = g.n;
-  enqueue_kernel(ctx.compute_queue(), k, "covariance_fwd", 1, &global, nullptr);
-  return covars;
-}
-
 }  // namespace gss

@@ -40,9 +40,6 @@ ProjectGrads project_bwd(Context& ctx, const GaussianBuffers& g, const Projectio
                          const ProjectParams& params, const Buffer& v_means2d, const Buffer& v_conics,
                          const Buffer* v_depths, const Buffer* v_opacities);
 
-// World-frame covariances [N, 3, 3] (the projection computes them on the fly; this is for inspection).
-Buffer covariance_fwd(Context& ctx, const GaussianBuffers& g);
-
 // Kernel arguments shared by the stages.
 cl_float16 viewmat_arg(const Camera& cam);
 cl_float4 intrinsics_arg(const Camera& cam);

@@ -1,5 +1,6 @@
 #include "runtime/program_cache.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -33,6 +34,27 @@ std::string build_log(cl_program program, cl_device_id device) {
 
 }  // namespace
 
+namespace {
+std::mutex extra_sources_mutex;
+std::vector<const std::vector<KernelSource>*> extra_sources;
+}  // namespace
+
+void add_kernel_sources(const std::vector<KernelSource>& more) {
+  std::lock_guard<std::mutex> lock(extra_sources_mutex);
+  if (std::find(extra_sources.begin(), extra_sources.end(), &more) == extra_sources.end())
+    extra_sources.push_back(&more);
+}
+
+const KernelSource* find_kernel_source(std::string_view name) {
+  for (const KernelSource& s : embedded_kernel_sources())
+    if (s.name == name) return &s;
+  std::lock_guard<std::mutex> lock(extra_sources_mutex);
+  for (const std::vector<KernelSource>* table : extra_sources)
+    for (const KernelSource& s : *table)
+      if (s.name == name) return &s;
+  return nullptr;
+}
+
 ProgramCache::ProgramCache(cl_context context, const DeviceInfo& device) : context_(context), device_(device) {}
 
 std::filesystem::path ProgramCache::cache_dir() {
@@ -48,8 +70,7 @@ std::string ProgramCache::source_text(const std::string& file) const {
     if (text.empty()) throw Error("GSS_KERNEL_DIR=" + dir + ": cannot read " + file);
     return text;
   }
-  for (const KernelSource& s : embedded_kernel_sources())
-    if (s.name == file) return std::string(s.text);
+  if (const KernelSource* s = find_kernel_source(file)) return std::string(s->text);
   throw Error("no embedded OpenCL source named " + file);
 }
 

@@ -10,7 +10,7 @@
 #include <fstream>
 #include <set>
 
-#include "render/golden.h"
+#include "devtools/golden.h"
 #include "support/device.h"
 #include "support/scenes.h"
 #include "support/test_data.h"

@@ -1,13 +1,13 @@
-#include "render/golden.h"
-
-#include <nlohmann/json.hpp>
+#include "devtools/golden.h"
 
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <set>
 
+#include "devtools/kernels.h"
 #include "gsscale/camera.h"
 #include "gsscale/errors.h"
 #include "gsscale/gaussians.h"
@@ -18,16 +18,29 @@
 namespace gss {
 namespace {
 
+// World-frame covariances [N, 3, 3] (cl/devtools/covariance.cl; the projection computes them on the fly).
+Buffer covariance_fwd(Context& ctx, const GaussianBuffers& g) {
+  Buffer covars(ctx, "covariances", size_t(g.n) * 9 * sizeof(float));
+  if (g.n == 0) return covars;
+  cl_kernel k = ctx.impl().kernel("devtools/covariance.cl", "covariance_fwd");
+  set_kernel_args(k, g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), covars.mem());
+  const size_t global = g.n;
+  enqueue_kernel(ctx.compute_queue(), k, "covariance_fwd", 1, &global, nullptr);
+  return covars;
+}
+
 const std::set<std::string> kComputedRoles = {"output", "output/2D-input", "gradient"};
 
 const std::set<std::string> kProjectionOutputs = {
-    "covars3d", "campos", "radii", "valid", "means2d", "depths", "conics", "colors", "tiles_per_gauss",
-    "grad_means", "grad_quats", "grad_log_scales", "grad_sh_coeffs", "opacities_2d", "grad_opacity_logits"};
+    "covars3d",   "campos",          "radii",          "valid",           "means2d",
+    "depths",     "conics",          "colors",         "tiles_per_gauss", "grad_means",
+    "grad_quats", "grad_log_scales", "grad_sh_coeffs", "opacities_2d",    "grad_opacity_logits"};
 const std::set<std::string> kRasterOutputs = {
-    "covars3d", "campos", "radii", "valid", "means2d", "depths", "conics", "colors", "opacities_2d",
-    "depth_order", "tiles_per_gauss", "isect_ids", "flatten_ids", "isect_offsets", "render", "alpha",
-    "grad_means2d", "grad_conics", "grad_colors", "grad_opacities", "grad_means", "grad_quats",
-    "grad_log_scales", "grad_opacity_logits", "grad_sh_coeffs"};
+    "covars3d",      "campos",         "radii",        "valid",       "means2d",         "depths",
+    "conics",        "colors",         "opacities_2d", "depth_order", "tiles_per_gauss", "isect_ids",
+    "flatten_ids",   "isect_offsets",  "render",       "alpha",       "grad_means2d",    "grad_conics",
+    "grad_colors",   "grad_opacities", "grad_means",   "grad_quats",  "grad_log_scales", "grad_opacity_logits",
+    "grad_sh_coeffs"};
 
 [[noreturn]] void fail(const GoldenManifest& m, const std::string& what) {
   throw InputError("golden set " + m.dir + ": " + what);
@@ -80,8 +93,7 @@ class GoldenRun {
 
   void load_inputs() {
     const NpyArray means = input("means"), quats = input("quats"), log_scales = input("log_scales"),
-                   sh = input("sh_coeffs"), viewmats = input("viewmats"), Ks = input("Ks"),
-                   wh = input("image_wh");
+                   sh = input("sh_coeffs"), viewmats = input("viewmats"), Ks = input("Ks"), wh = input("image_wh");
     n_ = means.shape.empty() ? 0 : means.shape[0];
     if (means.shape != std::vector<size_t>{n_, 3}) fail(m_, "means must be [N, 3]");
     if (quats.shape != std::vector<size_t>{n_, 4}) fail(m_, "quats must be [N, 4]");
@@ -158,9 +170,9 @@ class GoldenRun {
     const int degrees = colors && colors->shape.size() == 4 ? static_cast<int>(colors->shape[0]) : 0;
     if (degrees > 0) {
       for (int d = 0; d < degrees; ++d)
-        out_["colors"].add_at((size_t(d) * cameras_.size() + c) * 3 * n,
-                              sh_fwd(ctx_, scene_.means, scene_.sh_coeffs, n, K_, std::min(d, degree_), cam)
-                                  .download<float>(3 * n));
+        out_["colors"].add_at(
+            (size_t(d) * cameras_.size() + c) * 3 * n,
+            sh_fwd(ctx_, scene_.means, scene_.sh_coeffs, n, K_, std::min(d, degree_), cam).download<float>(3 * n));
     } else {
       out_["colors"].add_at(c * 3 * n, f.colors.download<float>(3 * n));
     }
@@ -169,7 +181,8 @@ class GoldenRun {
     const std::vector<uint64_t> keys = f.bins.sorted_keys.download<uint64_t>(f.bins.n_isects);
     const std::vector<uint32_t> slots = f.bins.sorted_slots.download<uint32_t>(f.bins.n_isects);
     const std::vector<uint32_t> slot_gauss = f.bins.slot_gauss.download<uint32_t>(f.bins.n_isects);
-    const std::vector<uint32_t> ranges = f.bins.tile_ranges.download<uint32_t>(2 * size_t(f.bins.tiles_x) * f.bins.tiles_y);
+    const std::vector<uint32_t> ranges =
+        f.bins.tile_ranges.download<uint32_t>(2 * size_t(f.bins.tiles_x) * f.bins.tiles_y);
     int tile_bits = 0;
     while ((int64_t(1) << tile_bits) < int64_t(f.bins.tiles_x) * f.bins.tiles_y) ++tile_bits;
     for (size_t i = 0; i < keys.size(); ++i) {
@@ -205,8 +218,8 @@ class GoldenRun {
       const Buffer v_colors = make_buffer(ctx_, "golden", cotangent("cot_colors", c, 3 * n));
       ProjectGrads pg = project_bwd(ctx_, scene_.geometry(), f.projection, cam, settings_.projection, v_means2d,
                                     v_conics, &v_depths, nullptr);
-      const Buffer v_sh = sh_bwd(ctx_, scene_.means, scene_.sh_coeffs, f.projection.radii, n, K_, degree_, cam,
-                                 v_colors, pg.v_means);
+      const Buffer v_sh =
+          sh_bwd(ctx_, scene_.means, scene_.sh_coeffs, f.projection.radii, n, K_, degree_, cam, v_colors, pg.v_means);
       add_scene_grads(pg, v_sh);
     }
   }
@@ -322,6 +335,7 @@ GoldenManifest read_golden_manifest(const std::string& dir) {
 }
 
 std::map<std::string, NpyArray> compute_golden(Context& ctx, const GoldenManifest& manifest) {
+  devtools::register_kernels();
   return GoldenRun(ctx, manifest).run();
 }
 
