@@ -253,6 +253,31 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
   nlohmann::json row;
   row["mode"] = mode;
   row["triad_gbps"] = gss::bench::triad_gbps();
+  // "gsscale-brute-cull": gsscale with the brute-force cull (every Gaussian projected each step) instead of
+  // the spatial index; the trainer reads GSS_CULL_INDEX when it is built.
+  struct CullEnv {
+    bool set = false, had = false;
+    std::string before;
+    ~CullEnv() {
+      if (!set) return;
+      if (had)
+        setenv("GSS_CULL_INDEX", before.c_str(), 1);
+      else
+        unsetenv("GSS_CULL_INDEX");
+    }
+  } cull_env;
+  if (mode == "gsscale-brute-cull") {
+    const char* v = std::getenv("GSS_CULL_INDEX");
+    cull_env.had = v != nullptr;
+    if (v) cull_env.before = v;
+    cull_env.set = true;
+    setenv("GSS_CULL_INDEX", "0", 1);
+  }
+  const bool gsscale_row = mode.rfind("gsscale", 0) == 0;
+  if (gsscale_row) {
+    const char* v = std::getenv("GSS_CULL_INDEX");
+    row["cull_index"] = !(v && std::string(v) == "0");
+  }
 
   gss::Context ctx(device);
   const auto t_init = Clock::now();
@@ -333,6 +358,17 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     if (traffic.calls > 0) stages["host_adam"] = traffic.seconds * 1e3 / traffic.calls;
     row["stages"] = stages;
     row["ms_per_step_stage_timed"] = median(timed_ms);
+    if (gsscale_row) {
+      // The view's cull (stage "cull") and the index's refit after the geometry Adam ("cull_refit", 0 with
+      // the brute force), from the stage-timed steps; shares of those steps' median.
+      const double step = row["ms_per_step_stage_timed"].get<double>();
+      const double cull = stages["cull"].get<double>();
+      const double refit = stages.contains("cull_refit") ? stages["cull_refit"].get<double>() : 0.0;
+      row["cull_ms"] = cull;
+      row["cull_refit_ms"] = refit;
+      row["cull_share"] = step > 0 ? cull / step : 0.0;
+      row["cull_and_refit_share"] = step > 0 ? (cull + refit) / step : 0.0;
+    }
   } catch (const gss::OutOfDeviceMemory& e) {
     row["error"] = e.what();
     row["peak_device_bytes"] = ctx.ledger().peak(gss::Residency::device);
@@ -347,6 +383,9 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     if (!row["host_adam_gbps"].is_null())
       std::printf("  host Adam %.2f GB/s (%.1f ms, %.0f%% hidden)", row["host_adam_gbps"].get<double>(),
                   row["host_adam_ms_per_step"].get<double>(), 100.0 * row["overlap_fraction"].get<double>());
+    if (row.contains("cull_ms"))
+      std::printf("  cull %.1f ms + refit %.1f ms (%.1f%% of the step)", row["cull_ms"].get<double>(),
+                  row["cull_refit_ms"].get<double>(), 100.0 * row["cull_and_refit_share"].get<double>());
     std::printf("  triad %.2f GB/s\n", row["triad_gbps"].get<double>());
     std::printf("    stages:");
     for (const auto& [name, ms] : row["stages"].items()) std::printf(" %s %.1f", name.c_str(), ms.get<double>());
@@ -366,9 +405,15 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
   {
     std::stringstream ss(o.modes);
     std::string m;
-    const std::vector<std::string> known = {"none", "baseline", "gsscale", "gsscale-no-forwarding",
-                                            "gsscale-no-deferred", "gsscale-no-split", "gsscale-split",
-                                            "gsscale-approx"};
+    const std::vector<std::string> known = {"none",
+                                            "baseline",
+                                            "gsscale",
+                                            "gsscale-no-forwarding",
+                                            "gsscale-no-deferred",
+                                            "gsscale-no-split",
+                                            "gsscale-split",
+                                            "gsscale-approx",
+                                            "gsscale-brute-cull"};
     while (std::getline(ss, m, ',')) {
       if (std::find(known.begin(), known.end(), m) == known.end()) throw gss::InputError("unknown mode '" + m + "'");
       modes.push_back(m);

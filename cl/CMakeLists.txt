@@ -13,6 +13,7 @@ set(GSS_CL_SOURCES
   adam.cl
   densify.cl
   gather.cl
+  cull.cl
   window.cl
   raster_limit.cl
 )

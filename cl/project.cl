@@ -363,3 +363,30 @@ __kernel void covariance_fwd(const __global float* quats,       // [N, 4]
   const mat3 cov = mat3_mul(M, mat3_transpose(M));
   for (int i = 0; i < 9; ++i) covars[(size_t)g * 9 + i] = cov.m[i];
 }
+
+// The exact test of the indexed cull (lib/render/cull_index.cpp): project_visible's rule, run only on the
+// Gaussians of the cells whose conservative bounds meet the view (cl/cull.cl cull_cells). Work-item
+// i * cell_size + k tests slot k of candidate cell cells[i], i.e. Gaussian perm[cells[i] * cell_size + k];
+// a visible one sets its bit in `bits` (bit g % 32 of word g / 32), so the ids come out ascending later
+// whatever order the cells are tested in.
+__kernel void cull_exact(const __global float* means,       // [N, 3]
+                         const __global float* quats,       // [N, 4]
+                         const __global float* log_scales,  // [N, 3]
+                         const uint n, const float16 viewmat, const float4 intrin, const int width,
+                         const int height, const float eps2d, const float near_plane, const float far_plane,
+                         const int4 window,
+                         const __global uint* perm,   // [N] the index's Morton order
+                         const __global uint* cells,  // [candidates] cells meeting the view
+                         const uint candidates, const uint cell_size,
+                         __global uint* bits)         // [ceil(N / 32)] in/out, zero before
+{
+  const uint i = get_global_id(0);
+  if (i >= candidates * cell_size) return;
+  const uint slot = cells[i / cell_size] * cell_size + i % cell_size;
+  if (slot >= n) return;
+  const uint g = perm[slot];
+  const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
+                                  width, height, eps2d);
+  const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
+  if (box_meets_window(projected_mean(o, intrin), r, window)) atomic_or(&bits[g >> 5], 1u << (g & 31u));
+}

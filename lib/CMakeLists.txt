@@ -63,6 +63,7 @@ add_library(gss_objects OBJECT
   render/renderer.cpp
   render/golden.cpp
   render/gather.cpp
+  render/cull_index.cpp
   render/window.cpp
   train/loss.cpp
   optim/adam.cpp

@@ -53,7 +53,8 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_raster.cpp
   ops/test_loss.cpp
   ops/test_adam.cpp
-  ops/test_densify.cpp)
+  ops/test_densify.cpp
+  ops/test_cull_index.cpp)
 gss_add_tests(test_train train gsscale
   train/test_dataset.cpp
   train/test_transforms_capture.cpp

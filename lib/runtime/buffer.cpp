@@ -114,6 +114,13 @@ void Buffer::fill_zero() {
   GSS_CL_CHECK(clEnqueueFillBuffer(ctx_->compute_queue(), mem_.get(), &zero, 1, 0, bytes_, 0, nullptr, event.slot()));
 }
 
+void Buffer::fill_u32(uint32_t pattern) {
+  if (bytes_ == 0) return;
+  TimelineEvent event("fill", owner_);
+  GSS_CL_CHECK(clEnqueueFillBuffer(ctx_->compute_queue(), mem_.get(), &pattern, sizeof(pattern), 0, bytes_, 0, nullptr,
+                                   event.slot()));
+}
+
 void* Buffer::map(cl_map_flags flags) {
   if (bytes_ == 0) return nullptr;
   cl_int err = CL_SUCCESS;

@@ -4,11 +4,12 @@
 #pragma once
 #include <CL/cl.h>
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
-#include "runtime/cl_handle.h"
 #include "gsscale/ledger.h"
+#include "runtime/cl_handle.h"
 
 namespace gss {
 
@@ -35,6 +36,8 @@ class Buffer {
   void write(const void* src, size_t bytes, size_t offset = 0);
   void read(void* dst, size_t bytes, size_t offset = 0) const;
   void fill_zero();
+  // Every 32-bit word set to `pattern` (bytes must be a multiple of 4); enqueued on the compute queue.
+  void fill_u32(uint32_t pattern);
   // Non-blocking write on the transfer queue; `src` must stay valid and unchanged until the returned event
   // (owned by the caller) completes. Kernels that read the bytes must wait for it (wait_on_compute).
   cl_event write_async(const void* src, size_t bytes, size_t offset = 0);

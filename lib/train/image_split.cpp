@@ -51,6 +51,12 @@ bool split_region(Context& ctx, const GaussianBuffers& geometry, const Camera& c
   return true;
 }
 
+// A part's visible set: from the index when the inputs have one (the same set as cull_visible).
+VisibleSet cull_part(Context& ctx, const ViewInputs& in, const GaussianBuffers& geometry, const Camera& cam,
+                     const ProjectParams& params, const PixelRect& window) {
+  return in.cull ? in.cull->cull(ctx, geometry, cam, params, window) : cull_visible(ctx, geometry, cam, params, window);
+}
+
 }  // namespace
 
 PixelRect with_halo(const PixelRect& r, const Camera& cam) {
@@ -142,7 +148,7 @@ std::vector<float> render_view(Context& ctx, const ViewInputs& in, const Camera&
   for (size_t i = 0; i < regions.size();) {
     const PixelRect region = regions[i];
     try {
-      const VisibleSet part = cull_visible(ctx, geometry, cam, settings.projection, region);
+      const VisibleSet part = cull_part(ctx, in, geometry, cam, settings.projection, region);
       const std::vector<uint32_t> rows = rows_in(in.visible->host, part.host);
       RenderSettings part_settings = settings;
       part_settings.window = region;  // no loss here, so no halo
@@ -213,7 +219,7 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
     const PixelRect region = regions[i];
     const PixelRect window = with_halo(region, cam);
     try {
-      const VisibleSet part = cull_visible(ctx, geometry, cam, settings.projection, window);
+      const VisibleSet part = cull_part(ctx, in, geometry, cam, settings.projection, window);
       const std::vector<uint32_t> rows = rows_in(visible.host, part.host);
       const SceneBuffers subset = visible_subset(ctx, in, part, &rows);
       RenderSettings part_settings = settings;

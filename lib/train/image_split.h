@@ -10,6 +10,7 @@
 #include "gsscale/camera.h"
 #include "gsscale/gaussians.h"
 #include "gsscale/image.h"
+#include "render/cull_index.h"
 #include "render/gather.h"
 #include "render/renderer.h"
 #include "render/window.h"
@@ -50,6 +51,8 @@ struct ViewInputs {
   // whole-view render takes them over.
   Buffer* device_opacity = nullptr;  // [M]
   Buffer* device_sh = nullptr;       // [M, 3K]
+  // Optional: the parts of a split view are culled from this index (else by cull_visible): the same sets.
+  CullIndex* cull = nullptr;
 };
 
 // The device scene a render of `set` (the view's visible set or a part's, whose rows in the view's set

@@ -33,7 +33,7 @@ StepStats Trainer::Impl::step_gsscale() {
   stage_start(timer);
 
   // 1. Cull on the device from the resident geometry; only the visible ids come to the host.
-  const VisibleSet visible = cull_visible(ctx_, scene_.params.geometry(), cam, settings.projection);
+  const VisibleSet visible = cull_index_.cull(ctx_, scene_.params.geometry(), cam, settings.projection);
   const uint32_t m = visible.count;
   stage_stop(timer, ctx_, "cull");
 
@@ -98,8 +98,14 @@ StepStats Trainer::Impl::step_gsscale() {
   // 4. Render, loss and backward of the visible subset (the same bits as rendering the whole model), in
   // balanced parts when the view sees too much (or the device budget refuses the whole view).
   const Image& target = *view.target;
-  const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree,
-                          whole ? &uploaded_opacity : nullptr, whole ? &uploaded_sh : nullptr};
+  ViewInputs inputs{&scene_.params,
+                    &visible,
+                    &opacity,
+                    &sh,
+                    scene_.params.sh_degree,
+                    whole ? &uploaded_opacity : nullptr,
+                    whole ? &uploaded_sh : nullptr};
+  inputs.cull = &cull_index_;
   ViewGrads grads = [&] {
     try {
       return view_gradients(ctx_, inputs, cam, settings, target, config_.ssim_lambda, regions, timer);
@@ -123,6 +129,8 @@ StepStats Trainer::Impl::step_gsscale() {
   adam_step_slots(ctx_, scene_.params.log_scales, scene_.log_scales_adam.exp_avg, scene_.log_scales_adam.exp_avg_sq,
                   grads.v_log_scales, visible.slots, n, 3, AdamParams{config_.scales_lr}, t);
   stage_stop(timer, ctx_, "adam");
+  cull_index_.geometry_moved(ctx_, scene_.params.geometry());  // refit the cull index's cells
+  stage_stop(timer, ctx_, "cull_refit");
   accumulate_grad_stats_subset(ctx_, scene_, grads.v_means2d, grads.radii, visible.ids, m, cam.width, cam.height);
   stage_stop(timer, ctx_, "stats");
 
@@ -159,6 +167,7 @@ StepStats Trainer::Impl::step_gsscale() {
     };
     hooks.reset_opacity = [this](float max_logit) { reset_opacity(*host_, max_logit); };
     stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed, &hooks);
+    cull_index_.model_changed();
     scene_.params.opacity_logits = Buffer();
   }
   ctx_.finish();
@@ -170,10 +179,11 @@ StepStats Trainer::Impl::step_gsscale() {
 }
 
 std::vector<float> Trainer::Impl::render_offloaded(const Camera& cam, const RenderSettings& settings) {
-  const VisibleSet visible = cull_visible(ctx_, scene_.params.geometry(), cam, settings.projection);
+  const VisibleSet visible = cull_index_.cull(ctx_, scene_.params.geometry(), cam, settings.projection);
   std::vector<float> opacity(visible.count), sh(size_t(visible.count) * 3 * scene_.params.K());
   host_->forward_rows(visible.host, opacity.data(), sh.data());
-  const ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree};
+  ViewInputs inputs{&scene_.params, &visible, &opacity, &sh, scene_.params.sh_degree};
+  inputs.cull = &cull_index_;
   return render_view(ctx_, inputs, cam, settings);
 }
 

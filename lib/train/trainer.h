@@ -141,6 +141,7 @@ class Trainer::Impl {
   std::unique_ptr<std::ofstream> train_log_;
   StageTimer* stage_timer_ = nullptr;
   HostAdamTraffic* host_adam_traffic_ = nullptr;
+  CullIndex cull_index_;  // gsscale: culling from a spatial index (GSS_CULL_INDEX=0: brute force)
 };
 
 }  // namespace gss

@@ -1,0 +1,66 @@
+// Culling proportional to the visible set (issue 14, docs/offload.md "Culling from a spatial index"): a
+// device-resident index over the resident geometry. Cells are runs of kCullCellSize consecutive Gaussians
+// of a Morton order (a permutation held by the index; the model's ids and order stay as they are), each with
+// the box of its means and its largest scale. A view tests the cells against conservative bounds of the
+// projection's visibility rule, runs that exact rule (project_visible's) only on the Gaussians of the cells
+// it keeps, and compacts a visibility bitmap into the ascending id list: the same VisibleSet as cull_visible.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "render/gather.h"
+
+namespace gss {
+
+inline constexpr uint32_t kCullCellSize = 32;
+
+class CullIndex {
+ public:
+  // Enabled unless the environment has GSS_CULL_INDEX=0 (then cull() is cull_visible, the brute force).
+  CullIndex();
+  explicit CullIndex(bool enabled) : enabled_(enabled) {}
+
+  bool enabled() const { return enabled_; }
+
+  // Exactly cull_visible(ctx, geometry, cam, params, window). Builds the index first when there is none or
+  // the geometry is another model (size or buffers changed, or model_changed() was called).
+  VisibleSet cull(Context& ctx, const GaussianBuffers& geometry, const Camera& cam, const ProjectParams& params = {},
+                  const PixelRect& window = {});
+
+  // The geometry's values changed in place (an optimizer step): refits the cell bounds on the device
+  // (enqueued; one pass over the means and log-scales). Must be called after every in-place update.
+  void geometry_moved(Context& ctx, const GaussianBuffers& geometry);
+  // The model was replaced (densification, resume, load): the next cull rebuilds.
+  void model_changed() { built_ = false; }
+
+  // For tests: the index's permutation and, for one view, which cells cull_cells keeps ([cells] 0/1).
+  std::vector<uint32_t> permutation() const { return perm_.download<uint32_t>(n_); }
+  std::vector<uint32_t> cell_flags(Context& ctx, const Camera& cam, const ProjectParams& params,
+                                   const PixelRect& window = {});
+
+  struct Stats {
+    uint64_t builds = 0, refits = 0, culls = 0;
+    uint32_t cells = 0, candidate_cells = 0;  // of the last cull
+    uint64_t device_bytes = 0;                // the index's own buffers (ledger owner "cull index")
+  };
+  const Stats& stats() const { return stats_; }
+
+  struct Sides;  // a view's conservative bounds (cull_index.cpp)
+
+ private:
+  Buffer test_cells(Context& ctx, const Sides& sides);
+  void build(Context& ctx, const GaussianBuffers& geometry);
+  void refit(Context& ctx, const GaussianBuffers& geometry);
+  bool same_model(const GaussianBuffers& geometry) const;
+
+  bool enabled_ = true;
+  bool built_ = false;
+  uint32_t n_ = 0, cells_ = 0;
+  cl_mem means_ = nullptr, quats_ = nullptr, log_scales_ = nullptr;  // the model the index was built for
+  uint64_t refits_since_build_ = 0;
+  Buffer perm_;     // [N] uint: Gaussian ids in Morton order
+  Buffer lo_, hi_;  // [cells] float4: (min mean, largest scale), (max mean, always)
+  Stats stats_;
+};
+
+}  // namespace gss
