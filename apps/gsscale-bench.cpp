@@ -206,7 +206,7 @@ struct OffloadOptions {
   int steps = 20, warmup = 5, stage_steps = 5;
   int width = 320, height = 240;
   int grid = 8;
-  double altitude = 90, tilt = 30;
+  double extent = 400, altitude = 90, tilt = 30;
   int sh_degree = 3;
   std::string modes =
       "none,baseline,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-no-split,gsscale-approx,gsscale-split";
@@ -434,6 +434,7 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
     so.points = o.gaussians;
     so.width = o.width, so.height = o.height;
     so.grid = o.grid;
+    so.extent = o.extent;
     so.altitude = o.altitude;
     so.tilt_deg = o.tilt;
     info = gss::bench::write_city_scene(scene, so);
@@ -446,6 +447,7 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
                   {"views", info.views},
                   {"width", o.width},
                   {"height", o.height},
+                  {"extent", o.extent},
                   {"altitude", o.altitude},
                   {"tilt_deg", o.tilt},
                   {"generate_s", info.seconds},
@@ -531,6 +533,11 @@ int main(int argc, char** argv) {
   offload->add_option("--width", oo.width, "image width")->capture_default_str();
   offload->add_option("--height", oo.height, "image height")->capture_default_str();
   offload->add_option("--grid", oo.grid, "cameras per side of the aerial grid")->capture_default_str();
+  offload
+      ->add_option("--extent", oo.extent,
+                   "side of the square city (scene units): more Gaussians over a larger "
+                   "city keep each view's visible count")
+      ->capture_default_str();
   offload->add_option("--altitude", oo.altitude, "camera height over the ground")->capture_default_str();
   offload->add_option("--tilt", oo.tilt, "camera tilt from nadir, degrees")->capture_default_str();
   offload->add_option("--sh-degree", oo.sh_degree, "SH degree")->capture_default_str();

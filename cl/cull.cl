@@ -9,22 +9,29 @@ inline bool nan_bits(float x) { return (as_uint(x) & 0x7fffffffu) > 0x7f800000u;
 // Means this large could overflow the cell test's float arithmetic: their cell always passes instead.
 #define GSS_CULL_HUGE 1e30f
 
-// cull_refit: one work-item per cell. lo = (min mean, largest scale), hi = (max mean, always): only
-// Gaussians with finite means enter the box (project_one gives a non-finite depth for the others, which
-// visible_radii rejects); the scale is GSS_EXP of each log-scale, as project_one computes it. A cell with a
-// huge or infinite value gets always = 1 (it passes every view); an empty cell lo > hi (it passes none).
+// cull_refit: one work-item per cell, for the cells marked in `dirty` (cleared here). From the Gaussians
+// with finite means (project_one gives a non-finite depth for the others, which visible_radii rejects): the
+// box of their means grown by a tolerance, and the largest log-scale they may reach, limit = their largest
+// log-scale + log(1.25); lo.w = S = GSS_EXP(limit) * 1.001, at least GSS_EXP of any log-scale <= limit.
+// A Gaussian that later leaves its cell's box or passes its limit marks the cell dirty (cull_check), so
+// between refits every cell's bounds hold all of its Gaussians. A cell with a huge or infinite value gets
+// always = 1 (it passes every view); an empty cell lo > hi (it passes none).
 __kernel void cull_refit(const __global float* means,       // [N, 3]
                          const __global float* log_scales,  // [N, 3]
                          const __global uint* perm,         // [N]
                          const uint n, const uint cell_size, const uint cell_count,
+                         const float min_tolerance,         // world units
+                         __global uint* dirty,              // [cells] in/out
                          __global float4* lo,               // [cells]
-                         __global float4* hi)               // [cells]
+                         __global float4* hi,               // [cells]
+                         __global float* limit)             // [cells] largest log-scale allowed
 {
   const uint c = get_global_id(0);
-  if (c >= cell_count) return;
+  if (c >= cell_count || dirty[c] == 0u) return;
+  dirty[c] = 0u;
   const uint begin = c * cell_size, end = min(begin + cell_size, n);
   float3 a = (float3)(INFINITY), b = (float3)(-INFINITY);
-  float s = 0.f, always = 0.f;
+  float l = -INFINITY, always = 0.f;
   for (uint i = begin; i < end; ++i) {
     const uint g = perm[i];
     const float3 m = vload3(g, means);
@@ -32,14 +39,47 @@ __kernel void cull_refit(const __global float* means,       // [N, 3]
     if (fabs(m.x) > GSS_CULL_HUGE || fabs(m.y) > GSS_CULL_HUGE || fabs(m.z) > GSS_CULL_HUGE) always = 1.f;
     a = fmin(a, m);
     b = fmax(b, m);
-    const float3 e = GSS_EXP(vload3(g, log_scales));
-    const float se = fmax(e.x, fmax(e.y, e.z));
-    if (nan_bits(e.x) || nan_bits(e.y) || nan_bits(e.z)) continue;  // a NaN scale gives NaN radii: never visible
-    if (!finite_bits(se) || se > GSS_CULL_HUGE) always = 1.f;
-    else s = fmax(s, se);
+    const float3 ls = vload3(g, log_scales);
+    if (nan_bits(ls.x) || nan_bits(ls.y) || nan_bits(ls.z)) continue;  // NaN radii: never visible
+    l = fmax(l, fmax(ls.x, fmax(ls.y, ls.z)));
   }
-  lo[c] = (float4)(a, s);
-  hi[c] = (float4)(b, always);
+  if (l > 69.f) always = 1.f;  // exp(69) ~ 1e30: GSS_CULL_HUGE
+  const float lim = l + 0.2231436f;  // log(1.25)
+  const float S = l == -INFINITY ? 0.f : GSS_EXP(lim) * 1.001f;
+  const float3 extent = b - a;
+  const float tol = fmax(min_tolerance, 0.5f * S + 0.1f * fmax(extent.x, fmax(extent.y, extent.z)));
+  if (!(a.x <= b.x)) {  // no finite mean: stays empty
+    lo[c] = (float4)(a, 0.f);
+    hi[c] = (float4)(b, always);
+    limit[c] = -INFINITY;
+    return;
+  }
+  lo[c] = (float4)(a - tol, S);
+  hi[c] = (float4)(b + tol, always);
+  limit[c] = lim;
+}
+
+// cull_check: one work-item per Gaussian, in id order (sequential reads): marks the cell of a Gaussian with
+// a finite mean that left the cell's box or whose largest log-scale passed the cell's limit.
+__kernel void cull_check(const __global float* means,       // [N, 3]
+                         const __global float* log_scales,  // [N, 3]
+                         const __global uint* cell_of,      // [N]
+                         const uint n,
+                         const __global float4* lo, const __global float4* hi, const __global float* limit,
+                         __global uint* dirty)              // [cells]
+{
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  const float3 m = vload3(g, means);
+  if (!finite_bits(m.x) || !finite_bits(m.y) || !finite_bits(m.z)) return;
+  const uint c = cell_of[g];
+  const float4 l = lo[c], u = hi[c];
+  if (u.w > 0.5f) return;  // passes every view anyway
+  const float3 ls = vload3(g, log_scales);
+  const float lim = limit[c];
+  if (m.x < l.x || m.y < l.y || m.z < l.z || m.x > u.x || m.y > u.y || m.z > u.z || ls.x > lim || ls.y > lim ||
+      ls.z > lim)
+    dirty[c] = 1u;
 }
 
 // One side of the view: P = (n.x, n.y, n.z, k, offset, K, 0, 0) with n the world-space normal, k the

@@ -141,8 +141,11 @@ bool CullIndex::same_model(const GaussianBuffers& g) const {
 void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
   built_ = false;
   perm_ = Buffer();
+  cell_of_ = Buffer();
   lo_ = Buffer();
   hi_ = Buffer();
+  limit_ = Buffer();
+  dirty_ = Buffer();
   const uint32_t n = g.n;
   // Morton codes of the means in their bounding box (host: one download of the means per build).
   const std::vector<float> means = g.means->download<float>(size_t(n) * 3);
@@ -189,8 +192,19 @@ void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
   perm_ = make_buffer(ctx, "cull index", ids);
   radix_sort(ctx, key_buffer, perm_, n, 3 * kMortonBits + kScaleClassBits + 1);  // stable: equal codes keep id order
   cells_ = (n + kCullCellSize - 1) / kCullCellSize;
+  // cell_of[g]: the cell of Gaussian g, for cull_check's pass in id order.
+  {
+    const std::vector<uint32_t> perm = perm_.download<uint32_t>(n);
+    std::vector<uint32_t> cell_of(n);
+    for (uint32_t s = 0; s < n; ++s) cell_of[perm[s]] = s / kCullCellSize;
+    cell_of_ = make_buffer(ctx, "cull index", cell_of);
+  }
   lo_ = Buffer(ctx, "cull index", size_t(cells_) * 4 * sizeof(float));
   hi_ = Buffer(ctx, "cull index", size_t(cells_) * 4 * sizeof(float));
+  limit_ = Buffer(ctx, "cull index", size_t(cells_) * sizeof(float));
+  dirty_ = Buffer(ctx, "cull index", size_t(cells_) * sizeof(uint32_t));
+  dirty_.fill_u32(1u);
+  min_tolerance_ = float(1e-6 * std::max(extent, 1e-30));
   n_ = n;
   means_ = g.means->mem();
   quats_ = g.quats->mem();
@@ -199,14 +213,14 @@ void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
   refits_since_build_ = 0;
   ++stats_.builds;
   stats_.cells = cells_;
-  stats_.device_bytes = perm_.bytes() + lo_.bytes() + hi_.bytes();
-  refit(ctx, g);
+  stats_.device_bytes = perm_.bytes() + cell_of_.bytes() + lo_.bytes() + hi_.bytes() + limit_.bytes() + dirty_.bytes();
+  refit_dirty(ctx, g);
 }
 
-void CullIndex::refit(Context& ctx, const GaussianBuffers& g) {
+void CullIndex::refit_dirty(Context& ctx, const GaussianBuffers& g) {
   cl_kernel k = ctx.impl().kernel("cull.cl", "cull_refit");
   set_kernel_args(k, g.means->mem(), g.log_scales->mem(), perm_.mem(), cl_uint(n_), cl_uint(kCullCellSize),
-                  cl_uint(cells_), lo_.mem(), hi_.mem());
+                  cl_uint(cells_), min_tolerance_, dirty_.mem(), lo_.mem(), hi_.mem(), limit_.mem());
   const size_t global = cells_;
   enqueue_kernel(ctx.compute_queue(), k, "cull_refit", 1, &global, nullptr);
 }
@@ -217,7 +231,12 @@ void CullIndex::geometry_moved(Context& ctx, const GaussianBuffers& g) {
     built_ = false;  // the next cull rebuilds
     return;
   }
-  refit(ctx, g);
+  cl_kernel k = ctx.impl().kernel("cull.cl", "cull_check");
+  set_kernel_args(k, g.means->mem(), g.log_scales->mem(), cell_of_.mem(), cl_uint(n_), lo_.mem(), hi_.mem(),
+                  limit_.mem(), dirty_.mem());
+  const size_t global = n_;
+  enqueue_kernel(ctx.compute_queue(), k, "cull_check", 1, &global, nullptr);
+  refit_dirty(ctx, g);
   ++refits_since_build_;
   ++stats_.refits;
 }

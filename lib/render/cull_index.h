@@ -50,7 +50,7 @@ class CullIndex {
  private:
   Buffer test_cells(Context& ctx, const Sides& sides);
   void build(Context& ctx, const GaussianBuffers& geometry);
-  void refit(Context& ctx, const GaussianBuffers& geometry);
+  void refit_dirty(Context& ctx, const GaussianBuffers& geometry);
   bool same_model(const GaussianBuffers& geometry) const;
 
   bool enabled_ = true;
@@ -58,8 +58,12 @@ class CullIndex {
   uint32_t n_ = 0, cells_ = 0;
   cl_mem means_ = nullptr, quats_ = nullptr, log_scales_ = nullptr;  // the model the index was built for
   uint64_t refits_since_build_ = 0;
+  float min_tolerance_ = 0;
   Buffer perm_;     // [N] uint: Gaussian ids in Morton order
-  Buffer lo_, hi_;  // [cells] float4: (min mean, largest scale), (max mean, always)
+  Buffer cell_of_;  // [N] uint: the cell of each Gaussian
+  Buffer lo_, hi_;  // [cells] float4: (box low, largest scale S), (box high, always)
+  Buffer limit_;    // [cells] float: the largest log-scale the cell's S allows
+  Buffer dirty_;    // [cells] uint: a Gaussian left the bounds: refit
   Stats stats_;
 };
 

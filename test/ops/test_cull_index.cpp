@@ -190,9 +190,9 @@ TEST_CASE("the indexed cull returns cull_visible's ids and slots on many views",
   CHECK(index.stats().builds == 1);
   CHECK(visible > 0);
   // The cells prune: far fewer Gaussians tested than the views' total.
-  WARN("visible " << visible << " candidates " << candidates << " of " << views.size() * g.size());
-  CHECK(candidates < uint64_t(views.size()) * g.size() / 2);
-  CHECK(index.stats().device_bytes == g.size() * 4 + index.stats().cells * 32);
+  CHECK(candidates < uint64_t(views.size()) * g.size() * 6 / 10);
+  CHECK(candidates < 4 * visible);
+  CHECK(index.stats().device_bytes == g.size() * 8 + index.stats().cells * 40);
 
   SECTION("after in-place moves of the geometry (refit)") {
     Rng rng(3);
@@ -291,6 +291,7 @@ TEST_CASE(
       device_kept += device[c];
     }
   }
-  // The float test's slack keeps only a little more than the exact test.
-  CHECK(double(device_kept) <= 1.1 * double(ref_kept) + 10);
+  // The device's cells have grown bounds (they are refit only when a Gaussian leaves them) and float slack:
+  // they keep somewhat more than the exact test of the tight bounds.
+  CHECK(double(device_kept) <= 1.5 * double(ref_kept) + 10);
 }

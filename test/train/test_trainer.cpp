@@ -1,21 +1,20 @@
 // The trainer end to end on a small real capture (statuette at 1/8 resolution): the loss falls,
 // runs are bit-identical, and a resumed run continues exactly where the interrupted one stopped.
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <tuple>
 #include <utility>
 
-#include <nlohmann/json.hpp>
-
 #include "gsscale/errors.h"
+#include "gsscale/evaluate.h"
 #include "support/device.h"
 #include "support/test_data.h"
-#include "gsscale/evaluate.h"
 #include "train/checkpoint_files.h"
 #include "train/dataset.h"
 #include "train/trainer.h"
@@ -319,4 +318,54 @@ TEST_CASE("coarse to fine: reduced views first, full size later; the offload mod
     gsscale.step();
   }
   CHECK(same_bits(none.gaussians(), gsscale.gaussians()));
+}
+
+// The gsscale step culls from a spatial index (render/cull_index.h) unless GSS_CULL_INDEX=0: the visible
+// sets are the brute force's, so training gives the same bits, through densification (the model changes
+// size), split views (parts culled with windows), a resume and evaluation.
+TEST_CASE("gsscale trains the same bits with the cull index as with the brute-force cull", "[train][e2e][cull]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_cull_index");
+  struct CullEnv {
+    explicit CullEnv(const char* value) { setenv("GSS_CULL_INDEX", value, 1); }
+    ~CullEnv() { unsetenv("GSS_CULL_INDEX"); }
+  };
+  auto config = [&](const char* out) {
+    TrainConfig c = small_config(data, data + out);
+    c.offload = TrainConfig::Offload::gsscale;
+    c.split_threshold = 0.05f;  // most views are rendered in parts
+    c.eval_lpips = false;
+    return c;
+  };
+  GaussianSet brute;
+  EvalResult brute_eval;
+  uint32_t parts = 0;
+  {
+    const CullEnv off("0");
+    Trainer t(test::context(), config("/brute"));
+    const uint32_t initial = t.gaussian_count();
+    while (t.step_count() < 30) parts = std::max(parts, t.step().parts);
+    CHECK(t.gaussian_count() != initial);
+    brute = t.gaussians();
+    brute_eval = t.evaluate();
+  }
+  CHECK(parts == 2);
+  {
+    const CullEnv on("1");
+    {
+      Trainer t(test::context(), config("/index"));
+      while (t.step_count() < 17) t.step();
+      t.save_checkpoint();
+    }
+    Trainer resumed(test::context(), config("/index"), true);
+    REQUIRE(resumed.resumed());
+    while (resumed.step_count() < 30) resumed.step();
+    CHECK(same_bits(resumed.gaussians(), brute));
+    const EvalResult eval = resumed.evaluate();
+    REQUIRE(eval.views.size() == brute_eval.views.size());
+    for (size_t i = 0; i < eval.views.size(); ++i) {
+      CHECK(eval.views[i].psnr == brute_eval.views[i].psnr);
+      CHECK(eval.views[i].ssim == brute_eval.views[i].ssim);
+    }
+  }
 }
