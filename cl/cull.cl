@@ -22,16 +22,14 @@ __kernel void cull_refit(const __global float* means,       // [N, 3]
                          const uint n, const uint cell_size, const uint cell_count,
                          const float min_tolerance,         // world units
                          __global uint* dirty,              // [cells] in/out
-                         __global float4* lo,               // [cells]
-                         __global float4* hi,               // [cells]
-                         __global float* limit)             // [cells] largest log-scale allowed
+                         __global float4* bounds)           // [cells, 2]: (box lo, limit), (box hi, always)
 {
   const uint c = get_global_id(0);
   if (c >= cell_count || dirty[c] == 0u) return;
   dirty[c] = 0u;
   const uint begin = c * cell_size, end = min(begin + cell_size, n);
   float3 a = (float3)(INFINITY), b = (float3)(-INFINITY);
-  float l = -INFINITY, always = 0.f;
+  float l = GSS_CULL_NO_SCALE, always = 0.f;
   for (uint i = begin; i < end; ++i) {
     const uint g = perm[i];
     const float3 m = vload3(g, means);
@@ -44,19 +42,16 @@ __kernel void cull_refit(const __global float* means,       // [N, 3]
     l = fmax(l, fmax(ls.x, fmax(ls.y, ls.z)));
   }
   if (l > 69.f) always = 1.f;  // exp(69) ~ 1e30: GSS_CULL_HUGE
-  const float lim = l + 0.2231436f;  // log(1.25)
-  const float S = l == -INFINITY ? 0.f : GSS_EXP(lim) * 1.001f;
-  const float3 extent = b - a;
-  const float tol = fmax(min_tolerance, 0.5f * S + 0.1f * fmax(extent.x, fmax(extent.y, extent.z)));
-  if (!(a.x <= b.x)) {  // no finite mean: stays empty
-    lo[c] = (float4)(a, 0.f);
-    hi[c] = (float4)(b, always);
-    limit[c] = -INFINITY;
+  if (!(a.x <= b.x)) {         // no finite mean: stays empty
+    bounds[2 * c] = (float4)(a, GSS_CULL_NO_SCALE);
+    bounds[2 * c + 1] = (float4)(b, always);
     return;
   }
-  lo[c] = (float4)(a - tol, S);
-  hi[c] = (float4)(b + tol, always);
-  limit[c] = lim;
+  const float lim = l > GSS_CULL_NO_SCALE ? l + 0.2231436f : GSS_CULL_NO_SCALE;  // + log(1.25)
+  const float3 extent = b - a;
+  const float tol = fmax(min_tolerance, 0.5f * cull_scale(lim) + 0.1f * fmax(extent.x, fmax(extent.y, extent.z)));
+  bounds[2 * c] = (float4)(a - tol, lim);
+  bounds[2 * c + 1] = (float4)(b + tol, always);
 }
 
 // cull_check: one work-item per Gaussian, in id order (sequential reads): marks the cell of a Gaussian with
@@ -65,7 +60,7 @@ __kernel void cull_check(const __global float* means,       // [N, 3]
                          const __global float* log_scales,  // [N, 3]
                          const __global uint* cell_of,      // [N]
                          const uint n,
-                         const __global float4* lo, const __global float4* hi, const __global float* limit,
+                         const __global float4* bounds,     // [cells, 2]
                          __global uint* dirty)              // [cells]
 {
   const uint g = get_global_id(0);
@@ -73,34 +68,26 @@ __kernel void cull_check(const __global float* means,       // [N, 3]
   const float3 m = vload3(g, means);
   if (!finite_bits(m.x) || !finite_bits(m.y) || !finite_bits(m.z)) return;
   const uint c = cell_of[g];
-  const float4 l = lo[c], u = hi[c];
+  const float4 l = bounds[2 * c], u = bounds[2 * c + 1];
   if (u.w > 0.5f) return;  // passes every view anyway
   const float3 ls = vload3(g, log_scales);
-  const float lim = limit[c];
+  const float lim = l.w;
   if (m.x < l.x || m.y < l.y || m.z < l.z || m.x > u.x || m.y > u.y || m.z > u.z || ls.x > lim || ls.y > lim ||
       ls.z > lim)
     dirty[c] = 1u;
 }
 
-// One side of the view: P = (n.x, n.y, n.z, k, offset, K, 0, 0) with n the world-space normal, k the
-// coefficient of the cell's largest scale and K the magnitude factor of the rounding margin. The largest
-// value over the cell's box of n . (m - C) + offset + k S, plus the margin, must be positive.
-inline bool side_meets(float8 P, float3 dc, float3 h, float mag, float S) {
-  const float3 nrm = P.s012;
-  const float v = dot(nrm, dc) + dot(fabs(nrm), h) + P.s3 * S + P.s4;
-  const float margin = 1e-5f * (P.s5 * mag + P.s3 * S + fabs(P.s4));
-  return v + margin > 0.f;
-}
+// One side of the view: side_meets in common.cl.
 
 // cull_cells: one work-item per cell: flags[c] = 1 when the cell may hold a Gaussian the view sees.
-__kernel void cull_cells(const __global float4* lo, const __global float4* hi, const uint cell_count,
+__kernel void cull_cells(const __global float4* bounds, const uint cell_count,
                          const float4 centre,  // camera centre C in world coordinates
                          const float16 sides_a, const float16 sides_b, const float16 sides_c,  // 6 sides
                          __global uint* flags)  // [cells]
 {
   const uint c = get_global_id(0);
   if (c >= cell_count) return;
-  const float4 l = lo[c], u = hi[c];
+  const float4 l = bounds[2 * c], u = bounds[2 * c + 1];
   if (u.w > 0.5f) {
     flags[c] = 1u;
     return;
@@ -113,7 +100,7 @@ __kernel void cull_cells(const __global float4* lo, const __global float4* hi, c
   const float3 dc = mid - centre.xyz;
   const float3 am = fabs(mid) + fabs(centre.xyz) + fabs(dc) + h;
   const float mag = am.x + am.y + am.z;
-  const float S = l.w;
+  const float S = cull_scale(l.w);
   const bool meets = side_meets(sides_a.lo, dc, h, mag, S) && side_meets(sides_a.hi, dc, h, mag, S) &&
                      side_meets(sides_b.lo, dc, h, mag, S) && side_meets(sides_b.hi, dc, h, mag, S) &&
                      side_meets(sides_c.lo, dc, h, mag, S) && side_meets(sides_c.hi, dc, h, mag, S);

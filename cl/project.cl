@@ -378,15 +378,31 @@ __kernel void cull_exact(const __global float* means,       // [N, 3]
                          const __global uint* perm,   // [N] the index's Morton order
                          const __global uint* cells,  // [candidates] cells meeting the view
                          const uint candidates, const uint cell_size,
+                         const __global float4* bounds,  // [cells, 2] cl/cull.cl cull_refit
+                         const float4 centre, const float16 sides_a, const float16 sides_b,
+                         const float16 sides_c,       // the view's sides (cull_cells)
                          __global uint* bits)         // [ceil(N / 32)] in/out, zero before
 {
   const uint i = get_global_id(0);
   if (i >= candidates * cell_size) return;
-  const uint slot = cells[i / cell_size] * cell_size + i % cell_size;
+  const uint cell = cells[i / cell_size];
+  const uint slot = cell * cell_size + i % cell_size;
   if (slot >= n) return;
   const uint g = perm[slot];
-  const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
-                                  width, height, eps2d);
+  // First the cell test with this Gaussian's mean as the box (S bounds its scale too): cheaper than the
+  // projection and, by the same argument, never false for a Gaussian the projection keeps. Not in a cell
+  // that passes every view (its S need not bound its scales, its means may be huge).
+  const float3 mean = vload3(g, means);
+  const float S = cull_scale(bounds[2 * cell].w);
+  const float3 dc = mean - centre.xyz, h = (float3)(0.f);
+  const float3 am = fabs(mean) + fabs(centre.xyz) + fabs(dc);
+  const float mag = am.x + am.y + am.z;
+  if (!(bounds[2 * cell + 1].w > 0.5f) && !(side_meets(sides_a.lo, dc, h, mag, S) && side_meets(sides_a.hi, dc, h, mag, S) &&
+        side_meets(sides_b.lo, dc, h, mag, S) && side_meets(sides_b.hi, dc, h, mag, S) &&
+        side_meets(sides_c.lo, dc, h, mag, S) && side_meets(sides_c.hi, dc, h, mag, S)))
+    return;
+  const Projected o = project_one(mean, vload4(g, quats), vload3(g, log_scales), viewmat, intrin, width, height,
+                                  eps2d);
   const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
   if (box_meets_window(projected_mean(o, intrin), r, window)) atomic_or(&bits[g >> 5], 1u << (g & 31u));
 }

@@ -142,9 +142,7 @@ void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
   built_ = false;
   perm_ = Buffer();
   cell_of_ = Buffer();
-  lo_ = Buffer();
-  hi_ = Buffer();
-  limit_ = Buffer();
+  bounds_ = Buffer();
   dirty_ = Buffer();
   const uint32_t n = g.n;
   // Morton codes of the means in their bounding box (host: one download of the means per build).
@@ -199,9 +197,7 @@ void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
     for (uint32_t s = 0; s < n; ++s) cell_of[perm[s]] = s / kCullCellSize;
     cell_of_ = make_buffer(ctx, "cull index", cell_of);
   }
-  lo_ = Buffer(ctx, "cull index", size_t(cells_) * 4 * sizeof(float));
-  hi_ = Buffer(ctx, "cull index", size_t(cells_) * 4 * sizeof(float));
-  limit_ = Buffer(ctx, "cull index", size_t(cells_) * sizeof(float));
+  bounds_ = Buffer(ctx, "cull index", size_t(cells_) * 8 * sizeof(float));
   dirty_ = Buffer(ctx, "cull index", size_t(cells_) * sizeof(uint32_t));
   dirty_.fill_u32(1u);
   min_tolerance_ = float(1e-6 * std::max(extent, 1e-30));
@@ -213,14 +209,14 @@ void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
   refits_since_build_ = 0;
   ++stats_.builds;
   stats_.cells = cells_;
-  stats_.device_bytes = perm_.bytes() + cell_of_.bytes() + lo_.bytes() + hi_.bytes() + limit_.bytes() + dirty_.bytes();
+  stats_.device_bytes = perm_.bytes() + cell_of_.bytes() + bounds_.bytes() + dirty_.bytes();
   refit_dirty(ctx, g);
 }
 
 void CullIndex::refit_dirty(Context& ctx, const GaussianBuffers& g) {
   cl_kernel k = ctx.impl().kernel("cull.cl", "cull_refit");
   set_kernel_args(k, g.means->mem(), g.log_scales->mem(), perm_.mem(), cl_uint(n_), cl_uint(kCullCellSize),
-                  cl_uint(cells_), min_tolerance_, dirty_.mem(), lo_.mem(), hi_.mem(), limit_.mem());
+                  cl_uint(cells_), min_tolerance_, dirty_.mem(), bounds_.mem());
   const size_t global = cells_;
   enqueue_kernel(ctx.compute_queue(), k, "cull_refit", 1, &global, nullptr);
 }
@@ -232,8 +228,7 @@ void CullIndex::geometry_moved(Context& ctx, const GaussianBuffers& g) {
     return;
   }
   cl_kernel k = ctx.impl().kernel("cull.cl", "cull_check");
-  set_kernel_args(k, g.means->mem(), g.log_scales->mem(), cell_of_.mem(), cl_uint(n_), lo_.mem(), hi_.mem(),
-                  limit_.mem(), dirty_.mem());
+  set_kernel_args(k, g.means->mem(), g.log_scales->mem(), cell_of_.mem(), cl_uint(n_), bounds_.mem(), dirty_.mem());
   const size_t global = n_;
   enqueue_kernel(ctx.compute_queue(), k, "cull_check", 1, &global, nullptr);
   refit_dirty(ctx, g);
@@ -244,7 +239,7 @@ void CullIndex::geometry_moved(Context& ctx, const GaussianBuffers& g) {
 Buffer CullIndex::test_cells(Context& ctx, const Sides& sides) {
   Buffer flags(ctx, "culling", size_t(cells_) * sizeof(uint32_t));
   cl_kernel kc = ctx.impl().kernel("cull.cl", "cull_cells");
-  set_kernel_args(kc, lo_.mem(), hi_.mem(), cl_uint(cells_), sides.centre, sides.a, sides.b, sides.c, flags.mem());
+  set_kernel_args(kc, bounds_.mem(), cl_uint(cells_), sides.centre, sides.a, sides.b, sides.c, flags.mem());
   const size_t global = cells_;
   enqueue_kernel(ctx.compute_queue(), kc, "cull_cells", 1, &global, nullptr);
   return flags;
@@ -289,7 +284,7 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
     set_kernel_args(ke, g.means->mem(), g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), viewmat_arg(cam),
                     intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d, params.near_plane,
                     params.far_plane, rect_arg(w), perm_.mem(), cells.mem(), cl_uint(candidates),
-                    cl_uint(kCullCellSize), bits.mem());
+                    cl_uint(kCullCellSize), bounds_.mem(), sides.centre, sides.a, sides.b, sides.c, bits.mem());
     const size_t exact_global = size_t(candidates) * kCullCellSize;
     enqueue_kernel(ctx.compute_queue(), ke, "cull_exact", 1, &exact_global, nullptr);
   }

@@ -61,8 +61,7 @@ class CullIndex {
   float min_tolerance_ = 0;
   Buffer perm_;     // [N] uint: Gaussian ids in Morton order
   Buffer cell_of_;  // [N] uint: the cell of each Gaussian
-  Buffer lo_, hi_;  // [cells] float4: (box low, largest scale S), (box high, always)
-  Buffer limit_;    // [cells] float: the largest log-scale the cell's S allows
+  Buffer bounds_;   // [cells, 2] float4: (box low, log-scale limit), (box high, always): cl/cull.cl
   Buffer dirty_;    // [cells] uint: a Gaussian left the bounds: refit
   Stats stats_;
 };

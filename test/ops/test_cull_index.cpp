@@ -9,6 +9,7 @@
 #include <cmath>
 #include <random>
 
+#include "gsscale/ledger.h"
 #include "render/cull_index.h"
 #include "render/renderer.h"
 #include "support/device.h"
@@ -192,7 +193,12 @@ TEST_CASE("the indexed cull returns cull_visible's ids and slots on many views",
   // The cells prune: far fewer Gaussians tested than the views' total.
   CHECK(candidates < uint64_t(views.size()) * g.size() * 6 / 10);
   CHECK(candidates < 4 * visible);
-  CHECK(index.stats().device_bytes == g.size() * 8 + index.stats().cells * 40);
+  // The index's own bytes (permutation, cell of each Gaussian, bounds, dirty flags) are in the ledger.
+  CHECK(index.stats().device_bytes == g.size() * 8 + index.stats().cells * 36);
+  uint64_t ledger_bytes = 0;
+  for (const auto& h : ctx.ledger().holders(Residency::device))
+    if (h.owner == "cull index") ledger_bytes += h.bytes;
+  CHECK(ledger_bytes == index.stats().device_bytes);
 
   SECTION("after in-place moves of the geometry (refit)") {
     Rng rng(3);
