@@ -114,21 +114,25 @@ __kernel void cull_word_counts(const __global uint* bits, const uint words, __gl
   counts[w] = popcount(bits[w]);
 }
 
-// cull_emit: one work-item per word: its Gaussians, ascending, at the word's scanned offset, and their
-// slots (the slot map is -1 before).
-__kernel void cull_emit(const __global uint* bits, const __global uint* offsets, const uint words,
+// cull_emit: one work-item per word: its Gaussians, ascending, at the word's scanned offset, and the slot
+// map of its 32 Gaussians (-1 for those not visible), so every slot is written here.
+__kernel void cull_emit(const __global uint* bits, const __global uint* offsets, const uint words, const uint n,
                         __global uint* ids,   // [M]
-                        __global int* slots)  // [N] in/out
+                        __global int* slots)  // [N]
 {
   const uint w = get_global_id(0);
   if (w >= words) return;
-  uint word = bits[w];
+  const uint word = bits[w];
   uint j = offsets[w];
-  for (uint b = 0; word != 0u; ++b, word >>= 1)
-    if (word & 1u) {
-      const uint g = w * 32u + b;
+  const uint end = min(32u, n - w * 32u);
+  for (uint b = 0; b < end; ++b) {
+    const uint g = w * 32u + b;
+    if ((word >> b) & 1u) {
       ids[j] = g;
       slots[g] = (int)j;
       ++j;
+    } else {
+      slots[g] = -1;
     }
+  }
 }

@@ -301,9 +301,8 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
   offsets.read(&set.count, sizeof(uint32_t), size_t(words) * sizeof(uint32_t));
   set.ids = Buffer(ctx, "visible ids", size_t(set.count) * sizeof(uint32_t));
   set.slots = Buffer(ctx, "visible ids", size_t(g.n) * sizeof(int32_t));
-  set.slots.fill_u32(0xffffffffu);
   cl_kernel km = ctx.impl().kernel("cull.cl", "cull_emit");
-  set_kernel_args(km, bits.mem(), offsets.mem(), cl_uint(words), set.ids.mem(), set.slots.mem());
+  set_kernel_args(km, bits.mem(), offsets.mem(), cl_uint(words), cl_uint(g.n), set.ids.mem(), set.slots.mem());
   enqueue_kernel(ctx.compute_queue(), km, "cull_emit", 1, &words_global, nullptr);
   set.host = set.ids.download<uint32_t>(set.count);
   return set;

@@ -45,6 +45,7 @@ class Trainer::Impl {
   // device, which serializes the pipeline; switch it on or off between steps) and the host Adam's time and
   // bytes. Not owned; null = off.
   void set_stage_timer(StageTimer* timer) { stage_timer_ = timer; }
+  const CullIndex& cull_index() const { return cull_index_; }  // gsscale's culling (tests)
   // The host appearance exists from the constructor on, so the counter is handed to it here too (and to
   // every one densification builds, through new_host_appearance / refined_appearance).
   void set_host_adam_traffic(HostAdamTraffic* traffic) {

@@ -346,6 +346,7 @@ TEST_CASE("gsscale trains the same bits with the cull index as with the brute-fo
     const uint32_t initial = t.gaussian_count();
     while (t.step_count() < 30) parts = std::max(parts, t.step().parts);
     CHECK(t.gaussian_count() != initial);
+    CHECK(t.impl().cull_index().stats().culls == 0);  // every cull was the brute force
     brute = t.gaussians();
     brute_eval = t.evaluate();
   }
@@ -361,6 +362,10 @@ TEST_CASE("gsscale trains the same bits with the cull index as with the brute-fo
     REQUIRE(resumed.resumed());
     while (resumed.step_count() < 30) resumed.step();
     CHECK(same_bits(resumed.gaussians(), brute));
+    const CullIndex::Stats& index = resumed.impl().cull_index().stats();
+    CHECK(index.culls > 13);   // whole views and parts from the index
+    CHECK(index.builds >= 2);  // on the first cull after the resume, after each densification
+    CHECK(index.refits > 0);
     const EvalResult eval = resumed.evaluate();
     REQUIRE(eval.views.size() == brute_eval.views.size());
     for (size_t i = 0; i < eval.views.size(); ++i) {
