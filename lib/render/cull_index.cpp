@@ -138,12 +138,17 @@ bool CullIndex::same_model(const GaussianBuffers& g) const {
          g.log_scales->mem() == log_scales_;
 }
 
-void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
+void CullIndex::release() {
   built_ = false;
   perm_ = Buffer();
   cell_of_ = Buffer();
   bounds_ = Buffer();
   dirty_ = Buffer();
+  stats_.device_bytes = 0;
+}
+
+void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
+  release();
   const uint32_t n = g.n;
   // Morton codes of the means in their bounding box (host: one download of the means per build).
   const std::vector<float> means = g.means->download<float>(size_t(n) * 3);
@@ -259,7 +264,14 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
   Sides sides;
   if (!enabled_ || g.n == 0 || !view_sides(cam, params, w, sides)) return cull_visible(ctx, g, cam, params, window);
   check_window(w, cam);
-  if (!same_model(g)) build(ctx, g);
+  if (!same_model(g)) {
+    try {
+      build(ctx, g);
+    } catch (const OutOfDeviceMemory&) {  // the device budget refuses the index: the brute force, as before
+      release();
+      return cull_visible(ctx, g, cam, params, window);
+    }
+  }
   ++stats_.culls;
 
   // 1. The cells that may hold a visible Gaussian, compacted into a list.

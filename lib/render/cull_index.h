@@ -1,7 +1,7 @@
 // Culling proportional to the visible set (issue 14, docs/offload.md "Culling from a spatial index"): a
 // device-resident index over the resident geometry. Cells are runs of kCullCellSize consecutive Gaussians
 // of a Morton order (a permutation held by the index; the model's ids and order stay as they are), each with
-// the box of its means and its largest scale. A view tests the cells against conservative bounds of the
+// a box that holds its means and a bound of its scales. A view tests the cells against conservative bounds of the
 // projection's visibility rule, runs that exact rule (project_visible's) only on the Gaussians of the cells
 // it keeps, and compacts a visibility bitmap into the ascending id list: the same VisibleSet as cull_visible.
 #pragma once
@@ -23,12 +23,14 @@ class CullIndex {
   bool enabled() const { return enabled_; }
 
   // Exactly cull_visible(ctx, geometry, cam, params, window). Builds the index first when there is none or
-  // the geometry is another model (size or buffers changed, or model_changed() was called).
+  // the geometry is another model (size or buffers changed, or model_changed() was called); a build the
+  // device budget refuses falls back to cull_visible (tried again at the next cull).
   VisibleSet cull(Context& ctx, const GaussianBuffers& geometry, const Camera& cam, const ProjectParams& params = {},
                   const PixelRect& window = {});
 
-  // The geometry's values changed in place (an optimizer step): refits the cell bounds on the device
-  // (enqueued; one pass over the means and log-scales). Must be called after every in-place update.
+  // The geometry's values changed in place (an optimizer step): on the device (enqueued), one pass in id
+  // order marks the cells a Gaussian left (mean out of the box or log-scale past the limit), and only those
+  // are refitted. Must be called after every in-place update.
   void geometry_moved(Context& ctx, const GaussianBuffers& geometry);
   // The model was replaced (densification, resume, load): the next cull rebuilds.
   void model_changed() { built_ = false; }
@@ -50,6 +52,7 @@ class CullIndex {
  private:
   Buffer test_cells(Context& ctx, const Sides& sides);
   void build(Context& ctx, const GaussianBuffers& geometry);
+  void release();
   void refit_dirty(Context& ctx, const GaussianBuffers& geometry);
   bool same_model(const GaussianBuffers& geometry) const;
 
