@@ -47,6 +47,7 @@ class Trainer::Impl {
   // device, which serializes the pipeline; switch it on or off between steps) and the host Adam's time and
   // bytes. Not owned; null = off.
   void set_stage_timer(StageTimer* timer) { stage_timer_ = timer; }
+  const CullIndex& cull_index() const { return cull_index_; }  // gsscale's culling (tests)
   // The host appearance exists from the constructor on, so the counter is handed to it here too (and to
   // every one densification builds, through new_host_appearance / refined_appearance).
   void set_host_adam_traffic(HostAdamTraffic* traffic) {
@@ -163,6 +164,7 @@ class Trainer::Impl {
   std::unique_ptr<std::ofstream> train_log_;
   StageTimer* stage_timer_ = nullptr;
   HostAdamTraffic* host_adam_traffic_ = nullptr;
+  CullIndex cull_index_;  // gsscale: culling from a spatial index (GSS_CULL_INDEX=0: brute force)
 };
 
 }  // namespace gss

@@ -1,0 +1,138 @@
+// The spatial index of the indexed cull (host side and the conservativeness argument: lib/render/cull_index.cpp,
+// docs/offload.md "Culling from a spatial index"). Cells are runs of `cell_size` consecutive entries of a
+// Morton-order permutation of the Gaussians; each cell keeps the box of its means and the largest scale.
+
+// Bit tests instead of isfinite/isnan: -cl-fast-relaxed-math may assume finite values and fold those away.
+inline bool finite_bits(float x) { return (as_uint(x) & 0x7f800000u) != 0x7f800000u; }
+inline bool nan_bits(float x) { return (as_uint(x) & 0x7fffffffu) > 0x7f800000u; }
+
+// Means this large could overflow the cell test's float arithmetic: their cell always passes instead.
+#define GSS_CULL_HUGE 1e30f
+
+// cull_refit: one work-item per cell, for the cells marked in `dirty` (cleared here). From the Gaussians
+// with finite means (project_one gives a non-finite depth for the others, which visible_radii rejects): the
+// box of their means grown by a tolerance, and the largest log-scale they may reach, limit = their largest
+// log-scale + log(1.25); lo.w = S = GSS_EXP(limit) * 1.001, at least GSS_EXP of any log-scale <= limit.
+// A Gaussian that later leaves its cell's box or passes its limit marks the cell dirty (cull_check), so
+// between refits every cell's bounds hold all of its Gaussians. A cell with a huge or infinite value gets
+// always = 1 (it passes every view); an empty cell lo > hi (it passes none).
+__kernel void cull_refit(const __global float* means,       // [N, 3]
+                         const __global float* log_scales,  // [N, 3]
+                         const __global uint* perm,         // [N]
+                         const uint n, const uint cell_size, const uint cell_count,
+                         const float min_tolerance,         // world units
+                         __global uint* dirty,              // [cells] in/out
+                         __global float4* bounds)           // [cells, 2]: (box lo, limit), (box hi, always)
+{
+  const uint c = get_global_id(0);
+  if (c >= cell_count || dirty[c] == 0u) return;
+  dirty[c] = 0u;
+  const uint begin = c * cell_size, end = min(begin + cell_size, n);
+  float3 a = (float3)(INFINITY), b = (float3)(-INFINITY);
+  float l = GSS_CULL_NO_SCALE, always = 0.f;
+  for (uint i = begin; i < end; ++i) {
+    const uint g = perm[i];
+    const float3 m = vload3(g, means);
+    if (!finite_bits(m.x) || !finite_bits(m.y) || !finite_bits(m.z)) continue;
+    if (fabs(m.x) > GSS_CULL_HUGE || fabs(m.y) > GSS_CULL_HUGE || fabs(m.z) > GSS_CULL_HUGE) always = 1.f;
+    a = fmin(a, m);
+    b = fmax(b, m);
+    const float3 ls = vload3(g, log_scales);
+    if (nan_bits(ls.x) || nan_bits(ls.y) || nan_bits(ls.z)) continue;  // NaN radii: never visible
+    l = fmax(l, fmax(ls.x, fmax(ls.y, ls.z)));
+  }
+  if (l > 69.f) always = 1.f;  // exp(69) ~ 1e30: GSS_CULL_HUGE
+  if (!(a.x <= b.x)) {         // no finite mean: stays empty
+    bounds[2 * c] = (float4)(a, GSS_CULL_NO_SCALE);
+    bounds[2 * c + 1] = (float4)(b, always);
+    return;
+  }
+  const float lim = l > GSS_CULL_NO_SCALE ? l + 0.2231436f : GSS_CULL_NO_SCALE;  // + log(1.25)
+  const float3 extent = b - a;
+  const float tol = fmax(min_tolerance, 0.5f * cull_scale(lim) + 0.1f * fmax(extent.x, fmax(extent.y, extent.z)));
+  bounds[2 * c] = (float4)(a - tol, lim);
+  bounds[2 * c + 1] = (float4)(b + tol, always);
+}
+
+// cull_check: one work-item per Gaussian, in id order (sequential reads): marks the cell of a Gaussian with
+// a finite mean that left the cell's box or whose largest log-scale passed the cell's limit.
+__kernel void cull_check(const __global float* means,       // [N, 3]
+                         const __global float* log_scales,  // [N, 3]
+                         const __global uint* cell_of,      // [N]
+                         const uint n,
+                         const __global float4* bounds,     // [cells, 2]
+                         __global uint* dirty)              // [cells]
+{
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  const float3 m = vload3(g, means);
+  if (!finite_bits(m.x) || !finite_bits(m.y) || !finite_bits(m.z)) return;
+  const uint c = cell_of[g];
+  const float4 l = bounds[2 * c], u = bounds[2 * c + 1];
+  if (u.w > 0.5f) return;  // passes every view anyway
+  const float3 ls = vload3(g, log_scales);
+  const float lim = l.w;
+  if (m.x < l.x || m.y < l.y || m.z < l.z || m.x > u.x || m.y > u.y || m.z > u.z || ls.x > lim || ls.y > lim ||
+      ls.z > lim)
+    dirty[c] = 1u;
+}
+
+// One side of the view: side_meets in common.cl.
+
+// cull_cells: one work-item per cell: flags[c] = 1 when the cell may hold a Gaussian the view sees.
+__kernel void cull_cells(const __global float4* bounds, const uint cell_count,
+                         const float4 centre,  // camera centre C in world coordinates
+                         const float16 sides_a, const float16 sides_b, const float16 sides_c,  // 6 sides
+                         __global uint* flags)  // [cells]
+{
+  const uint c = get_global_id(0);
+  if (c >= cell_count) return;
+  const float4 l = bounds[2 * c], u = bounds[2 * c + 1];
+  if (u.w > 0.5f) {
+    flags[c] = 1u;
+    return;
+  }
+  if (!(l.x <= u.x && l.y <= u.y && l.z <= u.z)) {  // no finite mean in the cell
+    flags[c] = 0u;
+    return;
+  }
+  const float3 mid = 0.5f * (l.xyz + u.xyz), h = 0.5f * (u.xyz - l.xyz);
+  const float3 dc = mid - centre.xyz;
+  const float3 am = fabs(mid) + fabs(centre.xyz) + fabs(dc) + h;
+  const float mag = am.x + am.y + am.z;
+  const float S = cull_scale(l.w);
+  const bool meets = side_meets(sides_a.lo, dc, h, mag, S) && side_meets(sides_a.hi, dc, h, mag, S) &&
+                     side_meets(sides_b.lo, dc, h, mag, S) && side_meets(sides_b.hi, dc, h, mag, S) &&
+                     side_meets(sides_c.lo, dc, h, mag, S) && side_meets(sides_c.hi, dc, h, mag, S);
+  flags[c] = meets ? 1u : 0u;
+}
+
+// cull_word_counts: one work-item per 32-bit word of the visibility bitmap: its set bits.
+__kernel void cull_word_counts(const __global uint* bits, const uint words, __global uint* counts) {
+  const uint w = get_global_id(0);
+  if (w >= words) return;
+  counts[w] = popcount(bits[w]);
+}
+
+// cull_emit: one work-item per word: its Gaussians, ascending, at the word's scanned offset, and the slot
+// map of its 32 Gaussians (-1 for those not visible), so every slot is written here.
+__kernel void cull_emit(const __global uint* bits, const __global uint* offsets, const uint words, const uint n,
+                        __global uint* ids,   // [M]
+                        __global int* slots)  // [N]
+{
+  const uint w = get_global_id(0);
+  if (w >= words) return;
+  const uint word = bits[w];
+  uint j = offsets[w];
+  const uint end = min(32u, n - w * 32u);
+  for (uint b = 0; b < end; ++b) {
+    const uint g = w * 32u + b;
+    if ((word >> b) & 1u) {
+      ids[j] = g;
+      slots[g] = (int)j;
+      ++j;
+    } else {
+      slots[g] = -1;
+    }
+  }
+}

@@ -1,0 +1,72 @@
+// Culling proportional to the visible set (issue 14, docs/offload.md "Culling from a spatial index"): a
+// device-resident index over the resident geometry. Cells are runs of kCullCellSize consecutive Gaussians
+// of a Morton order (a permutation held by the index; the model's ids and order stay as they are), each with
+// a box that holds its means and a bound of its scales. A view tests the cells against conservative bounds of the
+// projection's visibility rule, runs that exact rule (project_visible's) only on the Gaussians of the cells
+// it keeps, and compacts a visibility bitmap into the ascending id list: the same VisibleSet as cull_visible.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "render/gather.h"
+
+namespace gss {
+
+inline constexpr uint32_t kCullCellSize = 32;
+
+class CullIndex {
+ public:
+  // Enabled unless GSS_CULL_INDEX is off (core/env.h; then cull() is cull_visible, the brute force).
+  CullIndex();
+  explicit CullIndex(bool enabled) : enabled_(enabled) {}
+
+  bool enabled() const { return enabled_; }
+
+  // Exactly cull_visible(ctx, geometry, cam, params, window). Builds the index first when there is none or
+  // the geometry is another model (size or buffers changed, or model_changed() was called); a build the
+  // device budget refuses falls back to cull_visible (tried again at the next cull).
+  VisibleSet cull(Context& ctx, const GaussianBuffers& geometry, const Camera& cam, const ProjectParams& params = {},
+                  const PixelRect& window = {});
+
+  // The geometry's values changed in place (an optimizer step): on the device (enqueued), one pass in id
+  // order marks the cells a Gaussian left (mean out of the box or log-scale past the limit), and only those
+  // are refitted. Must be called after every in-place update.
+  void geometry_moved(Context& ctx, const GaussianBuffers& geometry);
+  // The model was replaced (densification, resume, load): the next cull rebuilds.
+  void model_changed() { built_ = false; }
+
+  // For tests: the index's permutation and, for one view, which cells cull_cells keeps ([cells] 0/1).
+  std::vector<uint32_t> permutation() const { return perm_.download<uint32_t>(n_); }
+  std::vector<uint32_t> cell_flags(Context& ctx, const Camera& cam, const ProjectParams& params,
+                                   const PixelRect& window = {});
+
+  struct Stats {
+    uint64_t builds = 0, refits = 0, culls = 0;
+    uint32_t cells = 0, candidate_cells = 0;  // of the last cull
+    uint64_t device_bytes = 0;                // the index's own buffers (ledger owner "cull index")
+  };
+  const Stats& stats() const { return stats_; }
+
+  struct Sides;  // a view's conservative bounds (cull_index.cpp)
+
+ private:
+  Buffer test_cells(Context& ctx, const Sides& sides);
+  void build(Context& ctx, const GaussianBuffers& geometry);
+  void release();
+  void refit_dirty(Context& ctx, const GaussianBuffers& geometry);
+  bool same_model(const GaussianBuffers& geometry) const;
+
+  bool enabled_ = true;
+  bool built_ = false;
+  uint32_t n_ = 0, cells_ = 0;
+  cl_mem means_ = nullptr, quats_ = nullptr, log_scales_ = nullptr;  // the model the index was built for
+  uint64_t refits_since_build_ = 0;
+  float min_tolerance_ = 0;
+  Buffer perm_;     // [N] uint: Gaussian ids in Morton order
+  Buffer cell_of_;  // [N] uint: the cell of each Gaussian
+  Buffer bounds_;   // [cells, 2] float4: (box low, log-scale limit), (box high, always): cl/cull.cl
+  Buffer dirty_;    // [cells] uint: a Gaussian left the bounds: refit
+  Stats stats_;
+};
+
+}  // namespace gss
