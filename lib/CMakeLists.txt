@@ -22,6 +22,8 @@ add_library(gss_core OBJECT
   core/npy.cpp
   core/ply.cpp
   core/image_io.cpp
+  core/image_decode.cpp       # a capture's images decoded for training, the area resize
+  core/lens.cpp               # lens distortion and undistortion
   core/composite.cpp
   core/procedural.cpp
   core/orbit.cpp
@@ -31,11 +33,19 @@ add_library(gss_core OBJECT
   core/transforms.cpp         # Blender / nerfstudio transforms files, parsed from text (fuzzed)
   train/checkpoint_files.cpp  # the checkpoint's files, readable without a device (fuzzed)
   train/schedule.cpp
+  train/dataset.cpp           # captures as views (gsscale/dataset.h), with the readers and caches below
+  train/capture_source.cpp
+  train/colmap_source.cpp
+  train/transforms_source.cpp
+  train/reduced_images.cpp
+  train/image_cache.cpp
 )
 target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                            $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
                                            $<BUILD_INTERFACE:${GSS_GENERATED_INCLUDE}>)
-target_link_libraries(gss_core PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)
+# OpenMP: Dataset::open decodes the images in parallel.
+target_link_libraries(gss_core PUBLIC OpenMP::OpenMP_CXX
+                               PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)
 
 # The embedded kernel sources (see cl/CMakeLists.txt): regenerated whenever a .cl file changes. They are
 # compiled into the library, so nothing is read from the source tree at run time.
@@ -70,11 +80,6 @@ add_library(gss_objects OBJECT
   optim/deferred_adam.cpp
   optim/host_adam_kernels.cpp
   train/model.cpp
-  train/dataset.cpp
-  train/capture_source.cpp
-  train/colmap_source.cpp
-  train/transforms_source.cpp
-  train/lens.cpp
   train/init.cpp
   train/densify.cpp
   train/checkpoint.cpp

@@ -563,6 +563,38 @@ ColmapModel read_colmap_model(const std::string& dir) {
   fail(dir, "no COLMAP model found (looked for cameras/images/points3D .bin or .txt here, in sparse/0 and in sparse)");
 }
 
+bool colmap_lens(const ColmapCamera& c, LensParams* out) {
+  const std::vector<double>& p = c.params;
+  LensParams l;
+  if (c.model == "SIMPLE_RADIAL" && p.size() == 4) {
+    l.fx = l.fy = p[0];
+    l.cx = p[1];
+    l.cy = p[2];
+    l.k1 = p[3];
+  } else if (c.model == "RADIAL" && p.size() == 5) {
+    l.fx = l.fy = p[0];
+    l.cx = p[1];
+    l.cy = p[2];
+    l.k1 = p[3];
+    l.k2 = p[4];
+  } else if (c.model == "OPENCV" && p.size() == 8) {
+    l.fx = p[0];
+    l.fy = p[1];
+    l.cx = p[2];
+    l.cy = p[3];
+    l.k1 = p[4];
+    l.k2 = p[5];
+    l.p1 = p[6];
+    l.p2 = p[7];
+  } else {
+    return false;
+  }
+  l.width = c.width;
+  l.height = c.height;
+  *out = l;
+  return true;
+}
+
 Camera pinhole_camera(const ColmapModel& model, const ColmapImage& image) {
   const std::string& file = model.cameras_file.empty() ? model.source_dir : model.cameras_file;
   const auto it = model.cameras.find(image.camera_id);

@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/lens.h"
 #include "gsscale/camera.h"
 
 namespace gss {
@@ -59,5 +60,9 @@ ColmapModel read_colmap_text(const std::string& dir);    // cameras.txt, images.
 // The pinhole camera of an image: PINHOLE and SIMPLE_PINHOLE are used as they are; any distorted model
 // throws InputError naming the model, camera id and file, and pointing at `colmap image_undistorter`.
 Camera pinhole_camera(const ColmapModel& model, const ColmapImage& image);
+
+// The lens of a distorted camera that undistortion on load supports (core/lens.h): SIMPLE_RADIAL, RADIAL
+// (OPENCV with the unused terms zero) and OPENCV, at the camera's size. False for any other model.
+bool colmap_lens(const ColmapCamera& camera, LensParams* out);
 
 }  // namespace gss

@@ -1,8 +1,6 @@
 // The checks every capture reader shares.
 #include "train/capture_source.h"
 
-#include <OpenImageIO/imageio.h>
-
 #include <filesystem>
 #include <sstream>
 
@@ -11,16 +9,6 @@
 namespace gss {
 
 namespace fs = std::filesystem;
-
-std::pair<int, int> image_file_size(const std::string& path) {
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
-  const OIIO::ImageSpec& spec = in->spec();
-  const std::pair<int, int> wh{spec.width, spec.height};
-  in->close();
-  if (wh.first <= 0 || wh.second <= 0) throw InputError("image '" + path + "': empty or invalid dimensions");
-  return wh;
-}
 
 void check_images_present(const std::string& dir, const SourceCapture& capture, int downscale) {
   std::vector<std::string> missing;

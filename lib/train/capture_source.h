@@ -8,10 +8,17 @@
 #include <utility>
 #include <vector>
 
+#include "core/image_decode.h"
+#include "core/lens.h"
 #include "gsscale/camera.h"
 #include "gsscale/dataset.h"
 
 namespace gss {
+
+struct Dataset::Lens {
+  LensParams source;   // the distorted camera the file was taken with
+  LensParams pinhole;  // the camera the view presents (before downscale)
+};
 
 struct SourceFrame {
   std::string name;          // the view's name: its image's path under SourceCapture::image_root, '/'-separated
@@ -39,9 +46,6 @@ struct SourceCapture {
 SourceCapture read_colmap_source(const std::string& dir, const DatasetOptions& options);
 SourceCapture read_blender_source(const std::string& dir, const DatasetOptions& options);
 SourceCapture read_nerfstudio_source(const std::string& dir, const DatasetOptions& options);
-
-// Width and height from an image's header only (no pixel decode). Throws gss::InputError naming the file.
-std::pair<int, int> image_file_size(const std::string& path);
 
 // One gss::InputError listing (up to 10 by name) the frames whose image exists neither at full
 // resolution nor, with downscale > 1, as a reduced copy.

@@ -8,48 +8,14 @@
 
 #include "core/colmap.h"
 #include "core/image_files.h"
+#include "core/lens.h"
 #include "gsscale/errors.h"
 #include "train/capture_source.h"
-#include "train/lens.h"
 
 namespace gss {
 namespace {
 
 namespace fs = std::filesystem;
-
-// The distorted COLMAP models undistortion supports; SIMPLE_RADIAL and RADIAL are OPENCV with the
-// unused terms zero.
-bool lens_params(const ColmapCamera& c, LensParams* out) {
-  const std::vector<double>& p = c.params;
-  LensParams l;
-  if (c.model == "SIMPLE_RADIAL" && p.size() == 4) {
-    l.fx = l.fy = p[0];
-    l.cx = p[1];
-    l.cy = p[2];
-    l.k1 = p[3];
-  } else if (c.model == "RADIAL" && p.size() == 5) {
-    l.fx = l.fy = p[0];
-    l.cx = p[1];
-    l.cy = p[2];
-    l.k1 = p[3];
-    l.k2 = p[4];
-  } else if (c.model == "OPENCV" && p.size() == 8) {
-    l.fx = p[0];
-    l.fy = p[1];
-    l.cx = p[2];
-    l.cy = p[3];
-    l.k1 = p[4];
-    l.k2 = p[5];
-    l.p1 = p[6];
-    l.p2 = p[7];
-  } else {
-    return false;
-  }
-  l.width = c.width;
-  l.height = c.height;
-  *out = l;
-  return true;
-}
 
 // Image files under `scan` that the model does not list. COLMAP often fails to register some frames;
 // training on the rest is the norm, so they are only counted (and reported in one line).
@@ -119,7 +85,7 @@ SourceCapture read_colmap_source(const std::string& dir, const DatasetOptions& o
   if (options.undistort) {
     for (auto& [id, cam] : cams_only.cameras) {
       LensParams src;
-      if (!lens_params(cam, &src)) continue;
+      if (!colmap_lens(cam, &src)) continue;
       auto lens = std::make_shared<Dataset::Lens>();
       lens->source = src;
       lens->pinhole = undistorted_pinhole(src);

@@ -12,6 +12,8 @@
 
 #include "core/bytes.h"
 #include "core/composite.h"
+#include "core/image_decode.h"
+#include "gsscale/dataset.h"
 #include "gsscale/errors.h"
 #include "gsscale/image.h"
 #include "gsscale/ledger.h"
@@ -22,7 +24,6 @@
 #include "render/stage_timer.h"
 #include "runtime/timeline.h"
 #include "train/checkpoint.h"
-#include "train/dataset.h"
 #include "train/evaluate.h"
 #include "train/init.h"
 #include "train/loss.h"

@@ -15,10 +15,10 @@
 #include <type_traits>
 #include <vector>
 
+#include "gsscale/dataset.h"
 #include "gsscale/trainer.h"
 #include "optim/deferred_adam.h"
 #include "train/checkpoint_files.h"
-#include "train/dataset.h"
 #include "train/densify.h"
 #include "train/host_appearance.h"
 #include "train/host_model.h"

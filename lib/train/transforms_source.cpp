@@ -12,11 +12,11 @@
 #include <set>
 #include <sstream>
 
+#include "core/lens.h"
 #include "core/ply_points.h"
 #include "core/transforms.h"
 #include "gsscale/errors.h"
 #include "train/capture_source.h"
-#include "train/lens.h"
 
 namespace gss {
 namespace {

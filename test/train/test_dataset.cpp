@@ -15,10 +15,11 @@
 
 #include "core/colmap.h"
 #include "core/colmap_write.h"
+#include "core/image_decode.h"
+#include "gsscale/dataset.h"
 #include "gsscale/errors.h"
 #include "gsscale/image.h"
 #include "support/test_data.h"
-#include "train/dataset.h"
 #include "train/init.h"
 
 namespace fs = std::filesystem;

@@ -11,6 +11,8 @@
 #include <tuple>
 #include <utility>
 
+#include "core/image_decode.h"
+#include "gsscale/dataset.h"
 #include "gsscale/errors.h"
 #include "gsscale/evaluate.h"
 #include "gsscale/ledger.h"
@@ -19,7 +21,6 @@
 #include "support/scoped_env.h"
 #include "support/test_data.h"
 #include "train/checkpoint_files.h"
-#include "train/dataset.h"
 #include "train/trainer.h"
 
 using namespace gss;

@@ -16,14 +16,15 @@
 #include "core/colmap.h"
 #include "core/colmap_write.h"
 #include "core/composite.h"
+#include "core/image_decode.h"
+#include "core/lens.h"
+#include "gsscale/dataset.h"
 #include "gsscale/errors.h"
 #include "gsscale/image.h"
 #include "support/input_error.h"
 #include "support/scoped_env.h"
 #include "support/test_data.h"
-#include "train/dataset.h"
 #include "train/init.h"
-#include "train/lens.h"
 
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;

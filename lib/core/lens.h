@@ -1,8 +1,8 @@
 // Lens distortion for undistortion on load: the OpenCV radial-tangential model (COLMAP's SIMPLE_RADIAL,
 // RADIAL and OPENCV; nerfstudio's OPENCV, whose k3 and k4 are further radial terms), the pinhole camera
-// COLMAP's image_undistorter would choose for it, and the resampling of an image into that camera.
+// COLMAP's image_undistorter would choose for it, and the resampling of an image into that camera. Which
+// camera models map onto it: core/colmap.h (colmap_lens) and train/transforms_source.cpp (nerfstudio).
 #pragma once
-#include "gsscale/dataset.h"
 #include "gsscale/image.h"
 
 namespace gss {
@@ -29,10 +29,5 @@ LensParams undistorted_pinhole(const LensParams& lens);
 
 // Resamples `src` (taken with `lens`) into the pinhole camera `pinhole`, bilinear, clamped at the border.
 Image undistort_image(const Image& src, const LensParams& lens, const LensParams& pinhole);
-
-struct Dataset::Lens {
-  LensParams source;   // the distorted camera the file was taken with
-  LensParams pinhole;  // the camera the view presents (before downscale)
-};
 
 }  // namespace gss

@@ -1,6 +1,6 @@
 // Undistortion. With k3 = k4 = 0 the extra radial terms add exact zeros, so COLMAP's models give the same
 // bits as before they existed.
-#include "train/lens.h"
+#include "core/lens.h"
 
 #include <algorithm>
 #include <cmath>
@@ -120,6 +120,5 @@ Image undistort_image(const Image& src, const LensParams& l, const LensParams& p
   }
   return out;
 }
-
 
 }  // namespace gss

@@ -1,0 +1,172 @@
+// The decode of a capture's images (core/image_decode.h).
+#include "core/image_decode.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <vector>
+
+#include "gsscale/errors.h"
+
+namespace gss {
+
+std::pair<int, int> image_file_size(const std::string& path) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
+  const OIIO::ImageSpec& spec = in->spec();
+  const std::pair<int, int> wh{spec.width, spec.height};
+  in->close();
+  if (wh.first <= 0 || wh.second <= 0) throw InputError("image '" + path + "': empty or invalid dimensions");
+  return wh;
+}
+
+void check_jpeg_complete(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  const std::vector<unsigned char> b((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  auto bad = [&](const std::string& what) { throw InputError("image '" + path + "': " + what); };
+  if (b.size() < 4 || b[0] != 0xFF || b[1] != 0xD8) bad("not a JPEG (no start-of-image marker)");
+  size_t i = 2;
+  while (true) {
+    while (i < b.size() && b[i] == 0xFF) ++i;  // fill bytes before a marker
+    if (i >= b.size()) bad("truncated JPEG (no end-of-image marker after byte " + std::to_string(i) + ")");
+    const unsigned char marker = b[i++];
+    if (marker == 0xD9) return;                                          // EOI
+    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) continue;  // no length
+    if (i + 2 > b.size()) bad("truncated JPEG (segment header at byte " + std::to_string(i) + ")");
+    const size_t len = size_t(b[i]) << 8 | b[i + 1];
+    if (len < 2 || i + len > b.size()) bad("truncated JPEG (segment at byte " + std::to_string(i) + ")");
+    i += len;
+    if (marker != 0xDA) continue;  // SOS: entropy-coded data follows, up to the next real marker
+    while (true) {
+      while (i < b.size() && b[i] != 0xFF) ++i;
+      if (i + 1 >= b.size()) bad("truncated JPEG (image data ends at byte " + std::to_string(b.size()) + ")");
+      const unsigned char next = b[i + 1];
+      if (next == 0x00 || (next >= 0xD0 && next <= 0xD7) || next == 0xFF) {
+        i += next == 0xFF ? 1 : 2;  // stuffed byte, restart marker, or fill
+        continue;
+      }
+      ++i;  // at the marker's 0xFF: the outer loop reads it
+      break;
+    }
+  }
+}
+
+bool has_jpeg_extension(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  return ext == ".jpg" || ext == ".jpeg" || ext == ".JPG" || ext == ".JPEG";
+}
+
+Image decode_training_image(const std::string& path, const AlphaHandling& opt) {
+  // Ask for straight (unassociated) colour where the format stores it (PNG, TIFF), so compositing is
+  // exact; formats that store premultiplied colour (EXR) say so through the same attribute.
+  OIIO::ImageSpec config;
+  config.attribute("oiio:UnassociatedAlpha", 1);
+  auto in = OIIO::ImageInput::open(path, &config);
+  if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
+  if (std::string(in->format_name()) == "jpeg") check_jpeg_complete(path);
+  const OIIO::ImageSpec& spec = in->spec();
+  const int w = spec.width, h = spec.height, nch = spec.nchannels;
+  if (w <= 0 || h <= 0 || nch <= 0) throw InputError("image '" + path + "': empty or invalid dimensions");
+  std::vector<float> raw(static_cast<size_t>(w) * h * nch);  // [H, W, nch]
+  if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, raw.data())) {
+    const std::string err = in->geterror();
+    throw InputError("image '" + path + "': read failed: " + err);
+  }
+  int alpha_ch = spec.alpha_channel;
+  if (alpha_ch < 0 && (nch == 2 || nch == 4)) alpha_ch = nch - 1;  // grey+alpha / RGBA without a tag
+  const bool straight = spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0;
+  in->close();
+
+  // Colour channels: the first three that are not alpha, or one grey channel replicated.
+  int color[3];
+  {
+    int found = 0;
+    for (int c = 0; c < nch && found < 3; ++c) {
+      if (c != alpha_ch) color[found++] = c;
+    }
+    if (found == 0) throw InputError("image '" + path + "': has only an alpha channel");
+    if (found < 3) color[1] = color[2] = color[0];
+  }
+  const bool mask = opt.mask;
+  Image out;
+  out.width = w;
+  out.height = h;
+  out.channels = mask ? 4 : 3;
+  out.pixels.resize(static_cast<size_t>(w) * h * out.channels);
+  const size_t n = static_cast<size_t>(w) * h;
+  for (size_t i = 0; i < n; ++i) {
+    const float* src = &raw[i * nch];
+    float* dst = &out.pixels[i * out.channels];
+    const float a = alpha_ch >= 0 ? std::clamp(src[alpha_ch], 0.0f, 1.0f) : 1.0f;
+    for (int k = 0; k < 3; ++k) {
+      const float v = src[color[k]];
+      if (mask) {
+        // Straight colour for the mask consumer; premultiplied data is divided back where alpha allows.
+        dst[k] = (straight || alpha_ch < 0 || a <= 0.0f) ? v : v / a;
+      } else {
+        const float premul = straight ? v * a : v;
+        dst[k] = premul + opt.background[k] * (1.0f - a);
+      }
+    }
+    if (mask) dst[3] = a;
+  }
+  return out;
+}
+
+Image resize_area(const Image& src, int out_w, int out_h) {
+  if (src.width <= 0 || src.height <= 0 || src.channels <= 0 || out_w <= 0 || out_h <= 0 ||
+      src.pixels.size() != static_cast<size_t>(src.width) * src.height * src.channels) {
+    throw Error("resize_area: invalid image or target size");
+  }
+  const int C = src.channels;
+  // Per output index, the source taps and weights along one axis (weights sum to 1).
+  struct Tap {
+    int index;
+    float weight;
+  };
+  auto taps_for = [](int in_n, int out_n) {
+    std::vector<std::vector<Tap>> taps(out_n);
+    const double scale = static_cast<double>(in_n) / out_n;
+    for (int o = 0; o < out_n; ++o) {
+      const double lo = o * scale, hi = (o + 1) * scale;
+      for (int i = static_cast<int>(std::floor(lo)); i < std::min(in_n, static_cast<int>(std::ceil(hi))); ++i) {
+        const double overlap = std::min(hi, i + 1.0) - std::max(lo, static_cast<double>(i));
+        if (overlap > 1e-12) taps[o].push_back({i, static_cast<float>(overlap / scale)});
+      }
+    }
+    return taps;
+  };
+  const auto tx = taps_for(src.width, out_w);
+  const auto ty = taps_for(src.height, out_h);
+  // Horizontal pass then vertical: tmp is [H_in, W_out, C].
+  std::vector<float> tmp(static_cast<size_t>(src.height) * out_w * C, 0.0f);
+  for (int y = 0; y < src.height; ++y) {
+    for (int x = 0; x < out_w; ++x) {
+      float* d = &tmp[(static_cast<size_t>(y) * out_w + x) * C];
+      for (const Tap& t : tx[x]) {
+        const float* s = &src.pixels[(static_cast<size_t>(y) * src.width + t.index) * C];
+        for (int c = 0; c < C; ++c) d[c] += t.weight * s[c];
+      }
+    }
+  }
+  Image out;
+  out.width = out_w;
+  out.height = out_h;
+  out.channels = C;
+  out.pixels.assign(static_cast<size_t>(out_h) * out_w * C, 0.0f);  // [H_out, W_out, C]
+  for (int y = 0; y < out_h; ++y) {
+    for (const Tap& t : ty[y]) {
+      const float* s = &tmp[static_cast<size_t>(t.index) * out_w * C];
+      float* d = &out.pixels[static_cast<size_t>(y) * out_w * C];
+      for (size_t k = 0; k < static_cast<size_t>(out_w) * C; ++k) d[k] += t.weight * s[k];
+    }
+  }
+  return out;
+}
+
+}  // namespace gss
