@@ -30,6 +30,7 @@ add_library(gss_core OBJECT
   core/colmap.cpp
   core/colmap_write.cpp
   core/env.cpp                # environment switches and the user cache folder
+  core/log.cpp                # the log sink (gsscale/log.h)
   core/transforms.cpp         # Blender / nerfstudio transforms files, parsed from text (fuzzed)
   train/checkpoint_files.cpp  # the checkpoint's files, readable without a device (fuzzed)
   train/schedule.cpp

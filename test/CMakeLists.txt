@@ -38,6 +38,7 @@ gss_add_tests(test_reference reference gss_core
   reference/test_loss_ref.cpp)
 gss_add_tests(test_core unit gss_core
   core/test_env.cpp
+  core/test_log.cpp
   core/test_npy.cpp
   core/test_colmap.cpp
   core/test_ply.cpp

@@ -2,13 +2,13 @@
 // options.images_dir) and images_N/ beside it for reduced copies. Distorted cameras are refused, or with
 // options.undistort replaced by the pinhole camera COLMAP's image_undistorter would choose.
 #include <filesystem>
-#include <iostream>
 #include <map>
 #include <set>
 
 #include "core/colmap.h"
 #include "core/image_files.h"
 #include "core/lens.h"
+#include "core/log.h"
 #include "gsscale/errors.h"
 #include "train/capture_source.h"
 
@@ -72,8 +72,8 @@ SourceCapture read_colmap_source(const std::string& dir, const DatasetOptions& o
   const fs::path scan = fs::is_directory(images_dir, ec) ? images_dir : reduced_dir;
   cap.unregistered = count_unregistered(model, scan);
   if (cap.unregistered > 0) {
-    std::cerr << "warning: " << cap.unregistered << " image(s) in '" << scan.string()
-              << "' are not in the COLMAP model (unregistered frames); ignoring them\n";
+    log(LogLevel::warning, std::to_string(cap.unregistered) + " image(s) in '" + scan.string() +
+                               "' are not in the COLMAP model (unregistered frames); ignoring them");
   }
 
   // Distorted cameras, when asked to undistort: the pose reader sees their pinhole replacement.

@@ -13,6 +13,7 @@
 #include "core/bytes.h"
 #include "core/composite.h"
 #include "core/image_decode.h"
+#include "core/log.h"
 #include "gsscale/dataset.h"
 #include "gsscale/errors.h"
 #include "gsscale/image.h"
@@ -447,7 +448,7 @@ TrainOutcome Trainer::Impl::train(const TrainCallbacks& cb) {
       try {
         t->write_json(path);
       } catch (const std::exception& e) {
-        std::fprintf(stderr, "gsscale: %s\n", e.what());
+        log(LogLevel::error, e.what());
       }
     }
   } write_timeline{timeline.get(), config_.timeline_path};

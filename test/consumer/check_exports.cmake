@@ -12,7 +12,7 @@ set(public
   make_torus_scene
   make_random_scene look_at scene_bounds orbit_cameras read_image write_image upload_scene render_image
   psnr dataset_options evaluate_model write_metrics lpips_weights_path format_bytes parse_bytes residency_name
-  cl_error_name recipe_schedule schedule_of set_schedule describe orbit_from_cameras)
+  cl_error_name recipe_schedule schedule_of set_schedule describe orbit_from_cameras set_log_sink)
 execute_process(COMMAND "${NM}" -D --defined-only -C "${LIBRARY}" RESULT_VARIABLE rc OUTPUT_VARIABLE out
                 ERROR_VARIABLE err)
 if(NOT rc EQUAL 0)

@@ -10,7 +10,9 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "core/colmap.h"
@@ -19,6 +21,7 @@
 #include "gsscale/dataset.h"
 #include "gsscale/errors.h"
 #include "gsscale/image.h"
+#include "gsscale/log.h"
 #include "support/test_data.h"
 #include "train/init.h"
 
@@ -36,11 +39,14 @@ fs::path copy_capture(const std::string& src, const std::string& name) {
 }
 
 // Captures std::cerr for the lifetime of the object.
-struct CerrCapture {
-  std::ostringstream buf;
-  std::streambuf* old;
-  CerrCapture() : old(std::cerr.rdbuf(buf.rdbuf())) {}
-  ~CerrCapture() { std::cerr.rdbuf(old); }
+// The library's log messages (gsscale/log.h) while it lives; the default sink (stderr) again after.
+struct LogCapture {
+  std::vector<std::pair<gss::LogLevel, std::string>> messages;
+  LogCapture() {
+    gss::set_log_sink(
+        [this](gss::LogLevel level, std::string_view m) { messages.emplace_back(level, std::string(m)); });
+  }
+  ~LogCapture() { gss::set_log_sink({}); }
 };
 
 // A one-image capture with a PINHOLE camera of w x h, image file `name` written from `img`.
@@ -219,18 +225,19 @@ TEST_CASE("dataset: images missing on disk give one error listing them", "[train
   }
 }
 
-TEST_CASE("dataset: images the model lacks are ignored with a one-line warning", "[train]") {
+TEST_CASE("dataset: images the model lacks are ignored with one warning to the log sink", "[train]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
   const fs::path dir = copy_capture(src, "extra");
   fs::copy_file(dir / "images" / "DSC_5283.jpg", dir / "images" / "unregistered_0001.jpg");
   fs::copy_file(dir / "images" / "DSC_5284.jpg", dir / "images" / "unregistered_0002.jpg");
-  CerrCapture err;
+  LogCapture log;
   const gss::Dataset ds = gss::Dataset::open(dir.string());
   CHECK(ds.size() == 23);
   CHECK(ds.unregistered_count() == 2);
-  const std::string text = err.buf.str();
-  CHECK_THAT(text, Contains("warning: 2 image(s)"));
-  CHECK(std::count(text.begin(), text.end(), '\n') == 1);
+  REQUIRE(log.messages.size() == 1);
+  CHECK(log.messages[0].first == gss::LogLevel::warning);
+  CHECK_THAT(log.messages[0].second, Contains("2 image(s)") && Contains("not in the COLMAP model"));
+  CHECK(log.messages[0].second.find('\n') == std::string::npos);
 }
 
 TEST_CASE("dataset: an image whose size disagrees with its camera is an error naming both sizes", "[train]") {

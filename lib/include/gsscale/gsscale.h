@@ -12,6 +12,7 @@
 #include "gsscale/gaussians.h"
 #include "gsscale/image.h"
 #include "gsscale/ledger.h"
+#include "gsscale/log.h"
 #include "gsscale/orbit.h"
 #include "gsscale/ply.h"
 #include "gsscale/procedural.h"
