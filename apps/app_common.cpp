@@ -2,6 +2,7 @@
 
 #include <cstdio>
 #include <exception>
+#include <utility>
 
 #include <gsscale/errors.h>
 
@@ -11,6 +12,41 @@ void add_device_option(CLI::App& app, std::string& device) {
   app.add_option("--device", device,
                  "OpenCL device: an index from gsscale-info or a substring of \"platform: device\" "
                  "(default: GSS_DEVICE, else the first GPU, else the first CPU device)");
+}
+
+namespace {
+
+// Replaces every `from` in `s` with `to`.
+void replace_all(std::string& s, const std::string& from, const std::string& to) {
+  for (size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size()))
+    s.replace(at, from.size(), to);
+}
+
+}  // namespace
+
+std::string in_flag_terms(std::string message) {
+  static const std::pair<const char*, const char*> kFlags[] = {
+      {"TrainConfig::iterations", "--iterations"},
+      {"TrainConfig::sh_degree", "--sh-degree"},
+      {"TrainConfig::test_every", "--test-every"},
+      {"TrainConfig::offload", "--offload"},
+      {"TrainConfig::random_init_points", "--init-points"},
+      {"TrainConfig::device_budget", "--device-budget"},
+      {"DatasetOptions::images_dir", "--images"},
+      {"DatasetOptions::undistort", "--undistort"},
+      {"SynthOptions::width x height", "--size"},
+      {"SynthOptions::views", "--views"},
+      {"SynthOptions::blocks", "--blocks"},
+      {"SynthOptions::out_dir", "--out"},
+      {"SynthOptions::force", "--force"},
+      {"SynthOptions::effects", "--effects"},
+      {"device_spec=", "--device="},
+  };
+  for (const auto& [field, flag] : kFlags) {
+    replace_all(message, std::string(field) + " = ", std::string(flag) + " ");
+    replace_all(message, field, flag);
+  }
+  return message;
 }
 
 int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body) {
@@ -23,10 +59,10 @@ int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body)
     body();
     return 0;
   } catch (const gss::InputError& e) {
-    std::fprintf(stderr, "%s: error: %s\n", app.get_name().c_str(), e.what());
+    std::fprintf(stderr, "%s: error: %s\n", app.get_name().c_str(), in_flag_terms(e.what()).c_str());
     return 2;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "%s: error: %s\n", app.get_name().c_str(), e.what());
+    std::fprintf(stderr, "%s: error: %s\n", app.get_name().c_str(), in_flag_terms(e.what()).c_str());
     return 1;
   }
 }

@@ -11,8 +11,13 @@ namespace gss::app {
 // Adds --device (index or substring of "platform: device"; GSS_DEVICE is the fallback).
 void add_device_option(CLI::App& app, std::string& device);
 
+// The library's messages name the fields of TrainConfig, DatasetOptions, SynthOptions and Context's
+// device_spec; this names the apps' flags instead ("TrainConfig::iterations" -> "--iterations",
+// "TrainConfig::offload = none" -> "--offload none").
+std::string in_flag_terms(std::string message);
+
 // Parses the command line and runs `body`; gss::Error and std::exception become "<app>: error: ..." on
-// stderr and exit code 1 (2 for bad flags and gss::InputError).
+// stderr (in_flag_terms) and exit code 1 (2 for bad flags and gss::InputError).
 int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body);
 
 }  // namespace gss::app

@@ -31,6 +31,6 @@ int main(int argc, char** argv) {
     }
     const gss::DeviceChoice choice = gss::choose_device(device);
     std::printf("gsscale uses [%d] %s (%s)\n", choice.device.index, choice.device.label.c_str(),
-                choice.reason.c_str());
+                gss::app::in_flag_terms(choice.reason).c_str());
   });
 }

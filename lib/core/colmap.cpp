@@ -617,7 +617,7 @@ Camera pinhole_camera(const ColmapModel& model, const ColmapImage& image) {
   } else {
     fail(file, "camera " + std::to_string(cam.id) + " uses the distorted model " + cam.model +
                    "; gsscale needs undistorted PINHOLE or SIMPLE_PINHOLE cameras: run `colmap image_undistorter` "
-                   "on the capture and train on its output (gsscale-train --undistort handles SIMPLE_RADIAL, "
+                   "on the capture and train on its output (DatasetOptions::undistort handles SIMPLE_RADIAL, "
                    "RADIAL and OPENCV itself)");
   }
   if (!(out.fx > 0) || !(out.fy > 0) || !std::isfinite(out.fx) || !std::isfinite(out.fy)) {

@@ -110,7 +110,7 @@ DeviceChoice choose_device(const std::string& spec_in) {
         "no OpenCL device found: install an OpenCL driver, e.g. `apt-get install pocl-opencl-icd` for the "
         "CPU, or your GPU vendor's OpenCL ICD");
 
-  std::string spec = spec_in, source = "--device";
+  std::string spec = spec_in, source = "device_spec";
   if (spec.empty()) {
     if (std::string env = env_text("GSS_DEVICE"); !env.empty()) spec = std::move(env), source = "GSS_DEVICE";
   }

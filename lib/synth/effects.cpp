@@ -63,7 +63,7 @@ EffectSet parse_effects(const std::string& list, const EffectSet& preset) {
     while (!item.empty() && item.back() == ' ') item.pop_back();
     if (!item.empty()) items.push_back(item);
   }
-  if (items.empty()) throw InputError("--effects: empty list (use 'none' for no effects)");
+  if (items.empty()) throw InputError("SynthOptions::effects: empty list (use 'none' for no effects)");
 
   // Edits (+x / -x) start from the preset; a plain list replaces it. Mixing the two is ambiguous.
   const bool edits = items[0][0] == '+' || items[0][0] == '-';
@@ -71,11 +71,12 @@ EffectSet parse_effects(const std::string& list, const EffectSet& preset) {
   out.aa_samples = preset.aa_samples;
   for (const std::string& raw : items) {
     if (raw == "none" || raw == "preset") {
-      if (items.size() != 1) throw InputError("--effects: '" + raw + "' must stand alone");
+      if (items.size() != 1) throw InputError("SynthOptions::effects: '" + raw + "' must stand alone");
       return raw == "none" ? EffectSet{} : preset;
     }
     const bool is_edit = raw[0] == '+' || raw[0] == '-';
-    if (is_edit != edits) throw InputError("--effects: mix of a plain list and +/- edits in '" + list + "'");
+    if (is_edit != edits)
+      throw InputError("SynthOptions::effects: mix of a plain list and +/- edits in '" + list + "'");
     std::string name = is_edit ? raw.substr(1) : raw;
     std::string value;
     if (const size_t eq = name.find('='); eq != std::string::npos) {
@@ -84,13 +85,13 @@ EffectSet parse_effects(const std::string& list, const EffectSet& preset) {
     }
     const EffectInfo* info = find_effect(name);
     if (info == nullptr) {
-      throw InputError("--effects: unknown effect '" + name + "' (known: " + known_names() + ")");
+      throw InputError("SynthOptions::effects: unknown effect '" + name + "' (known: " + known_names() + ")");
     }
     if (!value.empty()) {
       char* end = nullptr;
       const long n = std::strtol(value.c_str(), &end, 10);
       if (info->id != Effect::kAa || *end != '\0' || n < 1 || n > 256) {
-        throw InputError("--effects: '" + raw + "': only aa takes a value, a sample count in 1..256");
+        throw InputError("SynthOptions::effects: '" + raw + "': only aa takes a value, a sample count in 1..256");
       }
       out.aa_samples = static_cast<int>(n);
     }

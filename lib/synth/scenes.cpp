@@ -199,7 +199,7 @@ Scene make_scene(const std::string& name, uint64_t seed, int blocks) {
   if (name == "object") return make_object(seed);
   if (name == "room") return make_room(seed);
   if (name == "city-aerial") {
-    if (blocks < 1) throw InputError("--blocks must be at least 1 (got " + std::to_string(blocks) + ")");
+    if (blocks < 1) throw InputError("SynthOptions::blocks must be at least 1 (got " + std::to_string(blocks) + ")");
     return make_city(seed, blocks);
   }
   throw InputError("unknown scene '" + name + "' (known: object, room, city-aerial)");

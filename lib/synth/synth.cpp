@@ -29,16 +29,17 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 void validate(const SynthOptions& o) {
   if (o.width < 1 || o.height < 1 || o.width > 16384 || o.height > 16384) {
-    throw InputError("--size " + std::to_string(o.width) + "x" + std::to_string(o.height) +
+    throw InputError("SynthOptions::width x height " + std::to_string(o.width) + "x" + std::to_string(o.height) +
                      ": width and height must be in 1..16384");
   }
   if (o.views < 0 || o.views > 100000) {
-    throw InputError("--views " + std::to_string(o.views) + ": must be in 1..100000 (0: the scene's default)");
+    throw InputError("SynthOptions::views " + std::to_string(o.views) +
+                     ": must be in 1..100000 (0: the scene's default)");
   }
   if (o.blocks < 1 || o.blocks > 10000) {
-    throw InputError("--blocks " + std::to_string(o.blocks) + ": must be in 1..10000");
+    throw InputError("SynthOptions::blocks " + std::to_string(o.blocks) + ": must be in 1..10000");
   }
-  if (o.out_dir.empty()) throw InputError("--out is required");
+  if (o.out_dir.empty()) throw InputError("SynthOptions::out_dir is required");
 }
 
 // The folder the capture is built in: a sibling of the target, so the final rename stays on one file system.
@@ -47,7 +48,7 @@ fs::path make_staging(const fs::path& target, bool force) {
   if (fs::exists(target, ec)) {
     if (!fs::is_directory(target, ec)) throw InputError("output '" + target.string() + "' exists and is not a folder");
     if (!fs::is_empty(target, ec) && !force) {
-      throw InputError("output folder '" + target.string() + "' is not empty (use --force to replace it)");
+      throw InputError("output folder '" + target.string() + "' is not empty (use SynthOptions::force to replace it)");
     }
   }
   fs::create_directories(target.parent_path(), ec);

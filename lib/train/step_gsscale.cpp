@@ -110,9 +110,9 @@ StepStats Trainer::Impl::step_gsscale() {
     try {
       return view_gradients(ctx_, inputs, cam, settings, target, config_.ssim_lambda, regions, timer);
     } catch (const OutOfDeviceMemory& e) {
-      throw OutOfDeviceMemory("view " + dataset_->view(view_index).name +
-                              " does not fit the device budget, even rendered in parts (raise --device-budget): " +
-                              e.what());
+      throw OutOfDeviceMemory(
+          "view " + dataset_->view(view_index).name +
+          " does not fit the device budget, even rendered in parts (raise TrainConfig::device_budget): " + e.what());
     }
   }();
   if (grads.regions != regions && training_reduction(step) == 1) split_plans_[view_index] = SplitPlan{grads.regions, true};

@@ -79,22 +79,24 @@ double psnr(const std::vector<float>& a, const std::vector<float>& b) {
 
 Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume)
     : ctx_(ctx), config_(std::move(config)), mode_(config_.offload) {
-  if (config_.iterations < 0) throw InputError("--iterations must be >= 0");
-  if (config_.sh_degree < 0 || config_.sh_degree > 3) throw InputError("--sh-degree must be in 0..3");
+  if (config_.iterations < 0) throw InputError("TrainConfig::iterations must be >= 0");
+  if (config_.sh_degree < 0 || config_.sh_degree > 3) throw InputError("TrainConfig::sh_degree must be in 0..3");
   dataset_ = std::make_unique<Dataset>(Dataset::open(config_.data_dir, dataset_options(config_)));
   train_views_ = dataset_->train_views();
-  if (train_views_.empty()) throw InputError(config_.data_dir + ": no training views (all held out by --test-every)");
+  if (train_views_.empty())
+    throw InputError(config_.data_dir + ": no training views (all held out by TrainConfig::test_every)");
   if (config_.device_budget > 0) ctx_.ledger().set_device_budget(config_.device_budget);
   try {
     if (!(resume && load_checkpoint())) init_model();  // a resumed run never draws again
     if (mode_ == Offload::baseline) model_to_host();
   } catch (const OutOfDeviceMemory& e) {
     // Before the first step: nothing would fit, so say what the resident model needs.
-    throw OutOfDeviceMemory(std::string("the model does not fit the device budget before training starts (") +
-                            (mode_ == Offload::none
-                                 ? "--offload none keeps everything on the device; try --offload gsscale"
-                                 : "the geometry and its Adam moments stay on the device: 120 bytes per Gaussian") +
-                            "): " + e.what());
+    throw OutOfDeviceMemory(
+        std::string("the model does not fit the device budget before training starts (") +
+        (mode_ == Offload::none
+             ? "TrainConfig::offload = none keeps everything on the device; try TrainConfig::offload = gsscale"
+             : "the geometry and its Adam moments stay on the device: 120 bytes per Gaussian") +
+        "): " + e.what());
   }
 }
 
@@ -112,7 +114,7 @@ void Trainer::Impl::init_model() {
       throw InputError(config_.data_dir +
                        (points.size() > 0 ? ": random initialisation"
                                           : ": the capture has no initial points, and random initialisation") +
-                       " has random_init_points (--init-points) 0");
+                       " has TrainConfig::random_init_points 0");
     const auto [lo, hi] = random_init_box(cams, config_.random_init_extent);
     const PointCloud cloud = random_point_cloud(config_.random_init_points, lo, hi, config_.seed);
     init = init_from_points(cloud.xyz, cloud.rgb, config_.sh_degree, config_.init_opacity);
@@ -292,8 +294,9 @@ StepStats Trainer::Impl::step() {
   try {
     return step_device();
   } catch (const OutOfDeviceMemory& e) {
-    throw OutOfDeviceMemory(std::string(e.what()) + " (--offload none keeps the whole model, its Adam state and the "
-                            "step's buffers on the device; try --offload gsscale)");
+    throw OutOfDeviceMemory(std::string(e.what()) +
+                            " (TrainConfig::offload = none keeps the whole model, its Adam state "
+                            "and the step's buffers on the device; try TrainConfig::offload = gsscale)");
   }
 }
 

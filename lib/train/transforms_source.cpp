@@ -45,8 +45,8 @@ std::string reduced_name(const std::string& name, int N) {
 SourceCapture capture_at(const std::string& dir, const DatasetOptions& options, CaptureFormat format,
                          const std::string& listed_by) {
   if (!options.images_dir.empty())
-    throw InputError("dataset '" + dir + "': images_dir (--images) is for COLMAP captures; the frames of '" + listed_by +
-                     "' name their own image files");
+    throw InputError("dataset '" + dir + "': DatasetOptions::images_dir is for COLMAP captures; the frames of '" +
+                     listed_by + "' name their own image files");
   SourceCapture cap;
   cap.format = format;
   cap.image_root = dir;
@@ -169,9 +169,9 @@ SourceCapture read_nerfstudio_source(const std::string& dir, const DatasetOption
     if (is_distorted(lens)) {
       if (!options.undistort) {
         std::ostringstream s;
-        s << where << ": distortion k1 " << c.k1 << " k2 " << c.k2 << " k3 " << c.k3 << " k4 " << c.k4 << " p1 "
-          << c.p1 << " p2 " << c.p2 << " (camera_model " << c.model
-          << "): gsscale trains pinhole images; undistort them on load with --undistort (DatasetOptions::undistort)";
+        s << where << ": distortion k1 " << c.k1 << " k2 " << c.k2 << " k3 " << c.k3 << " k4 " << c.k4 << " p1 " << c.p1
+          << " p2 " << c.p2 << " (camera_model " << c.model
+          << "): gsscale trains pinhole images; undistort them on load with DatasetOptions::undistort";
         throw InputError(s.str());
       }
       const std::array<double, 12> key = {c.fx, c.fy, c.cx, c.cy, c.k1, c.k2, c.k3, c.k4, c.p1, c.p2,

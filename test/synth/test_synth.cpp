@@ -324,7 +324,7 @@ TEST_CASE("synth: each malformed option gets one error naming it, and nothing is
   o.effects = "+glitter";
   refused(o, "unknown effect 'glitter' (known: direct, shadows");
   o.effects = ",,";
-  refused(o, "--effects: empty list");
+  refused(o, "SynthOptions::effects: empty list");
   o.effects = "none,ao";
   refused(o, "'none' must stand alone");
   o.effects = "shadows=2";
@@ -334,21 +334,21 @@ TEST_CASE("synth: each malformed option gets one error naming it, and nothing is
 
   o = tiny("object", dir / "x");
   o.views = -1;
-  refused(o, "--views -1: must be in 1..100000");
+  refused(o, "SynthOptions::views -1: must be in 1..100000");
   o.views = 100001;
-  refused(o, "--views 100001: must be in 1..100000");
+  refused(o, "SynthOptions::views 100001: must be in 1..100000");
   o = tiny("object", dir / "x");
   o.width = 16385;
-  refused(o, "--size 16385x48: width and height must be in 1..16384");
+  refused(o, "SynthOptions::width x height 16385x48: width and height must be in 1..16384");
   o.width = 64;
   o.height = -3;
-  refused(o, "--size 64x-3");
+  refused(o, "SynthOptions::width x height 64x-3");
   o = tiny("city-aerial", dir / "x");
   o.blocks = 0;
-  refused(o, "--blocks 0: must be in 1..10000");
+  refused(o, "SynthOptions::blocks 0: must be in 1..10000");
 
   o = tiny("object", "");
-  refused(o, "--out is required");
+  refused(o, "SynthOptions::out_dir is required");
   o = tiny("object", "/");
   refused(o, "bad output folder '/'");
   // Unwritable outputs (chmod does not stop root, so these use places no one can write to): the error

@@ -202,6 +202,17 @@ TEST_CASE("a checkpoint from another format version or dataset is refused", "[tr
                     Catch::Contains("another dataset"));
 }
 
+TEST_CASE("configuration errors name the TrainConfig field, not a command-line flag", "[train]") {
+  TrainConfig c;
+  c.data_dir = "unused";
+  c.iterations = -1;
+  CHECK_THROWS_AS(Trainer(test::context(), c), InputError);
+  CHECK_THROWS_WITH(Trainer(test::context(), c), "TrainConfig::iterations must be >= 0");
+  c.iterations = 1;
+  c.sh_degree = 4;
+  CHECK_THROWS_WITH(Trainer(test::context(), c), "TrainConfig::sh_degree must be in 0..3");
+}
+
 // Visible-subset rendering, the deferred exact host Adam with parameter forwarding, and densification with
 // the appearance brought back to the device must all leave the math unchanged: the same bits.
 TEST_CASE("gsscale and baseline offloading train the same model as the device-resident mode",

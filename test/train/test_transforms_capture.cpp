@@ -390,7 +390,8 @@ TEST_CASE("nerfstudio capture: the file's and a frame's own intrinsics, the spli
 TEST_CASE("nerfstudio capture: distortion is refused, or undistorted exactly like COLMAP's OPENCV", "[train]") {
   const std::string k = R"(, "k1": -0.08, "k2": 0.01, "p1": 0.002, "p2": -0.001)";
   const fs::path dir = nerfstudio_capture("distorted", k, R"(, "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0)");
-  require_input_error([&] { gss::Dataset::open(dir.string()); }, {"transforms.json frames[0]", "k1 -0.08", "--undistort"});
+  require_input_error([&] { gss::Dataset::open(dir.string()); },
+                      {"transforms.json frames[0]", "k1 -0.08", "DatasetOptions::undistort"});
   gss::DatasetOptions opt;
   opt.undistort = true;
   const gss::Dataset ns = gss::Dataset::open(dir.string(), opt);
