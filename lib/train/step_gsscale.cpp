@@ -236,7 +236,7 @@ void Trainer::Impl::appearance_from_checkpoint(const std::map<std::string, std::
   for (const auto& [name, array] : checkpoint_arrays(*host_)) {
     const auto it = tensors.find(name);
     if (it == tensors.end() || it->second.size() != array->size())
-      throw Error("checkpoint: the appearance tensor " + name + " is missing or of the wrong size");
+      throw InputError("checkpoint: the appearance tensor " + name + " is missing or of the wrong size");
     array->from_floats(it->second.data());
   }
 }

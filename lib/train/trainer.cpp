@@ -135,10 +135,12 @@ bool Trainer::Impl::load_checkpoint() {
   std::map<std::string, std::vector<float>> host_tensors;
   scene_ = gss::load_checkpoint(ctx_, dir.string(), dataset_fingerprint(*dataset_), info,
                                 appearance_on_host ? &host_tensors : nullptr);
-  if (appearance_on_host) appearance_from_checkpoint(host_tensors);
+  // A checkpoint the run cannot use is an InputError, whichever mode reads it: the SH degree before the
+  // host arrays are sized by it.
   if (scene_.params.sh_degree != config_.sh_degree)
     throw InputError("checkpoint " + dir.string() + " has SH degree " + std::to_string(scene_.params.sh_degree) +
                      ", the run asks for " + std::to_string(config_.sh_degree));
+  if (appearance_on_host) appearance_from_checkpoint(host_tensors);
   step_ = info.step;
   scene_scale_ = info.scene_scale;
   for (const CheckpointSplit& split : info.splits) {

@@ -6,10 +6,13 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <string>
 #include <tuple>
 #include <utility>
+#include <vector>
 
 #include "core/image_decode.h"
 #include "gsscale/dataset.h"
@@ -18,6 +21,7 @@
 #include "gsscale/ledger.h"
 #include "runtime/kernel_sources.h"
 #include "support/device.h"
+#include "support/input_error.h"
 #include "support/scoped_env.h"
 #include "support/test_data.h"
 #include "train/checkpoint_files.h"
@@ -200,6 +204,50 @@ TEST_CASE("a checkpoint from another format version or dataset is refused", "[tr
   std::ofstream(state) << other;
   CHECK_THROWS_WITH(Trainer(test::context(), small_config(data, data + "/out"), true),
                     Catch::Contains("another dataset"));
+}
+
+// One exception type for one kind of failure: a checkpoint that is damaged or does not fit the run is a
+// gss::InputError (exit code 2 in gsscale-train) in the device-resident mode and in gsscale mode, which
+// reads the appearance tensors into host memory on a path of its own.
+TEST_CASE("a damaged checkpoint is an InputError in every offload mode", "[train]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_damaged_ckpt");
+  {
+    Trainer t(test::context(), small_config(data, data + "/out"));
+    t.step();
+    t.save_checkpoint();
+  }
+  const fs::path ckpt = fs::path(data) / "out" / "checkpoint";
+  const fs::path pristine = fs::path(data) / "pristine";
+  fs::copy(ckpt, pristine, fs::copy_options::recursive);
+  auto restore = [&] {
+    fs::remove_all(ckpt);
+    fs::copy(pristine, ckpt, fs::copy_options::recursive);
+  };
+  const std::vector<std::pair<std::string, std::function<void()>>> damages = {
+      {"opacity_logits.npy",
+       [&] { fs::resize_file(ckpt / "opacity_logits.npy", fs::file_size(ckpt / "opacity_logits.npy") / 2); }},
+      {"sh_exp_avg.npy",
+       [&] { fs::copy_file(ckpt / "means.npy", ckpt / "sh_exp_avg.npy", fs::copy_options::overwrite_existing); }},
+      {"means.npy", [&] { fs::remove(ckpt / "means.npy"); }},
+      {"state.json", [&] { std::ofstream(ckpt / "state.json") << "{"; }},
+  };
+  for (const TrainConfig::Offload mode : {TrainConfig::Offload::none, TrainConfig::Offload::gsscale}) {
+    for (const auto& [file, damage] : damages) {
+      INFO("offload " << int(mode) << ", damaged " << file);
+      restore();
+      damage();
+      TrainConfig c = small_config(data, data + "/out");
+      c.offload = mode;
+      test::require_input_error([&] { Trainer(test::context(), c, true); }, {file});
+    }
+    INFO("offload " << int(mode) << ", another SH degree");
+    restore();
+    TrainConfig c = small_config(data, data + "/out");
+    c.offload = mode;
+    c.sh_degree = 2;
+    test::require_input_error([&] { Trainer(test::context(), c, true); }, {"has SH degree 1", "asks for 2"});
+  }
 }
 
 TEST_CASE("configuration errors name the TrainConfig field, not a command-line flag", "[train]") {
