@@ -13,7 +13,7 @@ build="${GSS_FUZZ_BUILD_DIR:-$root/build-fuzz}"
 seconds="${1:-60}"
 [ $# -gt 0 ] && shift
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(colmap_binary colmap_text ply npy checkpoint transforms)
+[ ${#targets[@]} -eq 0 ] && targets=(colmap_binary colmap_text ply npy checkpoint transforms image)
 
 "$root/scripts/setup.sh"
 # clang with libFuzzer and its OpenMP runtime (the project's CMake requires OpenMP), only for fuzzing.

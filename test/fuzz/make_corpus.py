@@ -9,6 +9,9 @@
   npy/: a few small golden arrays (f4, f8, i4/i8, u1, scalar/1-D/2-D/3-D).
   ply/ also: a plain point cloud (x y z, red green blue uchar) in binary and ASCII, as nerfstudio's
       ply_file_path names, for read_ply_points.
+  image/: small images for the training decode (core/image_decode.h), made with oiiotool: the book's first
+      frame at 16x9 as JPEG (and cut short, and with bytes after its end), the lego's first frame at 12x12 as
+      RGBA, grey and 16-bit PNG.
   transforms/: the lego scene's transforms_train.json cut to 3 frames, the same frames as a nerfstudio
       transforms.json with per-frame intrinsics, distortion, split lists and ply_file_path, and a minimal
       nerfstudio file.
@@ -206,7 +209,23 @@ def npy():
         shutil.copyfile(src, os.path.join(d, rel.replace("/", "_")))
 
 
+def image():
+    import subprocess
+    d = reset("image")
+    book = os.path.join(SHARED, "colmap", "book", "images", "frame_0000.jpg")
+    lego = os.path.join(SHARED, "nerf_synthetic", "lego", "train", "r_0.png")
+    run = lambda *args: subprocess.run(["oiiotool", *args], check=True)
+    run(book, "--resize", "16x9", "-o", os.path.join(d, "book.jpg"))
+    run(lego, "--resize", "12x12", "-o", os.path.join(d, "lego_rgba.png"))
+    run(lego, "--resize", "12x12", "--ch", "R", "-o", os.path.join(d, "lego_grey.png"))
+    run(lego, "--resize", "12x12", "-d", "uint16", "-o", os.path.join(d, "lego_rgba16.png"))
+    jpeg = open(os.path.join(d, "book.jpg"), "rb").read()
+    open(os.path.join(d, "book_truncated.jpg"), "wb").write(jpeg[: len(jpeg) // 2])
+    open(os.path.join(d, "book_trailing.jpg"), "wb").write(jpeg + b"appended video")
+
+
 colmap()
 ply()
 npy()
 transforms()
+image()
