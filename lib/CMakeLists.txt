@@ -40,6 +40,7 @@ add_library(gss_core OBJECT
   train/transforms_source.cpp
   train/reduced_images.cpp
   train/image_cache.cpp
+  train/init.cpp              # initial Gaussians from points, scene scale
 )
 target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                            $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
@@ -81,7 +82,6 @@ add_library(gss_objects OBJECT
   optim/deferred_adam.cpp
   optim/host_adam_kernels.cpp
   train/model.cpp
-  train/init.cpp
   train/densify.cpp
   train/checkpoint.cpp
   train/param_groups.cpp

@@ -46,7 +46,9 @@ gss_add_tests(test_core unit gss_core
   core/test_orbit.cpp
   core/test_checkpoint_files.cpp
   core/test_schedule.cpp
-  core/test_transforms.cpp)
+  core/test_transforms.cpp
+  core/test_dataset.cpp                # Dataset and the capture readers: gss_core, no device
+  core/test_transforms_capture.cpp)
 gss_add_tests(test_runtime runtime gsscale
   runtime/test_runtime.cpp)
 gss_add_tests(test_kernels kernel gsscale
@@ -59,8 +61,6 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_densify.cpp
   ops/test_cull_index.cpp)
 gss_add_tests(test_train train gsscale
-  train/test_dataset.cpp
-  train/test_transforms_capture.cpp
   train/test_random_init.cpp
   train/test_deferred_adam.cpp
   train/test_host_adam_kernels.cpp
