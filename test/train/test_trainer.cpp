@@ -56,6 +56,15 @@ std::string writable_copy(const std::string& src, const std::string& name) {
   return dst.string();
 }
 
+// A copy of the statuette under `name` with a one-step checkpoint in <copy>/out/checkpoint; returns the copy.
+std::string one_step_checkpoint(const std::string& src, const std::string& name) {
+  const std::string data = writable_copy(src, name);
+  Trainer t(test::context(), small_config(data, data + "/out"));
+  t.step();
+  t.save_checkpoint();
+  return data;
+}
+
 bool same_bits(const GaussianSet& a, const GaussianSet& b) {
   return a.means == b.means && a.quats == b.quats && a.log_scales == b.log_scales &&
          a.opacity_logits == b.opacity_logits && a.sh_coeffs == b.sh_coeffs;
@@ -181,12 +190,7 @@ TEST_CASE("a gsscale run that splits its views resumes to the same bits", "[trai
 
 TEST_CASE("a checkpoint from another format version or dataset is refused", "[train]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
-  const std::string data = writable_copy(src, "gss_trainer_badckpt");
-  {
-    Trainer t(test::context(), small_config(data, data + "/out"));
-    t.step();
-    t.save_checkpoint();
-  }
+  const std::string data = one_step_checkpoint(src, "gss_trainer_badckpt");
   const fs::path state = fs::path(data) / "out" / "checkpoint" / "state.json";
   std::string text;
   {
@@ -211,12 +215,7 @@ TEST_CASE("a checkpoint from another format version or dataset is refused", "[tr
 // reads the appearance tensors into host memory on a path of its own.
 TEST_CASE("a damaged checkpoint is an InputError in every offload mode", "[train]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
-  const std::string data = writable_copy(src, "gss_trainer_damaged_ckpt");
-  {
-    Trainer t(test::context(), small_config(data, data + "/out"));
-    t.step();
-    t.save_checkpoint();
-  }
+  const std::string data = one_step_checkpoint(src, "gss_trainer_damaged_ckpt");
   const fs::path ckpt = fs::path(data) / "out" / "checkpoint";
   const fs::path pristine = fs::path(data) / "pristine";
   fs::copy(ckpt, pristine, fs::copy_options::recursive);
