@@ -6,20 +6,25 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <string>
 #include <tuple>
 #include <utility>
+#include <vector>
 
+#include "core/image_decode.h"
+#include "gsscale/dataset.h"
 #include "gsscale/errors.h"
 #include "gsscale/evaluate.h"
 #include "gsscale/ledger.h"
 #include "runtime/kernel_sources.h"
 #include "support/device.h"
+#include "support/input_error.h"
 #include "support/scoped_env.h"
 #include "support/test_data.h"
 #include "train/checkpoint_files.h"
-#include "train/dataset.h"
 #include "train/trainer.h"
 
 using namespace gss;
@@ -49,6 +54,15 @@ std::string writable_copy(const std::string& src, const std::string& name) {
   const fs::path dst = test::scratch_dir(name);
   fs::copy(src, dst, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
   return dst.string();
+}
+
+// A copy of the statuette under `name` with a one-step checkpoint in <copy>/out/checkpoint; returns the copy.
+std::string one_step_checkpoint(const std::string& src, const std::string& name) {
+  const std::string data = writable_copy(src, name);
+  Trainer t(test::context(), small_config(data, data + "/out"));
+  t.step();
+  t.save_checkpoint();
+  return data;
 }
 
 bool same_bits(const GaussianSet& a, const GaussianSet& b) {
@@ -176,12 +190,7 @@ TEST_CASE("a gsscale run that splits its views resumes to the same bits", "[trai
 
 TEST_CASE("a checkpoint from another format version or dataset is refused", "[train]") {
   GSS_REQUIRE_SHARED(src, "colmap/statuette");
-  const std::string data = writable_copy(src, "gss_trainer_badckpt");
-  {
-    Trainer t(test::context(), small_config(data, data + "/out"));
-    t.step();
-    t.save_checkpoint();
-  }
+  const std::string data = one_step_checkpoint(src, "gss_trainer_badckpt");
   const fs::path state = fs::path(data) / "out" / "checkpoint" / "state.json";
   std::string text;
   {
@@ -199,6 +208,56 @@ TEST_CASE("a checkpoint from another format version or dataset is refused", "[tr
   std::ofstream(state) << other;
   CHECK_THROWS_WITH(Trainer(test::context(), small_config(data, data + "/out"), true),
                     Catch::Contains("another dataset"));
+}
+
+// One exception type for one kind of failure: a checkpoint that is damaged or does not fit the run is a
+// gss::InputError (exit code 2 in gsscale-train) in the device-resident mode and in gsscale mode, which
+// reads the appearance tensors into host memory on a path of its own.
+TEST_CASE("a damaged checkpoint is an InputError in every offload mode", "[train]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = one_step_checkpoint(src, "gss_trainer_damaged_ckpt");
+  const fs::path ckpt = fs::path(data) / "out" / "checkpoint";
+  const fs::path pristine = fs::path(data) / "pristine";
+  fs::copy(ckpt, pristine, fs::copy_options::recursive);
+  auto restore = [&] {
+    fs::remove_all(ckpt);
+    fs::copy(pristine, ckpt, fs::copy_options::recursive);
+  };
+  const std::vector<std::pair<std::string, std::function<void()>>> damages = {
+      {"opacity_logits.npy",
+       [&] { fs::resize_file(ckpt / "opacity_logits.npy", fs::file_size(ckpt / "opacity_logits.npy") / 2); }},
+      {"sh_exp_avg.npy",
+       [&] { fs::copy_file(ckpt / "means.npy", ckpt / "sh_exp_avg.npy", fs::copy_options::overwrite_existing); }},
+      {"means.npy", [&] { fs::remove(ckpt / "means.npy"); }},
+      {"state.json", [&] { std::ofstream(ckpt / "state.json") << "{"; }},
+  };
+  for (const TrainConfig::Offload mode : {TrainConfig::Offload::none, TrainConfig::Offload::gsscale}) {
+    for (const auto& [file, damage] : damages) {
+      INFO("offload " << int(mode) << ", damaged " << file);
+      restore();
+      damage();
+      TrainConfig c = small_config(data, data + "/out");
+      c.offload = mode;
+      test::require_input_error([&] { Trainer(test::context(), c, true); }, {file});
+    }
+    INFO("offload " << int(mode) << ", another SH degree");
+    restore();
+    TrainConfig c = small_config(data, data + "/out");
+    c.offload = mode;
+    c.sh_degree = 2;
+    test::require_input_error([&] { Trainer(test::context(), c, true); }, {"has SH degree 1", "asks for 2"});
+  }
+}
+
+TEST_CASE("configuration errors name the TrainConfig field, not a command-line flag", "[train]") {
+  TrainConfig c;
+  c.data_dir = "unused";
+  c.iterations = -1;
+  CHECK_THROWS_AS(Trainer(test::context(), c), InputError);
+  CHECK_THROWS_WITH(Trainer(test::context(), c), "TrainConfig::iterations must be >= 0");
+  c.iterations = 1;
+  c.sh_degree = 4;
+  CHECK_THROWS_WITH(Trainer(test::context(), c), "TrainConfig::sh_degree must be in 0..3");
 }
 
 // Visible-subset rendering, the deferred exact host Adam with parameter forwarding, and densification with
