@@ -1,7 +1,9 @@
 #include "app_common.h"
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
+#include <string>
 
 #include <gsscale/errors.h>
 
@@ -11,6 +13,10 @@ void add_device_option(CLI::App& app, std::string& device) {
   app.add_option("--device", device,
                  "OpenCL device: an index from gsscale-info or a substring of \"platform: device\" "
                  "(default: GSS_DEVICE, else the first GPU, else the first CPU device)");
+}
+
+void set_cpu_device_threads(int n) {
+  if (n > 0) setenv("POCL_MAX_PTHREAD_COUNT", std::to_string(n).c_str(), 1);
 }
 
 int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body) {

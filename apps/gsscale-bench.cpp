@@ -215,6 +215,16 @@ struct OffloadOptions {
   std::string scene_dir;      // default: a fresh temp folder, removed at the end
   bool keep_scene = false;
   bool prime = true;  // run gsscale once untimed first, so PoCL's per-size kernel builds are cached
+  // The thread schedule (docs/offload.md, "Thread schedule"): TrainConfig::host_threads and
+  // host_idle_priority of every gsscale row (a mode's "+hN" / "+idle" suffix overrides them for its row),
+  // PoCL's worker threads (POCL_MAX_PTHREAD_COUNT, for the whole process).
+  int host_threads = 0;
+  bool host_idle_priority = false;
+  int device_threads = 0;
+  // The "gsscale-schedules" row: one trainer, these schedules in turn step by step (each gets --steps
+  // measured steps), so the machine's drift hits them alike. fwd / nofwd, hN (overlapped host Adam team),
+  // sN (team of the host Adam applied in the step; default every core), idle (SCHED_IDLE).
+  std::string schedules = "fwd:h2,nofwd,fwd,fwd:idle,nofwd:s1";
   std::string json;
 };
 
@@ -227,8 +237,25 @@ std::string read_first_line(const char* path, const char* key = nullptr) {
 }
 
 nlohmann::json run_offload_mode(const std::string& device, const std::string& scene, const OffloadOptions& o,
-                                const std::string& mode) {
+                                const std::string& mode_name) {
+  // "gsscale+h1+idle": the mode, then the row's thread schedule (host Adam team 1, SCHED_IDLE).
+  const std::string mode = mode_name.substr(0, mode_name.find('+'));
   gss::TrainConfig cfg;
+  cfg.host_threads = o.host_threads;
+  cfg.host_idle_priority = o.host_idle_priority;
+  for (size_t at = mode_name.find('+'); at != std::string::npos;) {
+    const size_t next = mode_name.find('+', at + 1);
+    const std::string opt = mode_name.substr(at + 1, next == std::string::npos ? std::string::npos : next - at - 1);
+    if (opt == "idle")
+      cfg.host_idle_priority = true;
+    else if (opt == "normal")
+      cfg.host_idle_priority = false;
+    else if (opt.size() > 1 && opt[0] == 'h' && opt.find_first_not_of("0123456789", 1) == std::string::npos)
+      cfg.host_threads = std::stoi(opt.substr(1));
+    else
+      throw gss::InputError("mode '" + mode_name + "': unknown suffix '+" + opt + "' (+hN, +idle, +normal)");
+    at = next;
+  }
   cfg.data_dir = scene;
   cfg.out_dir = scene + "/out-" + mode;
   cfg.iterations = o.warmup + o.steps + o.stage_steps;
@@ -247,12 +274,45 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
   if (mode == "gsscale-no-split") cfg.split_threshold = 0.f;
   if (!o.device_budget.empty()) cfg.device_budget = gss::parse_bytes(o.device_budget);
   cfg.forwarding = mode != "gsscale-no-forwarding";
+  struct Schedule {
+    std::string name;
+    bool forwarding = true, idle = false;
+    int host_threads = 0, serial_threads = 0;
+    std::vector<double> ms;
+    double host_s = 0, hidden_s = 0;
+    int calls = 0;
+  };
+  std::vector<Schedule> schedules;
+  if (mode == "gsscale-schedules") {
+    std::stringstream ss(o.schedules);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+      Schedule sc;
+      sc.name = item;
+      std::stringstream parts(item);
+      std::string p;
+      while (std::getline(parts, p, ':')) {
+        if (p == "fwd")
+          sc.forwarding = true;
+        else if (p == "nofwd")
+          sc.forwarding = false;
+        else if (p == "idle")
+          sc.idle = true;
+        else if (p.size() > 1 && (p[0] == 'h' || p[0] == 's') && p.find_first_not_of("0123456789", 1) == std::string::npos)
+          (p[0] == 'h' ? sc.host_threads : sc.serial_threads) = std::stoi(p.substr(1));
+        else
+          throw gss::InputError("--schedules: unknown part '" + p + "' in '" + item + "'");
+      }
+      schedules.push_back(sc);
+    }
+    if (schedules.empty()) throw gss::InputError("--schedules: none given");
+  }
   cfg.deferred = mode == "gsscale-no-deferred" ? gss::DeferredMode::dense
                  : mode == "gsscale-approx"    ? gss::DeferredMode::approx
                                                : gss::DeferredMode::exact;
 
   nlohmann::json row;
-  row["mode"] = mode;
+  row["mode"] = mode_name;
   row["triad_gbps"] = gss::bench::triad_gbps();
   // "gsscale-brute-cull": gsscale with the brute-force cull (every Gaussian projected each step) instead of
   // the spatial index; the trainer reads GSS_CULL_INDEX when it is built.
@@ -294,6 +354,14 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
   gss::Trainer& trainer = *owned;
   trainer.impl().set_host_adam_traffic(&traffic);
   row["init_s"] = ms_since(t_init) * 1e-3;
+  if (gsscale_row) {
+    const gss::HostThreadSplit split = trainer.impl().host_thread_split();
+    row["thread_split"] = {{"cores", split.cores},
+                           {"device_threads", split.device_threads},
+                           {"host_adam_threads_overlapped", split.overlap},
+                           {"host_adam_threads_serial", split.serial},
+                           {"host_idle_priority", split.idle_priority}};
+  }
   row["num_gaussians"] = trainer.gaussian_count();
   row["peak_device_bytes_init"] = ctx.ledger().peak(gss::Residency::device);
   if (cfg.device_budget > 0) row["device_budget_bytes"] = cfg.device_budget;
@@ -303,14 +371,56 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     traffic.clear();
     std::vector<double> step_ms;
     double visible = 0, parts = 0, loss_first = 0, loss_last = 0;
-    for (int i = 0; i < o.steps; ++i) {
+    // gsscale-schedules: blocks of 3 steps per schedule, the first of each block not counted (a forwarding
+    // step leaves its host Adam to the next step, so the step after a change runs the other schedule's).
+    const int per_block = 3;
+    const int blocks = (o.steps + per_block - 2) / (per_block - 1);
+    const int measured_steps = schedules.empty() ? o.steps : blocks * per_block * int(schedules.size());
+    for (int i = 0; i < measured_steps; ++i) {
+      Schedule* sc = schedules.empty() ? nullptr : &schedules[size_t(i / per_block) % schedules.size()];
+      const gss::HostAdamTraffic before = traffic;
+      if (sc) trainer.impl().set_host_schedule(sc->forwarding, sc->host_threads, sc->idle, sc->serial_threads);
       const gss::StepStats s = trainer.step();
+      if (sc && i % per_block > 0) {
+        sc->ms.push_back(s.seconds * 1e3);
+        sc->calls += traffic.calls - before.calls;
+        sc->host_s += traffic.seconds - before.seconds;
+        sc->hidden_s += traffic.hidden_seconds - before.hidden_seconds;
+      }
       step_ms.push_back(s.seconds * 1e3);
       visible += double(s.visible) / double(std::max<uint32_t>(s.gaussians, 1));
       parts += s.parts;
       (i == 0 ? loss_first : loss_last) = s.loss;
     }
     const gss::HostAdamTraffic measured = traffic;
+    if (!schedules.empty()) {
+      nlohmann::json list = nlohmann::json::array();
+      std::printf("  %s, step by step in turn:\n", mode.c_str());
+      for (const Schedule& sc : schedules) {
+        trainer.impl().set_host_schedule(sc.forwarding, sc.host_threads, sc.idle, sc.serial_threads);
+        const gss::HostThreadSplit split = trainer.impl().host_thread_split();
+        const double host_ms = sc.calls > 0 ? sc.host_s * 1e3 / sc.calls : 0.0;
+        const double overlap = sc.host_s > 0 ? sc.hidden_s / sc.host_s : 0.0;
+        list.push_back({{"schedule", sc.name},
+                        {"forwarding", sc.forwarding},
+                        {"thread_split",
+                         {{"cores", split.cores},
+                          {"device_threads", split.device_threads},
+                          {"host_adam_threads_overlapped", split.overlap},
+                          {"host_adam_threads_serial", split.serial},
+                          {"host_idle_priority", split.idle_priority}}},
+                        {"ms_per_step", median(sc.ms)},
+                        {"ms_per_step_all", sc.ms},
+                        {"host_adam_ms", host_ms},
+                        {"overlap_fraction", overlap}});
+        std::printf("    %-16s %8.1f ms/step  host Adam %.1f ms (%.0f%% hidden)  [device %d + host Adam %d%s / %d in the "
+                    "step, of %d cores]\n",
+                    sc.name.c_str(), median(sc.ms), host_ms, 100 * overlap, split.device_threads, split.overlap,
+                    split.idle_priority ? " idle" : "", split.serial, split.cores);
+      }
+      row["schedules"] = list;
+      trainer.impl().set_host_schedule(cfg.forwarding, cfg.host_threads, cfg.host_idle_priority, 0);
+    }
     row["peak_device_bytes"] = ctx.ledger().peak(gss::Residency::device);
     row["peak_mapped_host_bytes"] = ctx.ledger().peak(gss::Residency::mapped_host);
     nlohmann::json holders = nlohmann::json::array();
@@ -321,8 +431,8 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     row["peak_device_holders"] = holders;
     row["ms_per_step"] = median(step_ms);
     row["ms_per_step_all"] = step_ms;
-    row["visible_fraction"] = o.steps > 0 ? visible / o.steps : 0.0;
-    row["parts_per_step"] = o.steps > 0 ? parts / o.steps : 0.0;
+    row["visible_fraction"] = visible / measured_steps;
+    row["parts_per_step"] = parts / measured_steps;
     row["loss_first"] = loss_first;
     row["loss_last"] = loss_last;
     if (measured.calls > 0) {
@@ -374,7 +484,11 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     row["error"] = e.what();
     row["peak_device_bytes"] = ctx.ledger().peak(gss::Residency::device);
   }
-  std::printf("  %-22s", mode.c_str());
+  std::printf("  %-22s", mode_name.c_str());
+  if (row.contains("thread_split"))
+    std::printf(" [device %d + host Adam %d%s of %d cores]", row["thread_split"]["device_threads"].get<int>(),
+                row["thread_split"]["host_adam_threads_overlapped"].get<int>(),
+                row["thread_split"]["host_idle_priority"].get<bool>() ? " idle" : "", row["thread_split"]["cores"].get<int>());
   if (row.contains("error")) {
     std::printf(" FAILED: %s\n", row["error"].get<std::string>().c_str());
   } else {
@@ -401,6 +515,7 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
   // As gsscale-train does for the offload modes: one generic PoCL build per kernel instead of one per
   // launch size (set before the first OpenCL call; every row runs with the same setting).
   setenv("POCL_WORK_GROUP_SPECIALIZATION", "0", 0);
+  gss::app::set_cpu_device_threads(o.device_threads);
   if (o.steps < 1 || o.warmup < 0 || o.stage_steps < 0) throw gss::InputError("bad --steps/--warmup/--stage-steps");
   std::vector<std::string> modes;
   {
@@ -414,9 +529,10 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
                                             "gsscale-no-split",
                                             "gsscale-split",
                                             "gsscale-approx",
-                                            "gsscale-brute-cull"};
+                                            "gsscale-brute-cull",
+                                            "gsscale-schedules"};
     while (std::getline(ss, m, ',')) {
-      if (std::find(known.begin(), known.end(), m) == known.end()) throw gss::InputError("unknown mode '" + m + "'");
+      if (std::find(known.begin(), known.end(), m.substr(0, m.find('+'))) == known.end()) throw gss::InputError("unknown mode '" + m + "'");
       modes.push_back(m);
     }
   }
@@ -487,6 +603,7 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
                   {"cpu", read_first_line("/proc/cpuinfo", "model name")},
                   {"hardware_threads", std::thread::hardware_concurrency()},
                   {"omp_max_threads", omp_get_max_threads()},
+                  {"pocl_max_pthread_count", std::getenv("POCL_MAX_PTHREAD_COUNT") ? std::getenv("POCL_MAX_PTHREAD_COUNT") : ""},
                   {"loadavg_before", load_before},
                   {"loadavg_after", read_first_line("/proc/loadavg")}};
   j["host_adam_bytes"] =
@@ -548,6 +665,17 @@ int main(int argc, char** argv) {
   offload->add_flag("--keep-scene", oo.keep_scene, "keep the temp scene folder");
   offload->add_flag("!--no-prime", oo.prime, "skip the untimed gsscale pass that warms PoCL's kernel cache");
   offload->add_option("--json", oo.json, "write the figures here");
+  offload->add_option("--host-threads", oo.host_threads,
+                      "host Adam threads while overlapped (TrainConfig::host_threads; 0 = from the cores)")
+      ->capture_default_str();
+  offload->add_flag("--host-idle-priority", oo.host_idle_priority, "overlapped host Adam at SCHED_IDLE");
+  offload->add_option("--schedules", oo.schedules,
+                      "gsscale-schedules row: schedules taken in turn step by step (fwd|nofwd[:hN][:sN][:idle], "
+                      "comma-separated)")
+      ->capture_default_str();
+  offload->add_option("--device-threads", oo.device_threads,
+                      "PoCL worker threads (POCL_MAX_PTHREAD_COUNT; 0 = PoCL's default)")
+      ->capture_default_str();
 
   gss::bench::HostAdamBenchOptions ho;
   std::string host_adam_json;

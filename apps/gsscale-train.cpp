@@ -157,6 +157,17 @@ int main(int argc, char** argv) {
                                          "approx (the paper's closed form, ignores eps)")
       ->check(CLI::IsMember({"exact", "approx"}))
       ->capture_default_str();
+  int device_threads = 0;
+  app.add_option("--host-threads", cfg.host_threads,
+                 "gsscale: OpenMP threads of the host Adam while it overlaps the device (0 = the cores a CPU "
+                 "device's threads leave free, at least 1; every core on a GPU)")
+      ->capture_default_str();
+  app.add_flag("--host-idle-priority", cfg.host_idle_priority,
+               "gsscale: the overlapped host Adam at the lowest CPU priority (SCHED_IDLE), back to normal when the "
+               "step waits for it");
+  app.add_option("--device-threads", device_threads,
+                 "CPU device (PoCL): worker threads (sets POCL_MAX_PTHREAD_COUNT; 0 = PoCL's default, every core)")
+      ->capture_default_str();
   std::string host_precision = "fp32";
   app.add_option("--host-precision", host_precision,
                  "gsscale: storage of the host Adam moments of opacity and SH, fp32, fp16 (m and sqrt(v) scaled by "
@@ -279,6 +290,7 @@ int main(int argc, char** argv) {
     // step (the visible count changes with the view), so by default they would build kernels most steps
     // (0.2 against 15 it/s cold, docs/accuracy.md). One generic build per kernel, unless the user chose.
     if (cfg.offload != gss::TrainConfig::Offload::none) setenv("POCL_WORK_GROUP_SPECIALIZATION", "0", 0);
+    gss::app::set_cpu_device_threads(device_threads);  // before the first OpenCL call
     gss::Context ctx(device);
     if (!eval_ply.empty()) {  // another model on this capture's split: no training, no checkpoint
       const gss::Dataset data = gss::Dataset::open(cfg.data_dir, gss::dataset_options(cfg));

@@ -85,6 +85,7 @@ add_library(gss_objects OBJECT
   train/lpips.cpp
   train/lpips_weights.cpp
   train/step_gsscale.cpp
+  train/host_threads.cpp
   train/image_split.cpp
   train/step_baseline.cpp
   train/host_model.cpp

@@ -8,11 +8,14 @@
 #include <exception>
 #include <thread>
 
+#include <omp.h>
+
 #include "optim/adam.h"
 #include "render/gather.h"
 #include "render/renderer.h"
 #include "render/stage_timer.h"
 #include "runtime/timeline.h"
+#include "train/host_threads.h"
 #include "train/image_split.h"
 #include "train/loss.h"
 #include "train/trainer.h"
@@ -85,9 +88,16 @@ StepStats Trainer::Impl::step_gsscale() {
   } host_adam;
   std::exception_ptr host_error;
   const int traffic_calls = host_->traffic ? host_->traffic->calls : 0;
+  // Its OpenMP team leaves a CPU device's threads their cores ("Thread schedule" in docs/offload.md); at
+  // SCHED_IDLE (host_idle_priority) it runs where the device leaves a core idle, and at normal priority
+  // again once the step waits for it.
+  const HostThreadSplit split = host_thread_split();
+  std::atomic<long> host_tid{-1};
   if (config_.forwarding)
-    host_adam.thread = std::thread([this, &host_error] {
+    host_adam.thread = std::thread([this, &host_error, &host_tid, split] {
       try {
+        omp_set_num_threads(split.overlap);
+        if (split.idle_priority) host_tid = lower_to_idle_priority();
         HostSpan span(Lane::host_optimizer, "host Adam (previous step)");
         host_->apply_pending();
       } catch (...) {
@@ -138,19 +148,28 @@ StepStats Trainer::Impl::step_gsscale() {
   // forwarding).
   if (host_adam.thread.joinable()) {
     const auto wait_start = std::chrono::steady_clock::now();
+    restore_priority(host_tid);  // what is left runs at normal priority while the step waits
     host_adam.thread.join();
     // What of the host Adam ran before this wait, i.e. under steps 4-5 (benchmarks' overlap_fraction).
     if (host_->traffic && !host_error && host_->traffic->calls > traffic_calls) host_->traffic->add_hidden(wait_start);
   }
   if (host_error) std::rethrow_exception(host_error);
-  host_->apply_pending();  // no-op after the thread; without forwarding the previous step lands here
-  host_->pending.step = t;
-  host_->pending.ids = visible.host;
-  host_->pending.v_opacity = std::move(grads.v_opacity);
-  host_->pending.v_sh = std::move(grads.v_sh);
-  if (!config_.forwarding) {
-    HostSpan span(Lane::host_optimizer, "host Adam");
-    host_->apply_pending();
+  {
+    // The device is idle here: the host Adam applied in the step takes every core.
+    struct TeamSize {
+      int before = omp_get_max_threads();
+      explicit TeamSize(int n) { omp_set_num_threads(n); }
+      ~TeamSize() { omp_set_num_threads(before); }
+    } team(split.serial);
+    host_->apply_pending();  // no-op after the thread; without forwarding the previous step lands here
+    host_->pending.step = t;
+    host_->pending.ids = visible.host;
+    host_->pending.v_opacity = std::move(grads.v_opacity);
+    host_->pending.v_sh = std::move(grads.v_sh);
+    if (!config_.forwarding) {
+      HostSpan span(Lane::host_optimizer, "host Adam");
+      host_->apply_pending();
+    }
   }
   stage_stop(timer, ctx_, "host");
 

@@ -22,6 +22,7 @@
 #include "train/densify.h"
 #include "train/host_appearance.h"
 #include "train/host_model.h"
+#include "train/host_threads.h"
 #include "train/image_split.h"
 #include "train/loss.h"
 #include "train/model.h"
@@ -48,6 +49,22 @@ class Trainer::Impl {
   // bytes. Not owned; null = off.
   void set_stage_timer(StageTimer* timer) { stage_timer_ = timer; }
   const CullIndex& cull_index() const { return cull_index_; }  // gsscale's culling (tests)
+  // gsscale: the host Adam's OpenMP teams and priority this run uses (train/host_threads.h), from
+  // config().host_threads / host_idle_priority and the device.
+  HostThreadSplit host_thread_split() const {
+    HostThreadSplit s = gss::host_thread_split(ctx_.device(), config_.host_threads, config_.host_idle_priority);
+    if (serial_threads_ > 0) s.serial = serial_threads_;
+    return s;
+  }
+  // Benchmarks only (gsscale-bench offload's "gsscale-schedules" row): another schedule from the next step
+  // on; serial_threads 0 = every core. Switching between steps keeps the bits (a pending host Adam is
+  // applied by whichever schedule comes next).
+  void set_host_schedule(bool forwarding, int host_threads, bool idle_priority, int serial_threads) {
+    config_.forwarding = forwarding;
+    config_.host_threads = host_threads;
+    config_.host_idle_priority = idle_priority;
+    serial_threads_ = serial_threads;
+  }
   // The host appearance exists from the constructor on, so the counter is handed to it here too (and to
   // every one densification builds, through new_host_appearance / refined_appearance).
   void set_host_adam_traffic(HostAdamTraffic* traffic) {
@@ -139,6 +156,7 @@ class Trainer::Impl {
 
   Context& ctx_;
   TrainConfig config_;
+  int serial_threads_ = 0;  // set_host_schedule's override of HostThreadSplit::serial (0: none)
   // Where the model lives, fixed at construction (config_.offload): none = the device holds it all;
   // baseline = host_model_ holds it all; gsscale = the device holds the geometry, host_ the appearance.
   const Offload mode_;

@@ -235,6 +235,56 @@ TEST_CASE("gsscale and baseline offloading train the same model as the device-re
   }
 }
 
+// The thread schedule of the host Adam (train/host_threads.h): its teams come from the cores a CPU
+// device's threads leave free, and neither the team sizes, the idle priority nor forwarding change a bit.
+TEST_CASE("the host Adam's thread split follows the cores and the device", "[train][offload][threads]") {
+  DeviceInfo cpu;
+  cpu.type = CL_DEVICE_TYPE_CPU;
+  const int cores = available_cores();
+  REQUIRE(cores >= 1);
+  cpu.compute_units = uint32_t(cores);
+  HostThreadSplit s = host_thread_split(cpu, 0, false);
+  CHECK(s.cores == cores);
+  CHECK(s.device_threads == cores);
+  CHECK(s.overlap == 1);  // PoCL holds every core: one thread, never a team that oversubscribes them
+  CHECK(s.serial == cores);
+  cpu.compute_units = 1;
+  CHECK(host_thread_split(cpu, 0, false).overlap == std::max(1, cores - 1));
+  DeviceInfo gpu;
+  gpu.type = CL_DEVICE_TYPE_GPU;
+  gpu.compute_units = 132;
+  s = host_thread_split(gpu, 0, true);
+  CHECK(s.device_threads == 0);
+  CHECK(s.overlap == cores);
+  CHECK(s.idle_priority);
+  CHECK(host_thread_split(gpu, 3, false).overlap == 3);
+}
+
+TEST_CASE("gsscale trains the same bits whatever the host Adam's threads and priority", "[train][e2e][offload][threads]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_host_threads");
+  // serial: the team of the host Adam applied in the step (0 = every core).
+  auto run = [&](int host_threads, bool idle, bool forwarding, int serial, const char* out) {
+    TrainConfig c = small_config(data, data + out);
+    c.offload = TrainConfig::Offload::gsscale;
+    c.iterations = 30;
+    c.host_threads = host_threads;
+    c.host_idle_priority = idle;
+    c.forwarding = forwarding;
+    Trainer t(test::context(), c);
+    t.impl().set_host_schedule(forwarding, host_threads, idle, serial);
+    const HostThreadSplit s = t.impl().host_thread_split();
+    CHECK(s.overlap == (host_threads > 0 ? host_threads : host_thread_split(test::context().device(), 0, idle).overlap));
+    CHECK(s.serial == (serial > 0 ? serial : available_cores()));
+    while (t.step_count() < 30) t.step();
+    return t.gaussians();
+  };
+  CHECK(same_bits(run(3, true, true, 3, "/h3-idle"), run(1, false, true, 1, "/h1")));
+  // Without forwarding the step renders the stored rows (skipped moves not replayed first): other bits than
+  // forwarding, so its thread counts are compared among themselves.
+  CHECK(same_bits(run(0, false, false, 1, "/no-forwarding-s1"), run(0, false, false, 3, "/no-forwarding-s3")));
+}
+
 // Baseline densification runs on a device copy of the host model: a densify_step that throws (here
 // densify.cl fails to build, from a broken copy of the kernels) must leave the host model and the mode as
 // they were, never the device-resident path training on silently.

@@ -89,6 +89,14 @@ struct TrainConfig {
   // appearance and its Adam in host memory, only the visible rows per step.
   enum class Offload { none, baseline, gsscale } offload = Offload::none;
   bool forwarding = true;                      // gsscale: overlap the host Adam with the next step
+  // gsscale: OpenMP threads of the host Adam while it overlaps the device's work (forwarding). 0 = derived
+  // from the cores: on a CPU device (PoCL), the cores its compute units leave free, at least 1; otherwise
+  // every core (docs/offload.md, "Thread schedule"). The host Adam applied in the step (no forwarding) uses
+  // every core. Thread counts do not change any bit.
+  int host_threads = 0;
+  // gsscale: run the overlapped host Adam at the lowest CPU priority (SCHED_IDLE) so that a CPU device's
+  // threads preempt it: it fills the cores the device leaves idle.
+  bool host_idle_priority = false;
   DeferredMode deferred = DeferredMode::exact;  // gsscale: host Adam mode (dense = --no-deferred)
   // gsscale: storage of the host appearance's Adam moments (fp16/bf16 halve their bytes; arithmetic stays
   // fp32; docs/numerics.md).
