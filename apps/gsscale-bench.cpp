@@ -2,6 +2,8 @@
 //   gsscale-bench raster [--ply FILE] [--gaussians N] [--width W --height H] [--json FILE]
 //   gsscale-bench limit [--k K] [--json FILE]
 //   gsscale-bench offload [--gaussians N] [--steps S] [--width W --height H] [--device-budget B] --json FILE
+//       [--host-threads N] [--host-idle-priority] [--device-threads N] [--schedules fwd,nofwd:s1,...]
+//       (modes take +hN / +idle suffixes; gsscale-schedules runs the --schedules in turn in one trainer)
 //   gsscale-bench host-adam [--rows N] [--touched F] [--modes dense,exact,approx] [--precision P] [--json FILE]
 // Every figure is a median over repeats after a warm-up. The machine this runs on is shared, so the raster
 // subcommand also runs the ceiling loop in the same process: only ratios measured together mean much.
@@ -279,6 +281,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
     bool forwarding = true, idle = false;
     int host_threads = 0, serial_threads = 0;
     std::vector<double> ms;
+    std::vector<uint32_t> visible;
     double host_s = 0, hidden_s = 0;
     int calls = 0;
   };
@@ -383,6 +386,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
       const gss::StepStats s = trainer.step();
       if (sc && i % per_block > 0) {
         sc->ms.push_back(s.seconds * 1e3);
+        sc->visible.push_back(s.visible);
         sc->calls += traffic.calls - before.calls;
         sc->host_s += traffic.seconds - before.seconds;
         sc->hidden_s += traffic.hidden_seconds - before.hidden_seconds;
@@ -411,6 +415,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
                           {"host_idle_priority", split.idle_priority}}},
                         {"ms_per_step", median(sc.ms)},
                         {"ms_per_step_all", sc.ms},
+                        {"visible_all", sc.visible},
                         {"host_adam_ms", host_ms},
                         {"overlap_fraction", overlap}});
         std::printf("    %-16s %8.1f ms/step  host Adam %.1f ms (%.0f%% hidden)  [device %d + host Adam %d%s / %d in the "
