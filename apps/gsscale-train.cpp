@@ -151,7 +151,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   bool no_forwarding = false, no_deferred = false;
   std::string deferred = "exact";
-  app.add_flag("--no-forwarding", no_forwarding, "gsscale: apply the host Adam before the next step instead of overlapping it");
+  app.add_flag("--no-forwarding", no_forwarding, "gsscale: run the host Adam in the step, after the device work, instead of overlapping it");
   app.add_flag("--no-deferred", no_deferred, "gsscale: dense host Adam (every row every step)");
   app.add_option("--deferred", deferred, "gsscale: deferred update restoration, exact (replays skipped moves) or "
                                          "approx (the paper's closed form, ignores eps)")

@@ -144,8 +144,8 @@ StepStats Trainer::Impl::step_gsscale() {
   accumulate_grad_stats_subset(ctx_, scene_, grads.v_means2d, grads.radii, visible.ids, m, cam.width, cam.height);
   stage_stop(timer, ctx_, "stats");
 
-  // 6. The appearance gradients (on the host already) are applied by the next step (or now, without
-  // forwarding).
+  // 6. The appearance gradients (on the host already) are applied by the next step: on its thread under
+  // the device work, or (without forwarding) in the step after the device work.
   if (host_adam.thread.joinable()) {
     const auto wait_start = std::chrono::steady_clock::now();
     restore_priority(host_tid);  // what is left runs at normal priority while the step waits
@@ -161,15 +161,19 @@ StepStats Trainer::Impl::step_gsscale() {
       explicit TeamSize(int n) { omp_set_num_threads(n); }
       ~TeamSize() { omp_set_num_threads(before); }
     } team(split.serial);
-    host_->apply_pending();  // no-op after the thread; without forwarding the previous step lands here
+    if (!config_.forwarding) {
+      // Without forwarding the previous step's host Adam runs here, after this step's device work, not
+      // under it: the same work as forwarding (the rows were staged through it, replaying their skipped
+      // moves), so the same bits, without the overlap.
+      ctx_.finish();
+      HostSpan span(Lane::host_optimizer, "host Adam (previous step)");
+      host_->apply_pending();
+    }
+    host_->apply_pending();  // no-op after the thread or the serial run above
     host_->pending.step = t;
     host_->pending.ids = visible.host;
     host_->pending.v_opacity = std::move(grads.v_opacity);
     host_->pending.v_sh = std::move(grads.v_sh);
-    if (!config_.forwarding) {
-      HostSpan span(Lane::host_optimizer, "host Adam");
-      host_->apply_pending();
-    }
   }
   stage_stop(timer, ctx_, "host");
 

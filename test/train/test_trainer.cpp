@@ -279,10 +279,11 @@ TEST_CASE("gsscale trains the same bits whatever the host Adam's threads and pri
     while (t.step_count() < 30) t.step();
     return t.gaussians();
   };
-  CHECK(same_bits(run(3, true, true, 3, "/h3-idle"), run(1, false, true, 1, "/h1")));
-  // Without forwarding the step renders the stored rows (skipped moves not replayed first): other bits than
-  // forwarding, so its thread counts are compared among themselves.
-  CHECK(same_bits(run(0, false, false, 1, "/no-forwarding-s1"), run(0, false, false, 3, "/no-forwarding-s3")));
+  const GaussianSet one = run(1, false, true, 1, "/h1");
+  CHECK(same_bits(run(3, true, true, 3, "/h3-idle"), one));
+  // Without forwarding the same host Adam runs in the step instead of under the device work: the same bits.
+  CHECK(same_bits(run(0, false, false, 1, "/no-forwarding-s1"), one));
+  CHECK(same_bits(run(0, false, false, 3, "/no-forwarding-s3"), one));
 }
 
 // Baseline densification runs on a device copy of the host model: a densify_step that throws (here
