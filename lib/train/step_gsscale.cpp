@@ -155,7 +155,7 @@ StepStats Trainer::Impl::step_gsscale() {
   }
   if (host_error) std::rethrow_exception(host_error);
   {
-    // The device is idle here: the host Adam applied in the step takes every core.
+    // A host Adam run here (without forwarding, after ctx_.finish()) has the cores to itself: the in-step team.
     struct TeamSize {
       int before = omp_get_max_threads();
       explicit TeamSize(int n) { omp_set_num_threads(n); }
