@@ -1,7 +1,9 @@
 #include "app_common.h"
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
+#include <string>
 #include <utility>
 
 #include <gsscale/errors.h>
@@ -47,6 +49,10 @@ std::string in_flag_terms(std::string message) {
     replace_all(message, field, flag);
   }
   return message;
+}
+
+void set_cpu_device_threads(int n) {
+  if (n > 0) setenv("POCL_MAX_PTHREAD_COUNT", std::to_string(n).c_str(), 1);
 }
 
 int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body) {
