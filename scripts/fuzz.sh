@@ -39,6 +39,7 @@ cmake --build "$build" -j 2 --target "${targets[@]/#/fuzz_}"
 
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
+export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$root/test/fuzz/lsan.supp}"
 status=0
 for t in "${targets[@]}"; do
   corpus="$build/corpus/$t"
@@ -51,7 +52,10 @@ for t in "${targets[@]}"; do
   log="$build/fuzz_$t.log"
   set +e
   # shellcheck disable=SC2086
-  "$build/test/fuzz/fuzz_$t" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 \
+  # image: the suppressed OpenImageIO leak is only recognised on a full malloc stack (slower, so only here).
+  target_asan="$ASAN_OPTIONS"
+  [ "$t" = image ] && target_asan="$ASAN_OPTIONS:fast_unwind_on_malloc=0"
+  ASAN_OPTIONS="$target_asan" "$build/test/fuzz/fuzz_$t" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 \
     -use_value_profile=1 -print_final_stats=1 -artifact_prefix="$artifacts/" ${FUZZ_FLAGS:-} "$corpus" >"$log" 2>&1
   rc=$?
   set -e

@@ -12,7 +12,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const bool jpeg = size >= 2 && data[0] == 0xFF && data[1] == 0xD8;
   const std::string path = gss::fuzz::write_scratch(jpeg ? "input.jpg" : "input.png", data, size);
   gss::fuzz::expect_only_gss_errors([&] {
-    const auto [w, h] = gss::image_file_size(path);
+    // Plain ints, not a structured binding: C++17 lambdas (clang) cannot capture those.
+    const std::pair<int, int> header = gss::image_file_size(path);
+    const int w = header.first, h = header.second;
     if (w <= 0 || h <= 0) gss::fuzz::finding("a header size that is not positive");
     // Dataset::open compares the header with the camera before decoding; a huge header is not decoded here.
     if (static_cast<uint64_t>(w) * static_cast<uint64_t>(h) > (1u << 20)) return;
