@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstddef>
 #include <filesystem>
 #include <fstream>
@@ -15,7 +16,33 @@
 
 namespace gss {
 
+void check_png_chunks(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  unsigned char sig[8];
+  if (!f.read(reinterpret_cast<char*>(sig), 8)) return;
+  static const unsigned char png_sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  if (!std::equal(sig, sig + 8, png_sig)) return;
+  f.seekg(0, std::ios::end);
+  const uint64_t file_size = static_cast<uint64_t>(f.tellg());
+  uint64_t at = 8;
+  while (at < file_size) {
+    unsigned char head[8];  // 4-byte big-endian length, 4-byte type
+    f.seekg(static_cast<std::streamoff>(at));
+    if (file_size - at < 12 || !f.read(reinterpret_cast<char*>(head), 8))
+      throw InputError("image '" + path + "': truncated PNG (chunk header at byte " + std::to_string(at) + ")");
+    const uint64_t len = uint64_t(head[0]) << 24 | uint64_t(head[1]) << 16 | uint64_t(head[2]) << 8 | head[3];
+    const std::string type(reinterpret_cast<const char*>(head + 4), 4);
+    if (len > file_size - at - 12)
+      throw InputError("image '" + path + "': corrupt PNG: chunk '" + type + "' at byte " + std::to_string(at) +
+                       " claims " + std::to_string(len) + " bytes, the file has " +
+                       std::to_string(file_size - at - 12) + " left");
+    at += 12 + len;
+    if (type == "IEND") return;
+  }
+}
+
 std::pair<int, int> image_file_size(const std::string& path) {
+  check_png_chunks(path);
   auto in = OIIO::ImageInput::open(path);
   if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
   const OIIO::ImageSpec& spec = in->spec();
@@ -66,6 +93,7 @@ Image decode_training_image(const std::string& path, const AlphaHandling& opt) {
   // exact; formats that store premultiplied colour (EXR) say so through the same attribute.
   OIIO::ImageSpec config;
   config.attribute("oiio:UnassociatedAlpha", 1);
+  check_png_chunks(path);
   auto in = OIIO::ImageInput::open(path, &config);
   if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
   if (std::string(in->format_name()) == "jpeg") check_jpeg_complete(path);

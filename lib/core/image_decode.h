@@ -18,6 +18,11 @@ std::pair<int, int> image_file_size(const std::string& path);
 // until the EOI marker. Data after EOI (e.g. an appended video) is allowed. Throws gss::InputError.
 void check_jpeg_complete(const std::string& path);
 
+// libpng allocates each chunk's claimed length before it reads it, so a 1 KB file whose text chunk says
+// 1 GiB costs 1 GiB. A PNG (by its signature; other files pass) is walked chunk by chunk first: every
+// length must fit in the bytes left. Throws gss::InputError naming the file, the chunk and its offset.
+void check_png_chunks(const std::string& path);
+
 // True for a .jpg / .jpeg name (either case), the files check_jpeg_complete is run on before a resize.
 bool has_jpeg_extension(const std::string& path);
 

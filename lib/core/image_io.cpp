@@ -9,6 +9,7 @@
 #include <memory>
 #include <set>
 
+#include "core/image_decode.h"
 #include "core/image_files.h"
 #include "gsscale/errors.h"
 
@@ -23,6 +24,7 @@ bool has_image_extension(const std::string& path) {
 }
 
 Image read_image(const std::string& path) {
+  check_png_chunks(path);
   auto in = OIIO::ImageInput::open(path);
   if (!in) {
     throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());

@@ -14,10 +14,10 @@ failures=0
 passed=0
 fail() { echo "FAIL: $*"; sed 's/^/    /' "$tmp/log" | tail -15; failures=$((failures + 1)); }
 
-# Cases that fail today for a reason outside gsscale's reach, reported as KNOWN GAP instead of failing: a
-# truncated PNG is refused before training with the one error line, but libpng also prints its own
-# messages to stderr. A listed case that passes fails the test, so the list is emptied when that changes.
-known_gaps=("truncated PNG" "truncated PNG, a test view")
+# Cases that fail today for a reason outside gsscale's reach, reported as KNOWN GAP instead of failing (none
+# now: a truncated PNG made libpng print its own messages until check_png_chunks refused it first). A
+# listed case that passes fails the test, so the list is emptied when that changes.
+known_gaps=()
 is_known_gap() { local g; for g in "${known_gaps[@]}"; do [ "$g" = "$1" ] && return 0; done; return 1; }
 
 # refused NAME TEXT OUT COMMAND...: exit status 1 or 2, exactly one line "<app>: error: ..." and no other

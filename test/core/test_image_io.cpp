@@ -3,10 +3,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include <unistd.h>
 
+#include "core/image_decode.h"
 #include "support/test_data.h"
 #include "gsscale/errors.h"
 #include "gsscale/image.h"
@@ -81,5 +83,49 @@ TEST_CASE("image_io: errors name the file", "[unit]") {
   }
   img.pixels.resize(5);  // does not match the dimensions
   CHECK_THROWS_AS(gss::write_image((dir / "y.png").string(), img), gss::Error);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("image_io: a PNG chunk longer than the file is refused before libpng allocates it", "[unit]") {
+  const fs::path dir = scratch_dir("png_chunks");
+  gss::Image img;
+  img.width = 4;
+  img.height = 4;
+  img.channels = 3;
+  img.pixels.assign(48, 0.5f);
+  const fs::path good = dir / "good.png";
+  gss::write_image(good.string(), img);
+  std::ifstream in(good, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  REQUIRE(bytes.size() > 33);
+  CHECK_NOTHROW(gss::check_png_chunks(good.string()));
+
+  // The IHDR chunk (at byte 8) claims 1 GiB: the fuzzer's finding, a 1 GiB allocation from a tiny file.
+  std::string huge = bytes;
+  huge[8] = 0x40, huge[9] = 0, huge[10] = 0, huge[11] = 0;
+  const fs::path huge_path = dir / "huge_chunk.png";
+  std::ofstream(huge_path, std::ios::binary) << huge;
+  for (const auto& read : {+[](const std::string& p) { gss::check_png_chunks(p); },
+                           +[](const std::string& p) { gss::read_image(p); },
+                           +[](const std::string& p) { gss::image_file_size(p); }}) {
+    try {
+      read(huge_path.string());
+      FAIL("accepted a chunk of 1 GiB in a " << huge.size() << "-byte file");
+    } catch (const gss::InputError& e) {
+      const std::string what = e.what();
+      CHECK(what.find("huge_chunk.png") != std::string::npos);
+      CHECK(what.find("'IHDR' at byte 8 claims 1073741824 bytes") != std::string::npos);
+    }
+  }
+  // Cut inside a chunk header, and cut inside the data: both truncated.
+  for (const size_t keep : {size_t(30), bytes.size() - 5}) {
+    const fs::path cut = dir / ("cut_" + std::to_string(keep) + ".png");
+    std::ofstream(cut, std::ios::binary) << bytes.substr(0, keep);
+    CHECK_THROWS_AS(gss::check_png_chunks(cut.string()), gss::InputError);
+  }
+  // Not a PNG: left to the decoder.
+  const fs::path other = dir / "other.png";
+  std::ofstream(other, std::ios::binary) << "not a png at all";
+  CHECK_NOTHROW(gss::check_png_chunks(other.string()));
   fs::remove_all(dir);
 }
