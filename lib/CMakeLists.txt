@@ -90,10 +90,11 @@ add_library(gss_objects OBJECT
   train/evaluate.cpp
   train/lpips.cpp
   train/lpips_weights.cpp
-  train/step_gsscale.cpp
+  train/mode_gsscale.cpp
   train/host_threads.cpp
   train/image_split.cpp
-  train/step_baseline.cpp
+  train/mode_baseline.cpp
+  train/mode_device.cpp
   train/host_model.cpp
   train/host_appearance.cpp
   train/host_appearance_densify.cpp

@@ -19,12 +19,12 @@
 #include "gsscale/image.h"
 #include "gsscale/ledger.h"
 #include "gsscale/ply.h"
-#include "optim/adam.h"
 #include "render/bin.h"
 #include "render/renderer.h"
 #include "render/stage_timer.h"
 #include "runtime/timeline.h"
 #include "train/checkpoint.h"
+#include "train/densify.h"
 #include "train/evaluate.h"
 #include "train/init.h"
 #include "train/loss.h"
@@ -33,6 +33,7 @@ namespace gss {
 namespace {
 
 namespace fs = std::filesystem;
+using Offload = TrainConfig::Offload;
 
 // SplitMix64: a stateless hash, so the view order and random backgrounds depend on (seed, step) only
 // and a resumed run continues exactly where the interrupted one was.
@@ -77,8 +78,7 @@ double psnr(const std::vector<float>& a, const std::vector<float>& b) {
   return mse > 0 ? -10.0 * std::log10(mse) : INFINITY;
 }
 
-Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume)
-    : ctx_(ctx), config_(std::move(config)), mode_(config_.offload) {
+Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume) : ctx_(ctx), config_(std::move(config)) {
   if (config_.iterations < 0) throw InputError("TrainConfig::iterations must be >= 0");
   if (config_.sh_degree < 0 || config_.sh_degree > 3) throw InputError("TrainConfig::sh_degree must be in 0..3");
   dataset_ = std::make_unique<Dataset>(Dataset::open(config_.data_dir, dataset_options(config_)));
@@ -86,14 +86,19 @@ Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume)
   if (train_views_.empty())
     throw InputError(config_.data_dir + ": no training views (all held out by TrainConfig::test_every)");
   if (config_.device_budget > 0) ctx_.ledger().set_device_budget(config_.device_budget);
+  state_ = std::make_unique<TrainState>(TrainState{ctx_, config_, *dataset_, {}});
+  switch (config_.offload) {
+    case Offload::none: mode_ = make_device_mode(*state_); break;
+    case Offload::baseline: mode_ = make_baseline_mode(*state_); break;
+    case Offload::gsscale: mode_ = make_gsscale_mode(*state_); break;
+  }
   try {
     if (!(resume && load_checkpoint())) init_model();  // a resumed run never draws again
-    if (mode_ == Offload::baseline) model_to_host();
   } catch (const OutOfDeviceMemory& e) {
     // Before the first step: nothing would fit, so say what the resident model needs.
     throw OutOfDeviceMemory(
         std::string("the model does not fit the device budget before training starts (") +
-        (mode_ == Offload::none
+        (config_.offload == Offload::none
              ? "TrainConfig::offload = none keeps everything on the device; try TrainConfig::offload = gsscale"
              : "the geometry and its Adam moments stay on the device: 120 bytes per Gaussian") +
         "): " + e.what());
@@ -104,7 +109,7 @@ Trainer::Impl::~Impl() = default;
 
 void Trainer::Impl::init_model() {
   const std::vector<Camera> cams = dataset_->cameras();
-  scene_scale_ = gss::scene_scale(cams);
+  state_->scene_scale = gss::scene_scale(cams);
   const PointCloud& points = dataset_->points();
   GaussianSet init;
   if (points.size() > 0 && !config_.random_init) {
@@ -120,9 +125,8 @@ void Trainer::Impl::init_model() {
     init = init_from_points(cloud.xyz, cloud.rgb, config_.sh_degree, config_.init_opacity);
   }
   // gsscale: the appearance goes straight to host memory, so the device never holds the whole model.
-  const bool appearance_on_host = mode_ == Offload::gsscale;
-  scene_ = make_trainable_scene(ctx_, init, !appearance_on_host);
-  if (appearance_on_host) appearance_to_host(init);
+  state_->scene = make_trainable_scene(ctx_, init, !mode_->appearance_on_host());
+  mode_->place_model(&init, nullptr);
   step_ = 0;
 }
 
@@ -131,35 +135,32 @@ bool Trainer::Impl::load_checkpoint() {
   if (!fs::exists(dir / "state.json")) return false;
   CheckpointInfo info;
   // gsscale: the appearance goes straight to host memory, as at initialisation.
-  const bool appearance_on_host = mode_ == Offload::gsscale;
+  const bool appearance_on_host = mode_->appearance_on_host();
   std::map<std::string, std::vector<float>> host_tensors;
-  scene_ = gss::load_checkpoint(ctx_, dir.string(), dataset_fingerprint(*dataset_), info,
-                                appearance_on_host ? &host_tensors : nullptr);
+  state_->scene = gss::load_checkpoint(ctx_, dir.string(), dataset_fingerprint(*dataset_), info,
+                                       appearance_on_host ? &host_tensors : nullptr);
   // A checkpoint the run cannot use is an InputError, whichever mode reads it: the SH degree before the
   // host arrays are sized by it.
-  if (scene_.params.sh_degree != config_.sh_degree)
-    throw InputError("checkpoint " + dir.string() + " has SH degree " + std::to_string(scene_.params.sh_degree) +
+  if (state_->scene.params.sh_degree != config_.sh_degree)
+    throw InputError("checkpoint " + dir.string() + " has SH degree " + std::to_string(state_->scene.params.sh_degree) +
                      ", the run asks for " + std::to_string(config_.sh_degree));
-  if (appearance_on_host) appearance_from_checkpoint(host_tensors);
   step_ = info.step;
-  scene_scale_ = info.scene_scale;
+  state_->scene_scale = info.scene_scale;
   for (const CheckpointSplit& split : info.splits) {
-    // The split plan travels with the checkpoint, so a resumed run sums its gradients in the same parts.
+    // gsscale's split plans: each must name a view and tile its image.
     if (split.view >= dataset_->size())
       throw InputError("checkpoint " + dir.string() + ": a split plan names view " + std::to_string(split.view) +
                        " of " + std::to_string(dataset_->size()));
-    SplitPlan plan{{}, split.forced};
     for (const auto& r : split.regions) {
-      const PixelRect rect{r[0], r[1], r[2], r[3]};
       const Camera& cam = dataset_->view(split.view).camera;
-      if (rect.x1 > cam.width || rect.y1 > cam.height || rect.x0 % kTileSize || rect.y0 % kTileSize)
+      if (r[2] > cam.width || r[3] > cam.height || r[0] % kTileSize || r[1] % kTileSize)
         throw InputError("checkpoint " + dir.string() + ": a split region of view " + std::to_string(split.view) +
                          " is not a tile-aligned part of its " + std::to_string(cam.width) + "x" +
                          std::to_string(cam.height) + " image");
-      plan.regions.push_back(rect);
     }
-    split_plans_[split.view] = std::move(plan);
   }
+  mode_->place_model(nullptr, &host_tensors);
+  mode_->restore_splits(info.splits);
   resumed_ = true;
   return true;
 }
@@ -234,153 +235,107 @@ RenderSettings Trainer::Impl::train_settings(int step) const {
   return settings;
 }
 
-void Trainer::Impl::finish_step(StepStats& stats, const LossResult& loss, std::vector<float> render, const Image& target,
-                          uint32_t visible, std::chrono::steady_clock::time_point start) {
+void Trainer::Impl::finish_step(StepStats& stats, StepLoss out, const Image& target, uint32_t visible,
+                                std::chrono::steady_clock::time_point start) {
   // PSNR of the view just trained on (from the image the loss saw; cheap next to the step).
+  std::vector<float>& render = out.render;
   for (float& v : render) v = std::clamp(v, 0.f, 1.f);
   stats.psnr = psnr(render, target.pixels);
   step_ += 1;
   stats.step = step_;
-  stats.loss = loss.loss;
-  stats.l1 = loss.l1;
-  stats.ssim = loss.ssim;
+  stats.loss = out.loss.loss;
+  stats.l1 = out.loss.l1;
+  stats.ssim = out.loss.ssim;
   stats.gaussians = gaussian_count();
   stats.visible = visible;
+  stats.parts = out.parts;
   stats.sh_degree = train_settings(step_ - 1).sh_degree;
   stats.device_bytes = ctx_.ledger().current(Residency::device);
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-LossResult Trainer::Impl::training_loss(const Frame& frame, size_t view_index, const Image& target, int t) {
-  const Buffer target_buffer = make_buffer(ctx_, "target image", target.pixels);
-  LossResult loss = image_loss(ctx_, frame.image.render, target_buffer, frame.camera.width, frame.camera.height,
-                               config_.ssim_lambda);
-  check_loss(loss, view_index, t);
+LossResult training_loss(TrainState& state, const Frame& frame, const StepView& v) {
+  const Buffer target_buffer = make_buffer(state.ctx, "target image", v.target->pixels);
+  LossResult loss = image_loss(state.ctx, frame.image.render, target_buffer, frame.camera.width, frame.camera.height,
+                               state.config.ssim_lambda);
+  check_loss(state, loss, v);
   return loss;
 }
 
-void Trainer::Impl::check_loss(const LossResult& loss, size_t view_index, int t) const {
+void check_loss(const TrainState& state, const LossResult& loss, const StepView& v) {
   if (!std::isfinite(loss.loss))
-    throw Error("training diverged at step " + std::to_string(t) + ": the loss is " + std::to_string(loss.loss) +
-                " on view " + dataset_->view(view_index).name);
+    throw Error("training diverged at step " + std::to_string(v.t) + ": the loss is " + std::to_string(loss.loss) +
+                " on view " + state.dataset.view(v.view_index).name);
 }
 
-std::vector<CheckpointSplit> Trainer::Impl::checkpoint_splits() const {
-  std::vector<CheckpointSplit> out;
-  for (const auto& [view, plan] : split_plans_) {
-    CheckpointSplit s{uint32_t(view), plan.forced, {}};
-    for (const PixelRect& r : plan.regions) s.regions.push_back({r.x0, r.y0, r.x1, r.y1});
-    out.push_back(std::move(s));
-  }
-  return out;
+const CullIndex& Trainer::Impl::cull_index() const {
+  const CullIndex* index = mode_->cull_index();
+  if (!index) throw Error("the cull index belongs to TrainConfig::offload = gsscale");
+  return *index;
 }
 
-std::vector<PixelRect> Trainer::Impl::split_regions(size_t view_index, uint32_t visible, const Camera& cam) {
-  const bool over = config_.split_threshold > 0 && double(visible) > double(config_.split_threshold) * scene_.size();
-  const bool full_size = training_reduction(step_) == 1;
-  const auto it = split_plans_.find(view_index);
-  if (full_size && it != split_plans_.end() && (over || it->second.forced)) return it->second.regions;
-  if (!over) return {PixelRect{}};
-  // Balanced once, with the Gaussians of the first step that needs it (the paper balances before training).
-  PixelRect a, b;
-  if (!split_balanced(ctx_, scene_.params.geometry(), cam, train_settings(step_).projection, whole_view(cam), a, b))
-    return {PixelRect{}};
-  if (full_size) split_plans_[view_index] = SplitPlan{{a, b}, false};
-  return {a, b};
+StepView Trainer::Impl::step_view(int step) const {
+  StepView v;
+  v.step = step;
+  v.t = step + 1;
+  v.view_index = pick_view(step);
+  TrainingView view = training_view(v.view_index, step);
+  v.camera = view.camera;
+  v.target = std::move(view.target);
+  v.settings = train_settings(step);
+  v.full_size = training_reduction(step) == 1;
+  return v;
 }
 
+// One training step, the same outline in every offload mode; the mode fills in each part where its model
+// lives (train/offload_mode.h).
 StepStats Trainer::Impl::step() {
   if (Timeline* timeline = Timeline::active()) timeline->begin_step(step_ + 1);
-  if (mode_ == Offload::gsscale) return step_gsscale();
-  if (mode_ == Offload::baseline) return step_baseline();
-  try {
-    return step_device();
-  } catch (const OutOfDeviceMemory& e) {
-    throw OutOfDeviceMemory(std::string(e.what()) +
-                            " (TrainConfig::offload = none keeps the whole model, its Adam state "
-                            "and the step's buffers on the device; try TrainConfig::offload = gsscale)");
-  }
-}
-
-StepStats Trainer::Impl::step_device() {
-  const auto t0 = std::chrono::steady_clock::now();
-  StepStats stats;
-  const int step = step_;  // 0-based index of the step being taken
-  const size_t view_index = pick_view(step);
-  const TrainingView view = training_view(view_index, step);
-  const Camera& cam = view.camera;
-  StageTimer* timer = stage_timer_;
+  const auto start = std::chrono::steady_clock::now();
+  StageTimer* timer = state_->timer;
   stage_start(timer);
-
-  // Forward: render the view with the SH degree reached so far.
-  const RenderSettings settings = train_settings(step);
-  const Frame frame = render_forward(ctx_, scene_.params, cam, settings);
-  stage_stop(timer, ctx_, "render");
-
-  // Loss against the captured image.
-  const Image& target = *view.target;
-  const LossResult loss = training_loss(frame, view_index, target, step + 1);
-  stage_stop(timer, ctx_, "loss");
-
-  // Backward to every parameter; gradient statistics for densification.
-  const SceneGrads grads = render_backward(ctx_, scene_.params, frame, loss.v_render);
-  stage_stop(timer, ctx_, "backward");
-  accumulate_grad_stats(ctx_, scene_, grads.raster.v_means2d, frame.projection.radii, cam.width, cam.height);
-  stage_stop(timer, ctx_, "stats");
-
-  // Adam on each parameter group (dense: every Gaussian every step, as torch.optim.Adam in gsplat).
-  const uint32_t n = scene_.size();
-  const int t = step + 1;
-  for (const ParamGroup& g : kParamGroups) {
-    AdamState& moments = scene_.*g.adam;
-    const uint32_t width = g.row_width(scene_.params.K());
-    adam_step(ctx_, scene_.params.*g.param, moments.exp_avg, moments.exp_avg_sq, g.scene_grad(grads), size_t(n) * width,
-              adam_params(lr_at(g, step), width), t);
+  const StepView v = step_view(step_);
+  StepStats stats;
+  struct EndStep {  // on every way out: the mode joins and drops what the step left
+    OffloadMode& mode;
+    ~EndStep() { mode.end_step(); }
+  } end_step{*mode_};
+  try {
+    // 1. The rows the view sees, made ready on the device (cull and gather; the resident mode has all).
+    const uint32_t visible = mode_->gather(v);
+    // 2. Render, loss and backward (in balanced parts where gsscale splits the view).
+    StepLoss out = mode_->render_backward(v);
+    // 3. The densification statistics of the rows rendered, then 4. Adam on every parameter group.
+    mode_->accumulate_stats(v);
+    mode_->optimize(v);
+    // 5. Densification and pruning (gsplat's default strategy) on the schedule's steps.
+    if (densify_may_change(v.t)) stats.densify = mode_->densify(v);
+    ctx_.finish();
+    stage_stop(timer, ctx_, "densify");
+    finish_step(stats, std::move(out), *v.target, visible, start);
+    stage_stop(timer, ctx_, "other");
+    return stats;
+  } catch (const OutOfDeviceMemory& e) {
+    const std::string hint = mode_->out_of_memory_hint();
+    if (hint.empty()) throw;
+    throw OutOfDeviceMemory(std::string(e.what()) + " (" + hint + ")");
   }
-  stage_stop(timer, ctx_, "adam");
-
-  // Densification and pruning (gsplat's default strategy), on the device.
-  if (densify_may_change(t))
-    stats.densify = densify_step(ctx_, scene_, t, scene_scale_, config_.densify, config_.seed);
-  ctx_.finish();
-  stage_stop(timer, ctx_, "densify");
-
-  finish_step(stats, loss, download_render(frame), target, scene_.size(), t0);
-  stage_stop(timer, ctx_, "other");
-  return stats;
 }
 
 EvalResult Trainer::Impl::evaluate() {
-  // gsscale: each test view is rendered from its visible rows, as in training (the device never holds the
-  // whole model); the other modes render the resident model.
   EvalOptions options;
   options.background = config_.background;
   options.sh_degree = config_.sh_degree;
   if (config_.save_eval_images) options.comparison_dir = (fs::path(config_.out_dir) / "eval").string();
   options.lpips = config_.eval_lpips;
   options.lpips_weights = config_.lpips_weights;
-  EvalResult r;
-  if (mode_ == Offload::gsscale) {
-    host_->sync();
-    r = evaluate_test_views(ctx_, *dataset_, [this](const Camera& cam, const RenderSettings& s) {
-      return render_offloaded(cam, s);
-    }, options);
-  } else {
-    r = with_full_model([&] {
-      return evaluate_test_views(ctx_, *dataset_, [this](const Camera& cam, const RenderSettings& s) {
-        return download_render(render_forward(ctx_, scene_.params, cam, s));
-      }, options);
-    });
-  }
+  EvalResult r = mode_->evaluate(options);
   r.step = step_;
-  r.gaussians = scene_.size();
+  r.gaussians = gaussian_count();
   return r;
 }
 
-GaussianSet Trainer::Impl::gaussians() {
-  if (mode_ == Offload::gsscale) return gaussians_offloaded();
-  return with_full_model([this] { return download_gaussians(scene_); });
-}
+GaussianSet Trainer::Impl::gaussians() { return mode_->gaussians(); }
 
 void Trainer::Impl::save_ply(const std::string& path) {
   fs::create_directories(fs::path(path).parent_path());
@@ -390,13 +345,8 @@ void Trainer::Impl::save_ply(const std::string& path) {
 void Trainer::Impl::save_checkpoint() {
   fs::create_directories(config_.out_dir);
   const std::string dir = (fs::path(config_.out_dir) / "checkpoint").string();
-  const CheckpointInfo info{step_, scene_scale_, dataset_fingerprint(*dataset_), checkpoint_splits()};
-  if (mode_ == Offload::gsscale) {  // the appearance tensors are written from host memory
-    host_->sync();
-    gss::save_checkpoint(dir, scene_, info, [this](const std::string& name) { return host_tensor(name); });
-    return;
-  }
-  with_full_model([&] { gss::save_checkpoint(dir, scene_, info); });
+  mode_->save_checkpoint(dir, CheckpointInfo{step_, state_->scene_scale, dataset_fingerprint(*dataset_),
+                                             mode_->checkpoint_splits()});
 }
 
 void Trainer::Impl::write_metrics(const EvalResult& r, double wall_seconds) const {
