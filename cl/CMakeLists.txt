@@ -1,6 +1,7 @@
 # The OpenCL C sources are embedded into the library as byte arrays, so programs run from any folder.
 set(GSS_CL_SOURCES
   common.cl
+  projection_math.cl
   project.cl
   sh.cl
   scan.cl
@@ -15,6 +16,7 @@ set(GSS_CL_SOURCES
   gather.cl
   cull.cl
   window.cl
+  image_split.cl
 )
 set(GSS_CL_PATHS "")
 foreach(f IN LISTS GSS_CL_SOURCES)

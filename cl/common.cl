@@ -190,20 +190,3 @@ inline float sigma_cut(float opacity) {
   return isnan(cut) ? INFINITY : cut;
 }
 #endif  // GSS_PIX
-
-// The indexed cull's test of one side of a view (cl/cull.cl, lib/render/cull_index.cpp view_sides):
-// P = (n.x, n.y, n.z, k, offset, K, 0, 0) with n the world-space normal, k the
-// coefficient of the cell's largest scale and K the magnitude factor of the rounding margin. The largest
-// value over the cell's box of n . (m - C) + offset + k S, plus the margin, must be positive.
-// A cell's largest scale S from its log-scale limit: at least GSS_EXP of any log-scale <= limit (the 1.001
-// covers exp's rounding); 0 for a cell without scales (limit GSS_CULL_NO_SCALE).
-#define GSS_CULL_NO_SCALE (-1e30f)
-inline float cull_scale(float limit) { return limit > GSS_CULL_NO_SCALE ? GSS_EXP(limit) * 1.001f : 0.f; }
-
-inline bool side_meets(float8 P, float3 dc, float3 h, float mag, float S) {
-  const float3 nrm = P.s012;
-  const float v = dot(nrm, dc) + dot(fabs(nrm), h) + P.s3 * S + P.s4;
-  const float margin = 1e-5f * (P.s5 * mag + P.s3 * S + fabs(P.s4));
-  return v + margin > 0.f;
-}
-

@@ -2,6 +2,24 @@
 // docs/offload.md "Culling from a spatial index"). Cells are runs of `cell_size` consecutive entries of a
 // Morton-order permutation of the Gaussians; each cell keeps the box of its means and the largest scale.
 
+#include "projection_math.cl"
+
+// The indexed cull's test of one side of a view (cull_cells, cull_exact; lib/render/cull_index.cpp view_sides):
+// P = (n.x, n.y, n.z, k, offset, K, 0, 0) with n the world-space normal, k the
+// coefficient of the cell's largest scale and K the magnitude factor of the rounding margin. The largest
+// value over the cell's box of n . (m - C) + offset + k S, plus the margin, must be positive.
+// A cell's largest scale S from its log-scale limit: at least GSS_EXP of any log-scale <= limit (the 1.001
+// covers exp's rounding); 0 for a cell without scales (limit GSS_CULL_NO_SCALE).
+#define GSS_CULL_NO_SCALE (-1e30f)
+inline float cull_scale(float limit) { return limit > GSS_CULL_NO_SCALE ? GSS_EXP(limit) * 1.001f : 0.f; }
+
+inline bool side_meets(float8 P, float3 dc, float3 h, float mag, float S) {
+  const float3 nrm = P.s012;
+  const float v = dot(nrm, dc) + dot(fabs(nrm), h) + P.s3 * S + P.s4;
+  const float margin = 1e-5f * (P.s5 * mag + P.s3 * S + fabs(P.s4));
+  return v + margin > 0.f;
+}
+
 // Bit tests instead of isfinite/isnan: -cl-fast-relaxed-math may assume finite values and fold those away.
 inline bool finite_bits(float x) { return (as_uint(x) & 0x7f800000u) != 0x7f800000u; }
 inline bool nan_bits(float x) { return (as_uint(x) & 0x7fffffffu) > 0x7f800000u; }
@@ -77,7 +95,7 @@ __kernel void cull_check(const __global float* means,       // [N, 3]
     dirty[c] = 1u;
 }
 
-// One side of the view: side_meets in common.cl.
+// One side of the view: side_meets above.
 
 // cull_cells: one work-item per cell: flags[c] = 1 when the cell may hold a Gaussian the view sees.
 __kernel void cull_cells(const __global float4* bounds, const uint cell_count,
@@ -135,4 +153,47 @@ __kernel void cull_emit(const __global uint* bits, const __global uint* offsets,
       slots[g] = -1;
     }
   }
+}
+
+// The exact test of the indexed cull (lib/render/cull_index.cpp): project_visible's rule, run only on the
+// Gaussians of the cells whose conservative bounds meet the view (cl/cull.cl cull_cells). Work-item
+// i * cell_size + k tests slot k of candidate cell cells[i], i.e. Gaussian perm[cells[i] * cell_size + k];
+// a visible one sets its bit in `bits` (bit g % 32 of word g / 32), so the ids come out ascending later
+// whatever order the cells are tested in.
+__kernel void cull_exact(const __global float* means,       // [N, 3]
+                         const __global float* quats,       // [N, 4]
+                         const __global float* log_scales,  // [N, 3]
+                         const uint n, const float16 viewmat, const float4 intrin, const int width,
+                         const int height, const float eps2d, const float near_plane, const float far_plane,
+                         const int4 window,
+                         const __global uint* perm,   // [N] the index's Morton order
+                         const __global uint* cells,  // [candidates] cells meeting the view
+                         const uint candidates, const uint cell_size,
+                         const __global float4* bounds,  // [cells, 2] cl/cull.cl cull_refit
+                         const float4 centre, const float16 sides_a, const float16 sides_b,
+                         const float16 sides_c,       // the view's sides (cull_cells)
+                         __global uint* bits)         // [ceil(N / 32)] in/out, zero before
+{
+  const uint i = get_global_id(0);
+  if (i >= candidates * cell_size) return;
+  const uint cell = cells[i / cell_size];
+  const uint slot = cell * cell_size + i % cell_size;
+  if (slot >= n) return;
+  const uint g = perm[slot];
+  // First the cell test with this Gaussian's mean as the box (S bounds its scale too): cheaper than the
+  // projection and, by the same argument, never false for a Gaussian the projection keeps. Not in a cell
+  // that passes every view (its S need not bound its scales, its means may be huge).
+  const float3 mean = vload3(g, means);
+  const float S = cull_scale(bounds[2 * cell].w);
+  const float3 dc = mean - centre.xyz, h = (float3)(0.f);
+  const float3 am = fabs(mean) + fabs(centre.xyz) + fabs(dc);
+  const float mag = am.x + am.y + am.z;
+  if (!(bounds[2 * cell + 1].w > 0.5f) && !(side_meets(sides_a.lo, dc, h, mag, S) && side_meets(sides_a.hi, dc, h, mag, S) &&
+        side_meets(sides_b.lo, dc, h, mag, S) && side_meets(sides_b.hi, dc, h, mag, S) &&
+        side_meets(sides_c.lo, dc, h, mag, S) && side_meets(sides_c.hi, dc, h, mag, S)))
+    return;
+  const Projected o = project_one(mean, vload4(g, quats), vload3(g, log_scales), viewmat, intrin, width, height,
+                                  eps2d);
+  const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
+  if (box_meets_window(projected_mean(o, intrin), r, window)) atomic_or(&bits[g >> 5], 1u << (g & 31u));
 }

@@ -1,6 +1,8 @@
 // Row gathers and scatters between the full model and the visible subset (the offloaded modes: only the
 // Gaussians a view sees travel to and live on the device during a step).
 
+#include "projection_math.cl"
+
 // compact_ids: one work-item per Gaussian; the visible ones write their id at their scanned position,
 // so ids come out ascending (the subset keeps the model's order, hence the same depth-sort ties).
 __kernel void compact_ids(const __global uint* flags,    // [N] 0/1
@@ -50,4 +52,23 @@ __kernel void scatter_add_rows(const __global float* src,   // [M, width]
   const __global float* s = src + (size_t)j * width;
   __global float* d = dst + (size_t)rows[j] * width;
   for (uint k = 0; k < width; ++k) d[k] += s[k];
+}
+
+// Visibility only (device-side culling for the offloaded modes): flags[g] = 1 exactly where project_fwd
+// gives non-zero radii, from the geometry alone, and (rendering a view in parts) where the radius box also
+// meets window = (x0, y0, x1, y1), the rule of window_clip (window.cl). One work-item per Gaussian.
+__kernel void project_visible(const __global float* means,       // [N, 3]
+                              const __global float* quats,       // [N, 4]
+                              const __global float* log_scales,  // [N, 3]
+                              const uint n, const float16 viewmat, const float4 intrin, const int width,
+                              const int height, const float eps2d, const float near_plane, const float far_plane,
+                              const int4 window,
+                              __global uint* flags)              // [N]
+{
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
+                                  width, height, eps2d);
+  const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
+  flags[g] = box_meets_window(projected_mean(o, intrin), r, window) ? 1u : 0u;
 }

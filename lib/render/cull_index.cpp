@@ -290,7 +290,7 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
     cl_kernel kl = ctx.impl().kernel("gather.cl", "compact_ids");
     set_kernel_args(kl, cell_flags.mem(), cell_offsets.mem(), cl_uint(cells_), cells.mem());
     enqueue_kernel(ctx.compute_queue(), kl, "compact_ids", 1, &cells_global, nullptr);
-    cl_kernel ke = ctx.impl().kernel("project.cl", "cull_exact");
+    cl_kernel ke = ctx.impl().kernel("cull.cl", "cull_exact");
     set_kernel_args(ke, g.means->mem(), g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), viewmat_arg(cam),
                     intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d, params.near_plane,
                     params.far_plane, rect_arg(w), perm_.mem(), cells.mem(), cl_uint(candidates),

@@ -18,7 +18,7 @@ Flags visibility(Context& ctx, const GaussianBuffers& g, const Camera& cam, cons
   const PixelRect w = window.empty() ? whole_view(cam) : window;
   check_window(w, cam);
   f.flags = Buffer(ctx, "culling", size_t(g.n) * sizeof(uint32_t));
-  cl_kernel k = ctx.impl().kernel("project.cl", "project_visible");
+  cl_kernel k = ctx.impl().kernel("gather.cl", "project_visible");
   set_kernel_args(k, g.means->mem(), g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), viewmat_arg(cam),
                   intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d, params.near_plane,
                   params.far_plane, rect_arg(w), f.flags.mem());

@@ -74,13 +74,31 @@ std::string ProgramCache::source_text(const std::string& file) const {
   throw Error("no embedded OpenCL source named " + file);
 }
 
+std::string ProgramCache::expanded_source(const std::string& file, std::set<std::string>& included) const {
+  std::istringstream in(source_text(file));
+  std::string out = "#line 1 \"" + file + "\"\n", line;
+  const std::string directive = "#include \"";
+  for (int number = 1; std::getline(in, line); ++number) {
+    if (line.compare(0, directive.size(), directive) != 0) {
+      out += line + "\n";
+      continue;
+    }
+    const size_t end = line.find('"', directive.size());
+    if (end == std::string::npos) throw Error(file + ":" + std::to_string(number) + ": malformed #include");
+    const std::string name = line.substr(directive.size(), end - directive.size());
+    if (included.insert(name).second) out += expanded_source(name, included);
+    out += "#line " + std::to_string(number + 1) + " \"" + file + "\"\n";
+  }
+  return out;
+}
+
 cl_program ProgramCache::get(const std::string& file, const std::string& options) {
   std::lock_guard<std::mutex> lock(mutex_);
   const std::string key = file + "\n" + options;
   if (auto it = programs_.find(key); it != programs_.end()) return it->second.get();
 
-  const std::string source = "#line 1 \"common.cl\"\n" + source_text("common.cl") + "\n#line 1 \"" + file +
-                             "\"\n" + source_text(file);
+  std::set<std::string> included{"common.cl", file};
+  const std::string source = expanded_source("common.cl", included) + expanded_source(file, included);
   const std::string full_options = options + " -cl-std=CL1.2";
   const uint64_t h = fnv1a(source, fnv1a(full_options, fnv1a(device_.label + "\n" + device_.driver_version)));
   const std::filesystem::path dir = cache_dir();

@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <map>
+#include <set>
 #include <mutex>
 #include <string>
 
@@ -20,6 +21,8 @@ class ProgramCache {
   ProgramCache(cl_context context, const DeviceInfo& device);
 
   // The program built from cl/<file> (preceded by cl/common.cl) with these options. Cached in memory and on disk.
+  // A line `#include "name.cl"` in a source is replaced by that source (embedded, or from GSS_KERNEL_DIR),
+  // once per program, with #line markers so that build logs name the file and line.
   cl_program get(const std::string& file, const std::string& options);
 
   // Where binaries go: $GSS_CACHE_DIR, else $XDG_CACHE_HOME/gsscale, else ~/.cache/gsscale. Empty path = no disk cache.
@@ -30,6 +33,7 @@ class ProgramCache {
 
  private:
   std::string source_text(const std::string& file) const;
+  std::string expanded_source(const std::string& file, std::set<std::string>& included) const;
   ClProgram build_from_source(const std::string& source, const std::string& options, const std::string& file);
   ClProgram load_binary(const std::filesystem::path& path, const std::string& options);
   void store_binary(cl_program program, const std::filesystem::path& path);

@@ -70,7 +70,7 @@ bool split_balanced(Context& ctx, const GaussianBuffers& geometry, const Camera&
   const int lo_px = columns ? region.x0 : region.y0, hi_px = columns ? region.x1 : region.y1;
   const int lines = (hi_px - lo_px + kTileSize - 1) / kTileSize;  // tiles across; cut after tile 1..lines-1
   if (lines < 2) return false;
-  // For every cut k at once (one projection, cl/project.cl split_counts): how many Gaussians the first
+  // For every cut k at once (one projection, cl/image_split.cl split_counts): how many Gaussians the first
   // half's window sees from cut k on, and the second half's up to cut k.
   const PixelRect outer = with_halo(region, cam);
   check_window(outer, cam);
@@ -78,7 +78,7 @@ bool split_balanced(Context& ctx, const GaussianBuffers& geometry, const Camera&
   if (geometry.n > 0) {
     Buffer first_buffer = make_buffer(ctx, "split counts", first_cut);
     Buffer last_buffer = make_buffer(ctx, "split counts", last_cut);
-    cl_kernel k = ctx.impl().kernel("project.cl", "split_counts");
+    cl_kernel k = ctx.impl().kernel("image_split.cl", "split_counts");
     set_kernel_args(k, geometry.means->mem(), geometry.quats->mem(), geometry.log_scales->mem(), cl_uint(geometry.n),
                     viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d,
                     params.near_plane, params.far_plane, rect_arg(outer), cl_int(columns ? 0 : 1), cl_int(lo_px),

@@ -1,5 +1,5 @@
 // Float64 reference of balance-aware image splitting's counts (train/image_split.cpp, split_counts in
-// cl/project.cl): for every tile line a region can be cut at, how many Gaussians the halo windows of its two
+// cl/image_split.cl): for every tile line a region can be cut at, how many Gaussians the halo windows of its two
 // halves see. Plain loops over cuts and Gaussians, windows written out from the definition; shares no code
 // with the library.
 #pragma once

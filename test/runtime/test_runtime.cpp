@@ -155,3 +155,29 @@ TEST_CASE("a kernel that does not compile reports the build log with file and li
   CHECK_THROWS_WITH(ctx.impl().kernel("missing.cl", "f"), Catch::Contains("cannot read missing.cl"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("an included source is expanded once, and its errors name its own file and line", "[runtime]") {
+  const fs::path dir = gss::test::scratch_dir("gss_test_included_kernels");
+  std::ofstream(dir / "common.cl") << "// empty prelude\n";
+  std::ofstream(dir / "math.cl") << "inline float twice(float v) { return 2.f * v; }\n";
+  // Included twice (directly and through other.cl): a second definition of twice would not compile.
+  std::ofstream(dir / "other.cl") << "#include \"math.cl\"\ninline float four(float v) { return twice(twice(v)); }\n";
+  std::ofstream(dir / "uses.cl") << "#include \"math.cl\"\n#include \"other.cl\"\n"
+                                    "__kernel void f(__global float* x) { x[0] = four(x[0]); }\n";
+  std::ofstream(dir / "broken_math.cl") << "inline float twice(float v) {\n  return 2.f * w;\n}\n";
+  std::ofstream(dir / "uses_broken.cl") << "// first line\n#include \"broken_math.cl\"\n"
+                                           "__kernel void f(__global float* x) { x[0] = twice(x[0]); }\n";
+  std::ofstream(dir / "bad_directive.cl") << "#include \"math.cl\n";
+  ScopedEnv kernels("GSS_KERNEL_DIR", dir.string());
+  ScopedEnv nocache("GSS_NO_KERNEL_CACHE", "1");
+  Context ctx;
+  CHECK(ctx.impl().kernel("uses.cl", "f") != nullptr);
+  try {
+    ctx.impl().kernel("uses_broken.cl", "f");
+    FAIL("no exception");
+  } catch (const ClError& e) {
+    CHECK_THAT(e.what(), Catch::Contains("broken_math.cl:2"));
+  }
+  CHECK_THROWS_WITH(ctx.impl().kernel("bad_directive.cl", "f"), Catch::Contains("bad_directive.cl:1: malformed #include"));
+  fs::remove_all(dir);
+}

@@ -209,7 +209,7 @@ CutCounts device_cut_counts(const GaussianBuffers& geometry, const Camera& cam, 
   const ProjectParams params;
   Buffer first_buffer = make_buffer(ctx, "test", std::vector<uint32_t>(size_t(lines), 0));
   Buffer last_buffer = make_buffer(ctx, "test", std::vector<uint32_t>(size_t(lines), 0));
-  cl_kernel k = ctx.impl().kernel("project.cl", "split_counts");
+  cl_kernel k = ctx.impl().kernel("image_split.cl", "split_counts");
   set_kernel_args(k, geometry.means->mem(), geometry.quats->mem(), geometry.log_scales->mem(), cl_uint(geometry.n),
                   viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d,
                   params.near_plane, params.far_plane, rect_arg(with_halo(region, cam)), cl_int(columns ? 0 : 1),

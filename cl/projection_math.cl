@@ -1,0 +1,135 @@
+// The projection's per-Gaussian math, shared by every kernel that decides what a camera sees: project_fwd
+// and project_bwd (project.cl), project_visible (gather.cl), split_counts (image_split.cl) and cull_exact
+// (cull.cl) all include it, so the rule that keeps a Gaussian is written once. No kernels.
+// gsplat's fully fused pinhole projection: covariance from the normalized quaternion and exp(log-scale),
+// EWA splatting with the Jacobian's x/z, y/z clamped to the frustum widened by 30%, eps2d dilation,
+// near/far culling, conic and per-axis radius.
+
+typedef struct {
+  float3 p;       // camera-space mean
+  float4 qn;      // normalized quaternion
+  float inv_qnorm, qclamped;
+  float3 s;       // exp(log-scale)
+  mat3 R;         // rotation of qn
+  mat3 cov_cam;   // Rv Sigma Rv^T
+  float tx, ty;   // clamped camera-space x, y used by the Jacobian (as x/z, y/z times z)
+  int clamped_x, clamped_y;
+  float lim_x, lim_y;  // the limit hit, signed, where clamped
+  float J00, J02, J11, J12;
+  float3 cov2d;   // dilated (a, b, c) of [[a, b], [b, c]]
+  float det;
+} Projected;
+
+inline mat3 view_rotation(float16 v) {
+  mat3 r;
+  r.m[0] = v.s0; r.m[1] = v.s1; r.m[2] = v.s2;
+  r.m[3] = v.s4; r.m[4] = v.s5; r.m[5] = v.s6;
+  r.m[6] = v.s8; r.m[7] = v.s9; r.m[8] = v.sa;
+  return r;
+}
+
+inline float3 mat3_apply(mat3 a, float3 x) {
+  return (float3)(a.m[0] * x.x + a.m[1] * x.y + a.m[2] * x.z, a.m[3] * x.x + a.m[4] * x.y + a.m[5] * x.z,
+                  a.m[6] * x.x + a.m[7] * x.y + a.m[8] * x.z);
+}
+
+inline float3 mat3_apply_transposed(mat3 a, float3 x) {
+  return (float3)(a.m[0] * x.x + a.m[3] * x.y + a.m[6] * x.z, a.m[1] * x.x + a.m[4] * x.y + a.m[7] * x.z,
+                  a.m[2] * x.x + a.m[5] * x.y + a.m[8] * x.z);
+}
+
+// Error-free transforms (Ogita, Rump, Oishi 2005): a * b = p + e and a + b = s + e exactly in float.
+inline float2 two_prod(float a, float b) {
+  const float p = a * b;
+  return (float2)(p, fma(a, b, -p));
+}
+inline float2 two_sum(float a, float b) {
+  const float s = a + b, bb = s - a;
+  return (float2)(s, (a - (s - bb)) + (b - bb));
+}
+
+// r . m + t as if computed in twice the precision, then rounded (Dot2). A world position far from the
+// origin (say 1e5) makes r . m and t large and nearly opposite: in plain float their sum keeps only the
+// absolute error of ~1e5 * 2^-24 = 0.006 of each term, far above the Gaussian's size. Compensated, the
+// camera-space coordinate is accurate to its own rounding. (-cl-fast-relaxed-math may reassociate this
+// away; fast-math builds accept the plain error.)
+inline float dot3_plus(float3 r, float3 m, float t) {
+  float2 p = two_prod(r.x, m.x);
+  float s = p.x, c = p.y;
+  p = two_prod(r.y, m.y);
+  float2 q = two_sum(s, p.x);
+  s = q.x;
+  c += q.y + p.y;
+  p = two_prod(r.z, m.z);
+  q = two_sum(s, p.x);
+  s = q.x;
+  c += q.y + p.y;
+  q = two_sum(s, t);
+  return q.x + (c + q.y);
+}
+
+inline Projected project_one(float3 mean, float4 quat, float3 log_scale, float16 viewmat, float4 intrin, int width,
+                             int height, float eps2d) {
+  Projected o;
+  const mat3 Rv = view_rotation(viewmat);
+  o.p = (float3)(dot3_plus(viewmat.s012, mean, viewmat.s3), dot3_plus(viewmat.s456, mean, viewmat.s7),
+                 dot3_plus(viewmat.s89a, mean, viewmat.sb));
+  o.qn = normalize_quat(quat, &o.inv_qnorm);
+  o.qclamped = sqrt(dot(quat, quat)) < 1e-12f ? 1.f : 0.f;
+  o.s = GSS_EXP(log_scale);
+  o.R = quat_to_rotmat(o.qn);
+  mat3 M = o.R;  // M = R S
+  for (int i = 0; i < 3; ++i) {
+    M.m[3 * i] *= o.s.x;
+    M.m[3 * i + 1] *= o.s.y;
+    M.m[3 * i + 2] *= o.s.z;
+  }
+  const mat3 cov = mat3_mul(M, mat3_transpose(M));
+  o.cov_cam = mat3_mul(mat3_mul(Rv, cov), mat3_transpose(Rv));
+
+  const float fx = intrin.x, fy = intrin.y, cx = intrin.z, cy = intrin.w;
+  const float z = o.p.z, rz = 1.f / z;
+  const float tan_fovx = 0.5f * width / fx, tan_fovy = 0.5f * height / fy;
+  const float lim_x_pos = (width - cx) / fx + 0.3f * tan_fovx, lim_x_neg = cx / fx + 0.3f * tan_fovx;
+  const float lim_y_pos = (height - cy) / fy + 0.3f * tan_fovy, lim_y_neg = cy / fy + 0.3f * tan_fovy;
+  const float xz = o.p.x * rz, yz = o.p.y * rz;
+  o.clamped_x = xz < -lim_x_neg || xz > lim_x_pos;
+  o.clamped_y = yz < -lim_y_neg || yz > lim_y_pos;
+  o.lim_x = xz < -lim_x_neg ? -lim_x_neg : lim_x_pos;
+  o.lim_y = yz < -lim_y_neg ? -lim_y_neg : lim_y_pos;
+  o.tx = o.clamped_x ? z * o.lim_x : o.p.x;
+  o.ty = o.clamped_y ? z * o.lim_y : o.p.y;
+  o.J00 = fx * rz;
+  o.J02 = -fx * o.tx * rz * rz;
+  o.J11 = fy * rz;
+  o.J12 = -fy * o.ty * rz * rz;
+  // cov2d = J C J^T with J = [[J00, 0, J02], [0, J11, J12]]
+  const float* C = o.cov_cam.m;
+  const float a = o.J00 * (o.J00 * C[0] + o.J02 * C[2]) + o.J02 * (o.J00 * C[6] + o.J02 * C[8]);
+  const float b = o.J00 * (o.J11 * C[1] + o.J12 * C[2]) + o.J02 * (o.J11 * C[7] + o.J12 * C[8]);
+  const float c = o.J11 * (o.J11 * C[4] + o.J12 * C[5]) + o.J12 * (o.J11 * C[7] + o.J12 * C[8]);
+  o.cov2d = (float3)(a + eps2d, b, c + eps2d);
+  o.det = fmax(o.cov2d.x * o.cov2d.z - o.cov2d.y * o.cov2d.y, 1e-10f);
+  return o;
+}
+
+inline float2 projected_mean(Projected o, float4 intrin) {
+  const float rz = 1.f / o.p.z;
+  return (float2)(intrin.x * o.p.x * rz + intrin.z, intrin.y * o.p.y * rz + intrin.w);
+}
+
+// Per-axis radius ceil(3.33 sigma), or (0, 0) outside the near/far range or when the radius box misses
+// the image (gsplat's rule, strict inequalities).
+inline int2 visible_radii(Projected o, float4 intrin, int width, int height, float near_plane, float far_plane) {
+  const float2 m2d = projected_mean(o, intrin);
+  const float rx = ceil(3.33f * sqrt(o.cov2d.x)), ry = ceil(3.33f * sqrt(o.cov2d.z));
+  const bool visible = o.p.z > near_plane && o.p.z < far_plane && m2d.x + rx > 0.f && m2d.x - rx < width &&
+                       m2d.y + ry > 0.f && m2d.y - ry < height;
+  return visible ? (int2)((int)rx, (int)ry) : (int2)(0, 0);
+}
+
+// The culling rule of a window = (x0, y0, x1, y1): non-zero radii and a radius box that meets it, strict
+// inequalities as in visible_radii (window_clip in window.cl applies the same rule).
+inline bool box_meets_window(float2 m, int2 r, int4 window) {
+  return r.x > 0 && m.x + r.x > window.x && m.x - r.x < window.z && m.y + r.y > window.y && m.y - r.y < window.w;
+}
