@@ -4,6 +4,7 @@ add_library(gss_reference STATIC
   sh_ref.cpp
   bin_ref.cpp
   raster_ref.cpp
+  raster_problem.cpp
   render_ref.cpp
   loss_ref.cpp
   lpips_ref.cpp
