@@ -47,7 +47,8 @@ target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOU
                                            $<BUILD_INTERFACE:${GSS_GENERATED_INCLUDE}>)
 # OpenMP: Dataset::open decodes the images in parallel.
 target_link_libraries(gss_core PUBLIC OpenMP::OpenMP_CXX
-                               PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json gss_warnings)
+                               PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json fmt::fmt-header-only
+                                       gss_warnings)
 
 # The embedded kernel sources (see cl/CMakeLists.txt): regenerated whenever a .cl file changes. They are
 # compiled into the library, so nothing is read from the source tree at run time.

@@ -55,6 +55,7 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_project.cpp
   ops/test_sh.cpp
   ops/test_sort.cpp
+  ops/test_bin.cpp
   ops/test_render.cpp
   ops/test_raster.cpp
   ops/test_loss.cpp

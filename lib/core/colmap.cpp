@@ -22,6 +22,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include <fmt/format.h>
+
 #include "core/bytes.h"
 #include "gsscale/errors.h"
 
@@ -81,7 +83,7 @@ void check_quaternion(const std::string& path, const double q[4], const std::str
 
 void check_size(const std::string& path, uint64_t w, uint64_t h, const std::string& who) {
   if (w == 0 || h == 0 || w > static_cast<uint64_t>(INT_MAX) || h > static_cast<uint64_t>(INT_MAX)) {
-    fail(path, who + " has an impossible size " + std::to_string(w) + "x" + std::to_string(h));
+    fail(path, fmt::format("{} has an impossible size {}x{}", who, w, h));
   }
 }
 
@@ -143,23 +145,20 @@ class ByteReader {
   // `count` records of at least `min_record` bytes each must fit in what is left of the file.
   void check_count(uint64_t count, size_t min_record, const std::string& what) const {
     if (count > remaining() / min_record) {
-      fail(path_, "claims " + std::to_string(count) + " " + what + " but only " + std::to_string(remaining()) +
-                      " bytes remain (each needs at least " + std::to_string(min_record) +
-                      "): truncated or corrupt");
+      fail(path_, fmt::format("claims {} {} but only {} bytes remain (each needs at least {}): truncated or corrupt",
+                              count, what, remaining(), min_record));
     }
   }
 
   void check_end(const char* what) const {
     if (remaining() != 0) {
-      fail(path_, std::to_string(remaining()) + " unexpected bytes after the last " + what +
-                      " (corrupt count?)");
+      fail(path_, fmt::format("{} unexpected bytes after the last {} (corrupt count?)", remaining(), what));
     }
   }
 
  private:
   [[noreturn]] void truncated(const char* what, size_t need) const {
-    fail(path_, "truncated: " + std::string(what) + " at byte " + std::to_string(pos_) + " needs " +
-                    std::to_string(need) + " bytes, " + std::to_string(remaining()) + " remain");
+    fail(path_, fmt::format("truncated: {} at byte {} needs {} bytes, {} remain", what, pos_, need, remaining()));
   }
 
   const std::string& path_;
@@ -177,10 +176,10 @@ void read_cameras_bin(const std::string& path, ColmapModel* model) {
   for (uint64_t i = 0; i < count; ++i) {
     ColmapCamera cam;
     cam.id = r.read<uint32_t>("camera id");
-    const std::string who = "camera " + std::to_string(cam.id);
+    const std::string who = fmt::format("camera {}", cam.id);
     const int32_t model_id = r.read<int32_t>("camera model id");
     const ModelInfo* info = model_by_id(model_id);
-    if (info == nullptr) fail(path, who + " has unknown camera model id " + std::to_string(model_id));
+    if (info == nullptr) fail(path, fmt::format("{} has unknown camera model id {}", who, model_id));
     cam.model = info->name;
     cam.model_id = info->id;
     const uint64_t w = r.read<uint64_t>("camera width");
@@ -190,9 +189,9 @@ void read_cameras_bin(const std::string& path, ColmapModel* model) {
     cam.height = static_cast<int>(h);
     cam.params.reserve(info->num_params);
     for (int p = 0; p < info->num_params; ++p) {
-      cam.params.push_back(r.read_finite(who + " parameter " + std::to_string(p)));
+      cam.params.push_back(r.read_finite(fmt::format("{} parameter {}", who, p)));
     }
-    if (!model->cameras.emplace(cam.id, cam).second) fail(path, "duplicate camera id " + std::to_string(cam.id));
+    if (!model->cameras.emplace(cam.id, cam).second) fail(path, fmt::format("duplicate camera id {}", cam.id));
   }
   r.check_end("camera");
 }
@@ -209,7 +208,7 @@ void read_images_bin(const std::string& path, ColmapModel* model) {
   for (uint64_t i = 0; i < count; ++i) {
     ColmapImage im;
     im.id = r.read<uint32_t>("image id");
-    const std::string who = "image " + std::to_string(im.id);
+    const std::string who = fmt::format("image {}", im.id);
     for (double& q : im.qvec) q = r.read_finite(who + " quaternion");
     check_quaternion(path, im.qvec, who);
     for (double& t : im.tvec) t = r.read_finite(who + " translation");
@@ -224,7 +223,7 @@ void read_images_bin(const std::string& path, ColmapModel* model) {
       const double x = r.read_finite(who + " 2D point x");
       const double y = r.read_finite(who + " 2D point y");
       const int64_t pid = r.read<int64_t>("2D point's 3D point id");
-      if (pid < -1) fail(path, who + " has an invalid 3D point id " + std::to_string(pid));
+      if (pid < -1) fail(path, fmt::format("{} has an invalid 3D point id {}", who, pid));
       im.xys.push_back({x, y});
       im.point3d_ids.push_back(pid);
     }
@@ -244,7 +243,7 @@ void read_points_bin(const std::string& path, ColmapModel* model) {
   for (uint64_t i = 0; i < count; ++i) {
     ColmapPoint pt;
     pt.id = r.read<uint64_t>("point id");
-    const std::string who = "point " + std::to_string(pt.id);
+    const std::string who = fmt::format("point {}", pt.id);
     for (double& c : pt.xyz) c = r.read_finite(who + " position");
     for (uint8_t& c : pt.rgb) c = r.read<uint8_t>("point colour");
     pt.error = r.read_finite(who + " error");
@@ -317,7 +316,7 @@ class TextReader {
   }
 
   [[noreturn]] void error(const std::string& problem) const {
-    fail(path_, "line " + std::to_string(line_no_) + ": " + problem);
+    fail(path_, fmt::format("line {}: {}", line_no_, problem));
   }
 
   double to_double(const std::string& s, const char* what) const {
@@ -334,8 +333,7 @@ class TextReader {
     char* end = nullptr;
     const long long v = std::strtoll(s.c_str(), &end, 10);
     if (end == s.c_str() || *end != '\0' || errno == ERANGE || v < lo || v > hi) {
-      error(std::string(what) + " '" + s + "' is not an integer in [" + std::to_string(lo) + ", " +
-            std::to_string(hi) + "]");
+      error(fmt::format("{} '{}' is not an integer in [{}, {}]", what, s, lo, hi));
     }
     return v;
   }
@@ -379,11 +377,11 @@ void read_cameras_txt(const std::string& path, ColmapModel* model) {
     cam.width = static_cast<int>(w);
     cam.height = static_cast<int>(h);
     if (tok.size() - 4 != static_cast<size_t>(info->num_params)) {
-      r.error("camera " + tok[0].text + " (" + info->name + ") has " + std::to_string(tok.size() - 4) +
-              " parameters, the model takes " + std::to_string(info->num_params));
+      r.error(fmt::format("camera {} ({}) has {} parameters, the model takes {}", tok[0].text, info->name,
+                          tok.size() - 4, info->num_params));
     }
     for (size_t p = 4; p < tok.size(); ++p) cam.params.push_back(r.to_double(tok[p].text, "camera parameter"));
-    if (!model->cameras.emplace(cam.id, cam).second) r.error("duplicate camera id " + std::to_string(cam.id));
+    if (!model->cameras.emplace(cam.id, cam).second) r.error(fmt::format("duplicate camera id {}", cam.id));
   }
 }
 
@@ -400,7 +398,7 @@ void read_images_txt(const std::string& path, ColmapModel* model) {
     im.camera_id = r.to_u32(tok[8].text, "camera id");
     // The name is the rest of the line, so a file name with spaces survives.
     im.name = trim(line.substr(tok[8].end));
-    const std::string who = "image " + std::to_string(im.id);
+    const std::string who = fmt::format("image {}", im.id);
     const double* q = im.qvec;
     if (!(std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) > 1e-12)) {
       r.error(who + " has a zero-length rotation quaternion");
@@ -452,10 +450,10 @@ void finish_model(ColmapModel* model, const std::string& cameras_path, const std
   std::unordered_map<uint32_t, size_t> image_index;
   for (size_t i = 0; i < model->images.size(); ++i) {
     const ColmapImage& im = model->images[i];
-    if (!image_index.emplace(im.id, i).second) fail(images_path, "duplicate image id " + std::to_string(im.id));
+    if (!image_index.emplace(im.id, i).second) fail(images_path, fmt::format("duplicate image id {}", im.id));
     if (model->cameras.count(im.camera_id) == 0) {
-      fail(images_path, "image " + std::to_string(im.id) + " '" + im.name + "' references camera " +
-                            std::to_string(im.camera_id) + ", which " + cameras_path + " does not define");
+      fail(images_path, fmt::format("image {} '{}' references camera {}, which {} does not define", im.id, im.name,
+                                    im.camera_id, cameras_path));
     }
   }
 
@@ -463,14 +461,13 @@ void finish_model(ColmapModel* model, const std::string& cameras_path, const std
     for (const auto& [image_id, idx] : pt.track) {
       const auto it = image_index.find(image_id);
       if (it == image_index.end()) {
-        fail(points_path, "point " + std::to_string(pt.id) + " is observed by image " + std::to_string(image_id) +
-                              ", which " + images_path + " does not define");
+        fail(points_path, fmt::format("point {} is observed by image {}, which {} does not define", pt.id, image_id,
+                                      images_path));
       }
       // Downstream code indexes the image's keypoints with this, so an out-of-range index is an error.
       if (idx >= model->images[it->second].xys.size()) {
-        fail(points_path, "point " + std::to_string(pt.id) + " refers to 2D point " + std::to_string(idx) +
-                              " of image " + std::to_string(image_id) + ", which has only " +
-                              std::to_string(model->images[it->second].xys.size()));
+        fail(points_path, fmt::format("point {} refers to 2D point {} of image {}, which has only {}", pt.id, idx,
+                                      image_id, model->images[it->second].xys.size()));
       }
     }
   }
@@ -487,7 +484,7 @@ void finish_model(ColmapModel* model, const std::string& cameras_path, const std
             [](const ColmapPoint& a, const ColmapPoint& b) { return a.id < b.id; });
   for (size_t i = 1; i < model->points.size(); ++i) {
     if (model->points[i].id == model->points[i - 1].id) {
-      fail(points_path, "duplicate point id " + std::to_string(model->points[i].id));
+      fail(points_path, fmt::format("duplicate point id {}", model->points[i].id));
     }
   }
 }
@@ -599,8 +596,8 @@ Camera pinhole_camera(const ColmapModel& model, const ColmapImage& image) {
   const std::string& file = model.cameras_file.empty() ? model.source_dir : model.cameras_file;
   const auto it = model.cameras.find(image.camera_id);
   if (it == model.cameras.end()) {
-    fail(file, "image '" + image.name + "' references camera " + std::to_string(image.camera_id) +
-                   ", which the model does not define");
+    fail(file, fmt::format("image '{}' references camera {}, which the model does not define", image.name,
+                           image.camera_id));
   }
   const ColmapCamera& cam = it->second;
   Camera out;
@@ -615,13 +612,13 @@ Camera pinhole_camera(const ColmapModel& model, const ColmapImage& image) {
     out.cx = static_cast<float>(p[2]);
     out.cy = static_cast<float>(p[3]);
   } else {
-    fail(file, "camera " + std::to_string(cam.id) + " uses the distorted model " + cam.model +
+    fail(file, fmt::format("camera {} uses the distorted model {}", cam.id, cam.model) +
                    "; gsscale needs undistorted PINHOLE or SIMPLE_PINHOLE cameras: run `colmap image_undistorter` "
                    "on the capture and train on its output (DatasetOptions::undistort handles SIMPLE_RADIAL, "
                    "RADIAL and OPENCV itself)");
   }
   if (!(out.fx > 0) || !(out.fy > 0) || !std::isfinite(out.fx) || !std::isfinite(out.fy)) {
-    fail(file, "camera " + std::to_string(cam.id) + " has a non-positive or overflowing focal length");
+    fail(file, fmt::format("camera {} has a non-positive or overflowing focal length", cam.id));
   }
   out.width = cam.width;
   out.height = cam.height;

@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
+
 #include "core/bytes.h"
 #include "core/ply_points.h"
 #include "gsscale/errors.h"
@@ -225,10 +227,10 @@ Layout find_layout(const Element& vertex, const std::string& path, int* sh_degre
   Layout L;
   const char* xyz[3] = {"x", "y", "z"};
   for (int i = 0; i < 3; ++i) L.mean[i] = find(xyz[i]);
-  for (int i = 0; i < 3; ++i) L.dc[i] = find("f_dc_" + std::to_string(i));
+  for (int i = 0; i < 3; ++i) L.dc[i] = find(fmt::format("f_dc_{}", i));
   L.opacity = find("opacity");
-  for (int i = 0; i < 3; ++i) L.scale[i] = find("scale_" + std::to_string(i));
-  for (int i = 0; i < 4; ++i) L.rot[i] = find("rot_" + std::to_string(i));
+  for (int i = 0; i < 3; ++i) L.scale[i] = find(fmt::format("scale_{}", i));
+  for (int i = 0; i < 4; ++i) L.rot[i] = find(fmt::format("rot_{}", i));
 
   size_t rest_count = 0;
   for (const Property& p : vertex.properties) {
@@ -239,10 +241,9 @@ Layout find_layout(const Element& vertex, const std::string& path, int* sh_degre
     if (rest_count == static_cast<size_t>(3 * (sh_coeff_count(d) - 1))) degree = d;
   }
   if (degree < 0) {
-    fail(path, "has " + std::to_string(rest_count) +
-                   " f_rest_* properties; expected 0, 9, 24 or 45 (SH degree 0..3)");
+    fail(path, fmt::format("has {} f_rest_* properties; expected 0, 9, 24 or 45 (SH degree 0..3)", rest_count));
   }
-  for (size_t i = 0; i < rest_count; ++i) L.rest.push_back(find("f_rest_" + std::to_string(i)));
+  for (size_t i = 0; i < rest_count; ++i) L.rest.push_back(find(fmt::format("f_rest_{}", i)));
   *sh_degree = degree;
   return L;
 }
@@ -254,8 +255,8 @@ void store_row(const std::vector<double>& row, const Layout& L, const Element& v
     // Range-check in double first: converting a double outside float's range is undefined behaviour.
     const double d = row[prop];
     if (!std::isfinite(d) || std::fabs(d) > static_cast<double>(std::numeric_limits<float>::max())) {
-      fail(path, "vertex " + std::to_string(n) + " property '" + vertex.properties[prop].name + "' is " +
-                     (std::isnan(d) ? "NaN" : "infinite or out of float range"));
+      fail(path, fmt::format("vertex {} property '{}' is {}", n, vertex.properties[prop].name,
+                             std::isnan(d) ? "NaN" : "infinite or out of float range"));
     }
     return static_cast<float>(d);
   };
@@ -300,7 +301,7 @@ void read_vertices(const std::string& path, const std::function<void(const Eleme
     }
     if (e.has_list) fail(path, "element '" + e.name + "' with list properties before 'vertex' is not supported");
     if (e.stride != 0 && e.count > remaining / e.stride) {
-      fail(path, "element '" + e.name + "' count " + std::to_string(e.count) + " exceeds the file size");
+      fail(path, fmt::format("element '{}' count {} exceeds the file size", e.name, e.count));
     }
     const uint64_t skip = e.count * e.stride;
     in.seekg(static_cast<std::streamoff>(skip), std::ios::cur);
@@ -318,25 +319,22 @@ void read_vertices(const std::string& path, const std::function<void(const Eleme
     // Each ASCII value takes at least two bytes (a digit and a separator).
     const uint64_t min_row = 2 * static_cast<uint64_t>(nprops);
     if (count > remaining / min_row) {
-      fail(path, "vertex count " + std::to_string(count) + " is impossible for a body of " +
-                     std::to_string(remaining) + " bytes (truncated file or corrupt header)");
+      fail(path, fmt::format("vertex count {} is impossible for a body of {} bytes (truncated file or corrupt header)",
+                             count, remaining));
     }
   } else {
     const uint64_t stride = vertex->stride;
     if (count > remaining / stride) {
-      fail(path, "vertex count " + std::to_string(count) + " needs " +
-                     (count > std::numeric_limits<uint64_t>::max() / stride
-                          ? std::string("more")
-                          : std::to_string(count * stride)) +
-                     " bytes but only " + std::to_string(remaining) +
-                     " remain after the header (truncated body or corrupt count)");
+      const std::string needed =
+          count > std::numeric_limits<uint64_t>::max() / stride ? std::string("more") : fmt::format("{}", count * stride);
+      fail(path, fmt::format("vertex count {} needs {} bytes but only {} remain after the header (truncated body or "
+                             "corrupt count)", count, needed, remaining));
     }
     // When nothing follows the vertices, bytes beyond them mean the count is wrong (a file cut from a
     // larger one, or a header edited by hand): refuse rather than silently drop Gaussians.
     if (vertex == &header.elements.back() && count * stride != remaining) {
-      fail(path, "vertex count " + std::to_string(count) + " accounts for " + std::to_string(count * stride) +
-                     " bytes but " + std::to_string(remaining) +
-                     " follow the header (wrong element count or trailing data)");
+      fail(path, fmt::format("vertex count {} accounts for {} bytes but {} follow the header (wrong element count or "
+                             "trailing data)", count, count * stride, remaining));
     }
   }
   std::vector<double> row(nprops);
@@ -352,10 +350,9 @@ void read_vertices(const std::string& path, const std::function<void(const Eleme
         if (end == p) {
           while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') ++p;
           if (*p == '\0') {
-            fail(path, "truncated body: ended at vertex " + std::to_string(n) + " of " + std::to_string(count));
+            fail(path, fmt::format("truncated body: ended at vertex {} of {}", n, count));
           }
-          fail(path, "vertex " + std::to_string(n) + " property '" + vertex->properties[i].name +
-                         "' is not a number");
+          fail(path, fmt::format("vertex {} property '{}' is not a number", n, vertex->properties[i].name));
         }
         p = end;
       }
@@ -363,8 +360,8 @@ void read_vertices(const std::string& path, const std::function<void(const Eleme
     }
     while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n') ++p;
     if (vertex == &header.elements.back() && *p != '\0') {
-      fail(path, "more values after the " + std::to_string(count) +
-                     " vertices the header declares (wrong element count or trailing data)");
+      fail(path, fmt::format("more values after the {} vertices the header declares (wrong element count or trailing "
+                             "data)", count));
     }
   } else {
     const bool swap = (header.format == Format::BinaryBig) == host_is_little_endian();
@@ -376,7 +373,7 @@ void read_vertices(const std::string& path, const std::function<void(const Eleme
       const size_t rows = std::min<size_t>(block_rows, static_cast<size_t>(count) - start);
       in.read(reinterpret_cast<char*>(block.data()), static_cast<std::streamsize>(rows * stride));
       if (static_cast<size_t>(in.gcount()) != rows * stride) {
-        fail(path, "truncated body: read failed near vertex " + std::to_string(start));
+        fail(path, fmt::format("truncated body: read failed near vertex {}", start));
       }
       for (size_t r = 0; r < rows; ++r) {
         const unsigned char* base = &block[r * stride];
@@ -440,16 +437,16 @@ PointCloud read_ply_points(const std::string& path) {
         for (int a = 0; a < 3; ++a) {
           const double d = row[size_t(xyz[a])];
           if (!std::isfinite(d) || std::fabs(d) > static_cast<double>(std::numeric_limits<float>::max()))
-            fail(path, "point " + std::to_string(n) + " coordinate '" + vertex->properties[size_t(xyz[a])].name +
-                           "' is not a finite float");
+            fail(path, fmt::format("point {} coordinate '{}' is not a finite float", n,
+                                   vertex->properties[size_t(xyz[a])].name));
           cloud.xyz[n][size_t(a)] = static_cast<float>(d);
         }
         for (int c = 0; c < 3; ++c) {
           // uchar in a binary body is 0..255 by construction; ASCII text can say anything.
           const double d = row[size_t(rgb[c])];
           if (!(d >= 0 && d <= 255) || d != std::floor(d))
-            fail(path, "point " + std::to_string(n) + " colour '" + vertex->properties[size_t(rgb[c])].name +
-                           "' is not a whole number in 0..255");
+            fail(path, fmt::format("point {} colour '{}' is not a whole number in 0..255", n,
+                                   vertex->properties[size_t(rgb[c])].name));
           cloud.rgb[n][size_t(c)] = static_cast<uint8_t>(d);
         }
       });
@@ -459,12 +456,12 @@ PointCloud read_ply_points(const std::string& path) {
 void write_ply(const std::string& path, const GaussianSet& g) {
   const size_t n = g.size();
   if (g.sh_degree < 0 || g.sh_degree > 3) {
-    throw Error("write_ply '" + path + "': SH degree " + std::to_string(g.sh_degree) + " outside 0..3");
+    throw Error(fmt::format("write_ply '{}': SH degree {} outside 0..3", path, g.sh_degree));
   }
   const size_t K = static_cast<size_t>(sh_coeff_count(g.sh_degree));
   if (g.means.size() != n * 3 || g.log_scales.size() != n * 3 || g.quats.size() != n * 4 ||
       g.sh_coeffs.size() != n * K * 3) {
-    throw Error("write_ply '" + path + "': inconsistent GaussianSet array sizes for N = " + std::to_string(n));
+    throw Error(fmt::format("write_ply '{}': inconsistent GaussianSet array sizes for N = {}", path, n));
   }
 
   std::ostringstream hdr;
