@@ -53,7 +53,10 @@ int main(int argc, char** argv) {
     if (!parse_size(size, &w, &h)) throw gss::InputError("--size '" + size + "': expected WxH, e.g. 320x240");
     o.width = w;
     o.height = h;
-    o.progress = !quiet;
+    if (!quiet)
+      o.on_view = [](size_t done, size_t total) {
+        std::fprintf(stderr, "\rgsscale-synth: rendered %zu/%zu views%s", done, total, done == total ? "\n" : "");
+      };
     const gss::synth::SynthReport r = gss::synth::generate_capture(o);
     if (!quiet) {
       std::printf("%s: %d views %dx%d, effects %s\n", r.scene.c_str(), r.views, r.width, r.height, r.effects.c_str());

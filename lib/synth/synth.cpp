@@ -178,9 +178,8 @@ SynthReport generate_capture(const SynthOptions& o) {
       write_image((staging / "images" / name).string(), img);
       pixels[v].rgb = quantize(img);
       stats.write.seconds += seconds_since(t_write);
-      if (o.progress) std::fprintf(stderr, "\rgsscale-synth: rendered %zu/%zu views", v + 1, poses.size());
+      if (o.on_view) o.on_view(v + 1, poses.size());
     }
-    if (o.progress) std::fprintf(stderr, "\n");
 
     TrackSummary ts;
     const ColmapModel model = build_model(scene, tracer, k, poses, names, pixels, fx, o.seed, &stats, &ts);

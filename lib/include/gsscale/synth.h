@@ -9,6 +9,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -27,7 +28,8 @@ struct SynthOptions {
   int blocks = 1;            // city-aerial size
   bool text = false;         // also write the text model
   bool force = false;        // replace a non-empty out_dir
-  bool progress = false;     // one line per view on stderr
+  // Called after each view is rendered (done of total): the caller shows progress; the library prints nothing.
+  std::function<void(size_t done, size_t total)> on_view;
 };
 
 struct EffectReport {
