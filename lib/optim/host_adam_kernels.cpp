@@ -47,21 +47,29 @@ using Scal = ScalarMath;
 }  // namespace scalar_path
 
 #ifdef GSS_HADAM_X86
+// The vector type V of one x86 width (the _mm / _mm256 / _mm512 intrinsics of the same names) and the
+// tail's scalar sqrt Scal, both compiled inside the path's target region (vsqrtss there: still the
+// correctly rounded sqrt).
+#define GSS_HADAM_VECTOR(type, width, prefix)                                     \
+  struct V {                                                                      \
+    using T = type;                                                               \
+    static constexpr uint32_t lanes = width;                                      \
+    static T zero() { return _##prefix##_setzero_ps(); }                          \
+    static T set1(float x) { return _##prefix##_set1_ps(x); }                     \
+    static T load(const float* p) { return _##prefix##_loadu_ps(p); }             \
+    static void store(float* p, T x) { _##prefix##_storeu_ps(p, x); }             \
+    static T add(T a, T b) { return _##prefix##_add_ps(a, b); }                   \
+    static T sub(T a, T b) { return _##prefix##_sub_ps(a, b); }                   \
+    static T mul(T a, T b) { return _##prefix##_mul_ps(a, b); }                   \
+    static T div(T a, T b) { return _##prefix##_div_ps(a, b); }                   \
+    static T sqrt(T a) { return _##prefix##_sqrt_ps(a); }                         \
+  };                                                                              \
+  struct Scal {                                                                   \
+    static float sqrt(float x) { return std::sqrt(x); }                           \
+  };
+
 namespace sse2_path {
-struct V {
-  using T = __m128;
-  static constexpr uint32_t lanes = 4;
-  static T zero() { return _mm_setzero_ps(); }
-  static T set1(float x) { return _mm_set1_ps(x); }
-  static T load(const float* p) { return _mm_loadu_ps(p); }
-  static void store(float* p, T x) { _mm_storeu_ps(p, x); }
-  static T add(T a, T b) { return _mm_add_ps(a, b); }
-  static T sub(T a, T b) { return _mm_sub_ps(a, b); }
-  static T mul(T a, T b) { return _mm_mul_ps(a, b); }
-  static T div(T a, T b) { return _mm_div_ps(a, b); }
-  static T sqrt(T a) { return _mm_sqrt_ps(a); }
-};
-using Scal = ScalarMath;
+GSS_HADAM_VECTOR(__m128, 4, mm)
 #include "optim/host_adam_rows.inc"
 }  // namespace sse2_path
 
@@ -69,24 +77,7 @@ using Scal = ScalarMath;
 #pragma GCC push_options
 #pragma GCC target("avx2")
 namespace avx2_path {
-struct V {
-  using T = __m256;
-  static constexpr uint32_t lanes = 8;
-  static T zero() { return _mm256_setzero_ps(); }
-  static T set1(float x) { return _mm256_set1_ps(x); }
-  static T load(const float* p) { return _mm256_loadu_ps(p); }
-  static void store(float* p, T x) { _mm256_storeu_ps(p, x); }
-  static T add(T a, T b) { return _mm256_add_ps(a, b); }
-  static T sub(T a, T b) { return _mm256_sub_ps(a, b); }
-  static T mul(T a, T b) { return _mm256_mul_ps(a, b); }
-  static T div(T a, T b) { return _mm256_div_ps(a, b); }
-  static T sqrt(T a) { return _mm256_sqrt_ps(a); }
-};
-// The tail's scalar sqrt inside this region compiles to vsqrtss: still the correctly rounded sqrt.
-struct AvxScalarMath {
-  static float sqrt(float x) { return std::sqrt(x); }
-};
-using Scal = AvxScalarMath;
+GSS_HADAM_VECTOR(__m256, 8, mm256)
 #include "optim/host_adam_rows.inc"
 }  // namespace avx2_path
 #pragma GCC pop_options
@@ -99,23 +90,7 @@ using Scal = AvxScalarMath;
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 namespace avx512_path {
-struct V {
-  using T = __m512;
-  static constexpr uint32_t lanes = 16;
-  static T zero() { return _mm512_setzero_ps(); }
-  static T set1(float x) { return _mm512_set1_ps(x); }
-  static T load(const float* p) { return _mm512_loadu_ps(p); }
-  static void store(float* p, T x) { _mm512_storeu_ps(p, x); }
-  static T add(T a, T b) { return _mm512_add_ps(a, b); }
-  static T sub(T a, T b) { return _mm512_sub_ps(a, b); }
-  static T mul(T a, T b) { return _mm512_mul_ps(a, b); }
-  static T div(T a, T b) { return _mm512_div_ps(a, b); }
-  static T sqrt(T a) { return _mm512_sqrt_ps(a); }
-};
-struct Avx512ScalarMath {
-  static float sqrt(float x) { return std::sqrt(x); }
-};
-using Scal = Avx512ScalarMath;
+GSS_HADAM_VECTOR(__m512, 16, mm512)
 #include "optim/host_adam_rows.inc"
 }  // namespace avx512_path
 #pragma GCC diagnostic pop
