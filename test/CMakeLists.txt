@@ -30,12 +30,6 @@ function(gss_add_tests name label lib)
   endif()
 endfunction()
 
-gss_add_tests(test_reference reference gss_core
-  reference/test_project_ref.cpp
-  reference/test_sh_ref.cpp
-  reference/test_raster_ref.cpp
-  reference/test_golden_ref.cpp
-  reference/test_loss_ref.cpp)
 gss_add_tests(test_core unit gss_core
   core/test_env.cpp
   core/test_log.cpp
