@@ -11,6 +11,7 @@ endif()
 option(GSS_BUILD_TESTS "Build the Catch2 test suite" ON)
 option(GSS_BUILD_APPS "Build the command-line programs" ON)
 option(GSS_SANITIZE "Build our code with AddressSanitizer + UndefinedBehaviorSanitizer (scripts/test.sh --sanitize)" OFF)
+option(GSS_MPI "gsscale-train: train the scale-out cells on MPI ranks when MPI is found (docs/scale-out.md)" ON)
 option(GSS_FUZZ "Build the libFuzzer targets in test/fuzz (needs clang; scripts/fuzz.sh)" OFF)
 option(BUILD_SHARED_LIBS "Build libgsscale as a shared library (libgsscale.so) instead of libgsscale.a" OFF)
 

@@ -42,6 +42,9 @@ std::string in_flag_terms(std::string message) {
       {"SynthOptions::out_dir", "--out"},
       {"SynthOptions::force", "--force"},
       {"SynthOptions::effects", "--effects"},
+      {"PartitionOptions::cells", "--partition"},
+      {"PartitionOptions::margin", "--partition-margin"},
+      {"PartitionOptions::visibility", "--partition-visibility"},
       {"device_spec=", "--device="},
   };
   for (const auto& [field, flag] : kFlags) {

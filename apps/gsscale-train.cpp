@@ -10,6 +10,9 @@
 #include <cstdlib>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
 
 #include <gsscale/context.h>
 #include <gsscale/errors.h>
@@ -18,6 +21,8 @@
 #include <gsscale/trainer.h>
 
 #include "app_common.h"
+#include "mpi_world.h"
+#include "train_cells.h"
 
 namespace fs = std::filesystem;
 
@@ -52,15 +57,16 @@ extern "C" void request_stop(int) { g_stop = true; }
 // One status line: a bar when stderr is a terminal (redrawn in place), otherwise a line every 5%.
 class Progress {
  public:
-  explicit Progress(int total) : total_(total), tty_(isatty(fileno(stderr))) {}
+  explicit Progress(int total, std::string label = "")
+      : total_(total), tty_(isatty(fileno(stderr))), label_(label.empty() ? label : label + ": ") {}
   void update(const gss::StepStats& s, double it_per_s) {
     const int pct = total_ > 0 ? int(100.0 * s.step / total_) : 100;
     if (!tty_ && pct < next_pct_ && s.step != total_) return;
     next_pct_ = pct + 5;
     const int width = 30, filled = total_ > 0 ? int(double(width) * s.step / total_) : width;
     const double eta = it_per_s > 0 ? (total_ - s.step) / it_per_s : 0;
-    std::fprintf(stderr, "%s[%-*s] %d/%d  loss %.4f  PSNR %.2f  %u Gaussians  %.0f MB  %.1f it/s  ETA %d:%02d%s",
-                 tty_ ? "\r" : "", width, std::string(filled, '=').c_str(), s.step, total_, s.loss, s.psnr,
+    std::fprintf(stderr, "%s%s[%-*s] %d/%d  loss %.4f  PSNR %.2f  %u Gaussians  %.0f MB  %.1f it/s  ETA %d:%02d%s",
+                 tty_ ? "\r" : "", label_.c_str(), width, std::string(filled, '=').c_str(), s.step, total_, s.loss, s.psnr,
                  s.gaussians, double(s.device_bytes) / (1 << 20), it_per_s, int(eta) / 60, int(eta) % 60,
                  tty_ ? "" : "\n");
     std::fflush(stderr);
@@ -72,8 +78,31 @@ class Progress {
  private:
   int total_;
   bool tty_;
+  std::string label_;  // "cell 3 of 4: " in a partitioned run
   int next_pct_ = 0;
 };
+
+// Runs the trainer to the end with a progress line; Ctrl-C / SIGTERM (g_stop) checkpoints and returns
+// interrupted. `on_eval` reports the final evaluation (none for a cell: it has no test views).
+gss::TrainOutcome run_trainer(gss::Trainer& trainer, const std::string& label,
+                              const std::function<void(const gss::EvalResult&)>& on_eval) {
+  Progress progress(trainer.config().iterations, label);
+  const auto start = std::chrono::steady_clock::now();
+  const int first = trainer.step_count();
+  gss::TrainCallbacks callbacks;
+  callbacks.stop = &g_stop;
+  callbacks.on_step = [&](const gss::StepStats& s) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    progress.update(s, (s.step - first) / std::max(elapsed, 1e-9));
+  };
+  callbacks.on_eval = [&](const gss::EvalResult& r) {
+    progress.done();
+    if (on_eval) on_eval(r);
+  };
+  const gss::TrainOutcome outcome = trainer.train(callbacks);
+  if (outcome == gss::TrainOutcome::interrupted) progress.done();
+  return outcome;
+}
 
 }  // namespace
 
@@ -244,10 +273,39 @@ int main(int argc, char** argv) {
                  "densification never grows the model past this many Gaussians: beyond it, only the candidates "
                  "with the largest mean 2D gradient grow (0: no cap)")
       ->capture_default_str();
+  int partition = 0;
+  gss::PartitionOptions partition_options;
+  app.add_option("--partition", partition,
+                 "scale-out: cut the scene into N cells on the ground plane and train each on its own views and "
+                 "points under OUT/cells/<c>/ (--iterations steps each; under mpirun -np K, rank r trains cells r, "
+                 "r+K, ...), then merge their core Gaussians into OUT/point_cloud.ply (docs/scale-out.md)")
+      ->check(CLI::PositiveNumber)
+      ->excludes("--eval-only")
+      ->excludes("--eval-ply");
+  app.add_option("--partition-margin", partition_options.margin,
+                 "scale-out: a cell's margin, as a fraction of its core's extent per side (the margin's points "
+                 "and views train with the cell; only the core's Gaussians are kept)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--partition-visibility", partition_options.visibility,
+                 "scale-out: a view trains a cell when at least this share of the points it sees lie in the "
+                 "cell's core and margin (or its camera is in the core)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   gss::app::add_device_option(app, device);
 
   int exit_code = 0;
+  std::unique_ptr<gss::app::MpiWorld> world;
   const int rc = gss::app::run(app, argc, argv, [&] {
+    world = std::make_unique<gss::app::MpiWorld>(&argc, &argv);
+    if (world->size() > 1 && partition == 0) {
+      if (world->rank() != 0) {  // rank 0 says why
+        exit_code = 2;
+        return;
+      }
+      throw gss::InputError("started as " + std::to_string(world->size()) + " MPI ranks without --partition: every "
+                            "rank would train the same model into " + cfg.out_dir + " (give --partition N)");
+    }
     cfg.offload = offload == "gsscale"    ? gss::TrainConfig::Offload::gsscale
                   : offload == "baseline" ? gss::TrainConfig::Offload::baseline
                                           : gss::TrainConfig::Offload::none;
@@ -307,6 +365,21 @@ int main(int argc, char** argv) {
       std::printf("%s: %s\n", eval_ply.c_str(), eval_summary(r).c_str());
       return;
     }
+    if (partition > 0) {
+      partition_options.cells = partition;
+      std::signal(SIGINT, request_stop);
+      std::signal(SIGTERM, request_stop);
+      gss::app::CellRunOptions run;
+      run.partition = partition_options;
+      run.resume = resume;
+      run.train = [](gss::Trainer& trainer, const std::string& label) { return run_trainer(trainer, label, {}); };
+      run.on_merged = [&](const gss::EvalResult& r) {
+        note_lpips(r, cfg.eval_lpips);
+        std::printf("merged %d cells: %s; wrote %s\n", partition, eval_summary(r).c_str(), cfg.out_dir.c_str());
+      };
+      exit_code = gss::app::train_cells(ctx, cfg, run, *world);
+      return;
+    }
     gss::Trainer trainer(ctx, cfg, resume || eval_only);
     if (eval_only && !trainer.resumed())
       throw gss::InputError("--eval-only: " + (fs::path(cfg.out_dir) / "checkpoint").string() + " does not exist");
@@ -334,26 +407,18 @@ int main(int argc, char** argv) {
     // Ctrl-C / SIGTERM: finish the current step, write a checkpoint, exit 130.
     std::signal(SIGINT, request_stop);
     std::signal(SIGTERM, request_stop);
-    Progress progress(cfg.iterations);
-    const auto start = std::chrono::steady_clock::now();
-    const int first = trainer.step_count();
-    gss::TrainCallbacks callbacks;
-    callbacks.stop = &g_stop;
-    callbacks.on_step = [&](const gss::StepStats& s) {
-      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      progress.update(s, (s.step - first) / std::max(elapsed, 1e-9));
-    };
-    callbacks.on_eval = [&](const gss::EvalResult& r) {
-      progress.done();
+    const auto report = [&](const gss::EvalResult& r) {
       note_lpips(r, cfg.eval_lpips);
       std::printf("%s; wrote %s\n", eval_summary(r).c_str(), cfg.out_dir.c_str());
     };
-    if (trainer.train(callbacks) == gss::TrainOutcome::interrupted) {
-      progress.done();
+    if (run_trainer(trainer, "", report) == gss::TrainOutcome::interrupted) {
       std::fprintf(stderr, "gsscale-train: interrupted at step %d; checkpoint written to %s/checkpoint "
                    "(continue with --resume)\n", trainer.step_count(), cfg.out_dir.c_str());
       exit_code = 130;
     }
   });
+  // An error outside train_cells' collective phases (flags, the device) on one rank of several: the
+  // others would wait for it, so the job ends here.
+  if (rc != 0 && world) world->abort(rc);
   return rc != 0 ? rc : exit_code;
 }

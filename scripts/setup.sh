@@ -11,6 +11,7 @@ packages=(
   catch2 libembree-dev
   libcli11-dev nlohmann-json3-dev libfmt-dev
   gnuplot-nox
+  libopenmpi-dev openmpi-bin
 )
 
 missing=()

@@ -46,6 +46,7 @@ gss_add_tests(test_core unit gss_core
   core/test_orbit.cpp
   core/test_checkpoint_files.cpp
   core/test_schedule.cpp
+  core/test_partition.cpp             # scale-out cells (gsscale/partition.h)
   core/test_transforms.cpp
   core/test_dataset.cpp                # Dataset and the capture readers: gss_core, no device
   core/test_transforms_capture.cpp)

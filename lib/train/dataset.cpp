@@ -150,6 +150,37 @@ std::vector<size_t> name_order(const std::vector<Dataset::View>& views) {
   return order;
 }
 
+// The indices of the views named in `names` (DatasetOptions::view_subset), in the views' own order.
+std::vector<size_t> subset_order(const std::vector<Dataset::View>& views, const std::string& dir,
+                                 const std::vector<std::string>& names) {
+  std::vector<std::string> wanted = names;
+  std::sort(wanted.begin(), wanted.end());
+  wanted.erase(std::unique(wanted.begin(), wanted.end()), wanted.end());
+  std::vector<size_t> kept;
+  for (size_t i = 0; i < views.size(); ++i)
+    if (std::binary_search(wanted.begin(), wanted.end(), views[i].name)) kept.push_back(i);
+  if (kept.size() != wanted.size())
+    for (const std::string& name : wanted)
+      if (std::none_of(views.begin(), views.end(), [&](const Dataset::View& v) { return v.name == name; }))
+        throw InputError("dataset '" + dir + "': DatasetOptions::view_subset names '" + name + "', which the capture lacks");
+  return kept;
+}
+
+// The initial points at `indices` (DatasetOptions::point_subset), in that order.
+PointCloud point_subset(const PointCloud& points, const std::string& dir, const std::vector<uint32_t>& indices) {
+  PointCloud out;
+  out.xyz.reserve(indices.size());
+  out.rgb.reserve(indices.size());
+  for (uint32_t i : indices) {
+    if (i >= points.size())
+      throw InputError("dataset '" + dir + "': DatasetOptions::point_subset holds index " + std::to_string(i) +
+                       " but the capture has " + std::to_string(points.size()) + " points");
+    out.xyz.push_back(points.xyz[i]);
+    out.rgb.push_back(points.rgb[i]);
+  }
+  return out;
+}
+
 // Every image is decoded once (and cached up to the cap), so an unreadable or truncated one is refused
 // before training starts instead of in the step or evaluation that first needs it.
 void decode_every_image(const Dataset& ds) {
@@ -226,8 +257,17 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
     (test ? ds.test_ : ds.train_).push_back(i);
   }
 
+  if (!options.view_subset.empty()) {  // a scale-out cell: its views only, each in its role from the split
+    const std::vector<size_t> kept = subset_order(ds.views_, dir, options.view_subset);
+    permute(ds.views_, kept);
+    permute(ds.source_paths_, kept);
+    permute(ds.lenses_, kept);
+    ds.train_.clear();
+    ds.test_.clear();
+    for (size_t i = 0; i < ds.views_.size(); ++i) (ds.views_[i].test ? ds.test_ : ds.train_).push_back(i);
+  }
   decode_every_image(ds);
-  ds.points_ = std::move(cap.points);
+  ds.points_ = options.point_subset.empty() ? std::move(cap.points) : point_subset(cap.points, dir, options.point_subset);
   return ds;
 }
 

@@ -65,6 +65,8 @@ DatasetOptions dataset_options(const TrainConfig& config) {
   options.cache_bytes = config.image_cache_bytes;
   options.background = config.background;
   options.undistort = config.undistort;
+  options.view_subset = config.view_subset;
+  options.point_subset = config.point_subset;
   // A random background needs the alpha: each step composites the target over its own colour.
   if (config.random_background) options.alpha = "mask";
   return options;
@@ -81,6 +83,8 @@ Trainer::Impl::Impl(Context& ctx, TrainConfig config, bool resume)
     : ctx_(ctx), config_(std::move(config)), mode_(config_.offload) {
   if (config_.iterations < 0) throw InputError("TrainConfig::iterations must be >= 0");
   if (config_.sh_degree < 0 || config_.sh_degree > 3) throw InputError("TrainConfig::sh_degree must be in 0..3");
+  if (!(config_.scene_scale >= 0.f) || !std::isfinite(config_.scene_scale))
+    throw InputError("TrainConfig::scene_scale must be finite and >= 0");
   dataset_ = std::make_unique<Dataset>(Dataset::open(config_.data_dir, dataset_options(config_)));
   train_views_ = dataset_->train_views();
   if (train_views_.empty())
@@ -104,7 +108,7 @@ Trainer::Impl::~Impl() = default;
 
 void Trainer::Impl::init_model() {
   const std::vector<Camera> cams = dataset_->cameras();
-  scene_scale_ = gss::scene_scale(cams);
+  scene_scale_ = config_.scene_scale > 0.f ? config_.scene_scale : gss::scene_scale(cams);
   const PointCloud& points = dataset_->points();
   GaussianSet init;
   if (points.size() > 0 && !config_.random_init) {

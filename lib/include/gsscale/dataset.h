@@ -64,6 +64,12 @@ struct DatasetOptions {
   // the pinhole camera COLMAP's image_undistorter would choose (no blank pixels), bilinear, in memory (not
   // cached on disk). Fisheye and equirectangular cameras are refused either way.
   bool undistort = false;
+  // A part of the capture (a scale-out cell, gsscale/partition.h): non-empty view_subset keeps only the
+  // views with these names (the split is made first, so each keeps its train/test role, and only these
+  // are decoded); non-empty point_subset keeps only these initial points (indices into the capture's
+  // points, in the order given). Empty: all of them. A name or index the capture lacks is an InputError.
+  std::vector<std::string> view_subset;
+  std::vector<uint32_t> point_subset;
 };
 
 // The capture's initial points in file order: COLMAP's SfM points, nerfstudio's ply_file_path; none for Blender.

@@ -14,6 +14,7 @@
 #include "gsscale/ledger.h"
 #include "gsscale/log.h"
 #include "gsscale/orbit.h"
+#include "gsscale/partition.h"
 #include "gsscale/ply.h"
 #include "gsscale/procedural.h"
 #include "gsscale/render.h"

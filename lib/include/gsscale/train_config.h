@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "gsscale/export.h"
 
@@ -109,6 +110,12 @@ struct TrainConfig {
   // written as JSON to timeline_path (empty = off); scripts/plot-timeline draws it.
   std::string timeline_path;
   int timeline_steps = 50;
+  // A scale-out cell (gsscale/partition.h): train on these views only and start from these initial points
+  // (DatasetOptions::view_subset and point_subset; empty = all), with this scene scale (> 0; 0 = the
+  // cameras' extent), so that a cell's learning rate and densification thresholds are the whole capture's.
+  std::vector<std::string> view_subset;
+  std::vector<uint32_t> point_subset;
+  float scene_scale = 0.f;
 };
 
 // The step counts of the recipe: when to refine, how often to reset the opacity (which also starts the
