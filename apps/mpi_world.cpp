@@ -75,4 +75,24 @@ std::vector<int64_t> MpiWorld::all_gather(int64_t value) {
   return out;
 }
 
+std::vector<std::string> MpiWorld::all_gather(const std::string& value) {
+  std::vector<std::string> out(size_t(size_), value);
+#ifdef GSS_HAVE_MPI
+  if (!launched_) return out;
+  const std::vector<int64_t> lengths = all_gather(int64_t(value.size()));
+  std::vector<int> counts(static_cast<size_t>(size_)), offsets(static_cast<size_t>(size_));
+  int total = 0;
+  for (int k = 0; k < size_; ++k) {
+    counts[size_t(k)] = int(lengths[size_t(k)]);
+    offsets[size_t(k)] = total;
+    total += counts[size_t(k)];
+  }
+  std::string all(size_t(total), '\0');
+  MPI_Allgatherv(value.data(), int(value.size()), MPI_CHAR, &all[0], counts.data(), offsets.data(), MPI_CHAR,
+                 MPI_COMM_WORLD);
+  for (int k = 0; k < size_; ++k) out[size_t(k)] = all.substr(size_t(offsets[size_t(k)]), size_t(counts[size_t(k)]));
+#endif
+  return out;
+}
+
 }  // namespace gss::app

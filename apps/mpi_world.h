@@ -4,6 +4,7 @@
 // (GSS_HAVE_MPI unset) is a world of one, and refuses to run under a launcher that started several copies.
 #pragma once
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace gss::app {
@@ -27,6 +28,7 @@ class MpiWorld {
   void abort(int code);
   // Every rank's `value`, indexed by rank, on every rank (collective: every rank must call it).
   std::vector<int64_t> all_gather(int64_t value);
+  std::vector<std::string> all_gather(const std::string& value);
 
  private:
   int rank_ = 0, size_ = 1;

@@ -220,17 +220,17 @@ void merge_and_evaluate(Context& ctx, const TrainConfig& config, const CellRunOp
   if (options.on_merged) options.on_merged(r);
 }
 
-// Runs `body`, turning an exception into an error line (prefixed by `where`) and an exit status.
+// Runs `body`, turning an exception into an exit status and its message (in the flags' terms).
 template <typename F>
-int guarded(const std::string& where, F&& body) {
+int guarded(std::string& message, F&& body) {
   try {
     body();
     return 0;
   } catch (const InputError& e) {
-    std::fprintf(stderr, "gsscale-train: error: %s%s\n", where.c_str(), in_flag_terms(e.what()).c_str());
+    message = in_flag_terms(e.what());
     return 2;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "gsscale-train: error: %s%s\n", where.c_str(), in_flag_terms(e.what()).c_str());
+    message = in_flag_terms(e.what());
     return 1;
   }
 }
@@ -247,12 +247,12 @@ int worst(const std::vector<int64_t>& codes) {
 
 int train_cells(Context& ctx, const TrainConfig& config, const CellRunOptions& options, MpiWorld& world) {
   const auto start = std::chrono::steady_clock::now();
-  const std::string me = world.size() > 1 ? "rank " + std::to_string(world.rank()) + ": " : "";
   // Phase 1: every rank partitions the same capture (rank 0 first: it makes any reduced images).
   Plan plan;
   int code = 0;
+  std::string message;
   const auto plan_here = [&] {
-    code = guarded(me, [&] {
+    code = guarded(message, [&] {
       plan = make_plan(config, options.partition);
       if (world.rank() == 0) {
         fs::create_directories(fs::path(config.out_dir) / "cells");
@@ -263,7 +263,19 @@ int train_cells(Context& ctx, const TrainConfig& config, const CellRunOptions& o
   if (world.rank() == 0) plan_here();
   world.barrier();
   if (world.rank() != 0) plan_here();
-  if (const int bad = worst(world.all_gather(code))) return bad;
+  {
+    const std::vector<int64_t> codes = world.all_gather(code);
+    const std::vector<std::string> messages = world.all_gather(message);
+    if (const int bad = worst(codes)) {  // rank 0 says why (every rank read the same capture)
+      if (world.rank() == 0) {
+        size_t k = 0;
+        while (codes[k] == 0) ++k;
+        std::fprintf(stderr, "gsscale-train: error: %s%s\n",
+                     k > 0 ? ("rank " + std::to_string(k) + ": ").c_str() : "", messages[k].c_str());
+      }
+      return bad;
+    }
+  }
   const size_t n = plan.partition.cells.size();
   if (world.rank() == 0) {
     std::fprintf(stderr, "gsscale-train: %zu cells on %d rank%s (scene scale %.3f, margin %g, visibility %g); "
@@ -280,14 +292,14 @@ int train_cells(Context& ctx, const TrainConfig& config, const CellRunOptions& o
   RankStatus status;
   for (size_t c = size_t(world.rank()); c < n && status.code == 0; c += size_t(world.size())) {
     bool finished = true;
-    status.code = guarded(me + "cell " + std::to_string(c) + ": ",
-                          [&] { finished = train_cell(ctx, config, options, plan, c, world); });
+    status.code = guarded(message, [&] { finished = train_cell(ctx, config, options, plan, c, world); });
     if (status.code == 0 && !finished) status.code = kInterrupted;
     if (status.code != 0) status.failed_cell = int64_t(c);
   }
   const std::vector<int64_t> codes = world.all_gather(status.code);
   const std::vector<int64_t> failed = world.all_gather(status.failed_cell);
   const std::vector<int64_t> rss = world.all_gather(peak_rss_bytes());
+  const std::vector<std::string> messages = world.all_gather(message);
   if (const int bad = worst(codes)) {
     if (world.rank() == 0) {
       for (size_t k = 0; k < codes.size(); ++k) {
@@ -297,8 +309,8 @@ int train_cells(Context& ctx, const TrainConfig& config, const CellRunOptions& o
           std::fprintf(stderr, "gsscale-train: cell %lld%s was interrupted; its checkpoint is in %s\n",
                        static_cast<long long>(failed[k]), where.c_str(), cell_dir(config, size_t(failed[k])).c_str());
         else
-          std::fprintf(stderr, "gsscale-train: error: cell %lld%s failed (its message above)\n",
-                       static_cast<long long>(failed[k]), where.c_str());
+          std::fprintf(stderr, "gsscale-train: error: cell %lld%s: %s\n", static_cast<long long>(failed[k]),
+                       where.c_str(), messages[k].c_str());
       }
       std::fprintf(stderr, "gsscale-train: nothing merged (%s/point_cloud.ply not written); --resume trains the "
                    "unfinished cells on and keeps the finished ones\n", config.out_dir.c_str());
@@ -309,7 +321,8 @@ int train_cells(Context& ctx, const TrainConfig& config, const CellRunOptions& o
   // Phase 3: rank 0 merges and evaluates; every rank exits with its status.
   if (world.rank() == 0) {
     const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    code = guarded("merge: ", [&] { merge_and_evaluate(ctx, config, options, plan, rss, wall_s); });
+    code = guarded(message, [&] { merge_and_evaluate(ctx, config, options, plan, rss, wall_s); });
+    if (code != 0) std::fprintf(stderr, "gsscale-train: error: merge: %s\n", message.c_str());
   }
   return int(world.all_gather(code)[0]);
 }

@@ -108,6 +108,10 @@ if(GSS_BUILD_APPS)
   add_test(NAME e2e:bench_host_adam COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bench_host_adam.sh
                                             $<TARGET_FILE_DIR:gsscale-bench>)
   set_tests_properties(e2e:bench_host_adam PROPERTIES LABELS e2e)
+  # Scale-out (--partition): cells in sequence and, when gsscale-train has MPI, under mpirun -np 2.
+  add_test(NAME e2e:partition COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_partition.sh $<TARGET_FILE_DIR:gsscale-train>
+                                      $<IF:$<BOOL:${GSS_HAVE_MPI}>,1,0>)
+  set_tests_properties(e2e:partition PROPERTIES LABELS e2e)
 endif()
 
 # A case whose name holds a ';' is cut in two by catch_discover_tests (a CMake list), and each piece
