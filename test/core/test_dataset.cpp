@@ -125,6 +125,35 @@ TEST_CASE("dataset: statuette opens with 23 views and the every-8th test split",
   CHECK(all.train_views().size() == 23);
 }
 
+TEST_CASE("dataset: a view and point subset (a scale-out cell) keeps the roles of the whole capture's split",
+          "[train]") {
+  GSS_REQUIRE_SHARED(dir, "colmap/statuette");
+  const gss::Dataset whole = gss::Dataset::open(dir);
+  gss::DatasetOptions cell;
+  // Out of order and repeated on purpose: the views keep the capture's name order.
+  cell.view_subset = {whole.view(9).name, whole.view(8).name, whole.view(1).name, whole.view(9).name};
+  cell.point_subset = {7, 3, 1000};
+  const gss::Dataset part = gss::Dataset::open(dir, cell);
+  REQUIRE(part.size() == 3);
+  CHECK(part.view(0).name == whole.view(1).name);
+  CHECK(part.view(1).name == whole.view(8).name);
+  CHECK(part.view(2).name == whole.view(9).name);
+  CHECK(part.test_views() == std::vector<size_t>{1});  // view 8 is held out in the whole capture
+  CHECK(part.train_views() == std::vector<size_t>{0, 2});
+  CHECK(part.image(2).pixels == whole.image(9).pixels);
+  REQUIRE(part.points().size() == 3);
+  CHECK(part.points().xyz[0] == whole.points().xyz[7]);
+  CHECK(part.points().xyz[1] == whole.points().xyz[3]);
+  CHECK(part.points().rgb[2] == whole.points().rgb[1000]);
+
+  gss::DatasetOptions unknown;
+  unknown.view_subset = {whole.view(2).name, "no_such.jpg"};
+  CHECK_THROWS_WITH(gss::Dataset::open(dir, unknown), Contains("view_subset names 'no_such.jpg'"));
+  gss::DatasetOptions far;
+  far.point_subset = {1443};
+  CHECK_THROWS_WITH(gss::Dataset::open(dir, far), Contains("point_subset holds index 1443 but the capture has 1443"));
+}
+
 TEST_CASE("dataset: images load at their camera's size as RGB in 0..1", "[train]") {
   GSS_REQUIRE_SHARED(dir, "colmap/statuette");
   const gss::Dataset ds = gss::Dataset::open(dir);
