@@ -73,18 +73,24 @@ std::vector<size_t> all_views(size_t n) {
   return v;
 }
 
+// The partition of `points` into `cells` with the overhead cameras, every one a training view.
+gss::ScenePartition cut(const std::vector<P3>& points, int cells, float margin = 0.2f) {
+  const std::vector<gss::Camera> cams = overhead_cameras();
+  gss::PartitionOptions o;
+  o.cells = cells;
+  o.margin = margin;
+  return gss::partition_scene(points, cams, all_views(cams.size()), o);
+}
+
 bool contains(const std::vector<uint32_t>& sorted, uint32_t i) { return std::binary_search(sorted.begin(), sorted.end(), i); }
 
 }  // namespace
 
 TEST_CASE("partition: every point lies in exactly one core, and the cores hold equal counts", "[unit]") {
   const std::vector<P3> points = ground_points(999);
-  const std::vector<gss::Camera> cams = overhead_cameras();
   for (int cells : {1, 2, 3, 4, 5, 7, 8}) {
     INFO(cells << " cells");
-    gss::PartitionOptions o;
-    o.cells = cells;
-    const gss::ScenePartition part = gss::partition_scene(points, cams, all_views(cams.size()), o);
+    const gss::ScenePartition part = cut(points, cells);
     REQUIRE(part.cells.size() == size_t(cells));
     std::vector<int> owners(points.size(), 0);
     size_t smallest = points.size(), largest = 0;
@@ -107,9 +113,7 @@ TEST_CASE("partition: every point lies in exactly one core, and the cores hold e
     CHECK(largest - smallest <= 1);  // distinct coordinates: the count quantiles are exact
   }
   // A Gaussian mean anywhere on the plane, far outside the points too, has one core.
-  gss::PartitionOptions o;
-  o.cells = 4;
-  const gss::ScenePartition part = gss::partition_scene(points, cams, all_views(cams.size()), o);
+  const gss::ScenePartition part = cut(points, 4);
   for (const P3 p : {P3{-100, -100, 5}, P3{100, 3, -7}, P3{5, 1e6f, 0}}) {
     size_t in = 0;
     for (size_t c = 0; c < part.cells.size(); ++c) in += part.in_core(c, p);
@@ -118,9 +122,7 @@ TEST_CASE("partition: every point lies in exactly one core, and the cores hold e
 }
 
 TEST_CASE("partition: the ground plane is the points' two principal axes", "[unit]") {
-  const std::vector<P3> points = ground_points(500);
-  const std::vector<gss::Camera> cams = overhead_cameras();
-  const gss::ScenePartition part = gss::partition_scene(points, cams, all_views(cams.size()));
+  const gss::ScenePartition part = cut(ground_points(500), 2);
   // The ground is 10 wide in x, 6 in y, 0.1 in z: u is x, v is y (signs fixed positive).
   CHECK(part.axis_u[0] == Approx(1).margin(1e-3));
   CHECK(part.axis_v[1] == Approx(1).margin(1e-3));
@@ -135,13 +137,9 @@ TEST_CASE("partition: the ground plane is the points' two principal axes", "[uni
 
 TEST_CASE("partition: margins grow each core by the fraction of its extent and hold every point inside", "[unit]") {
   const std::vector<P3> points = ground_points(800);
-  const std::vector<gss::Camera> cams = overhead_cameras();
   for (float margin : {0.f, 0.2f, 0.5f}) {
     INFO("margin " << margin);
-    gss::PartitionOptions o;
-    o.cells = 4;
-    o.margin = margin;
-    const gss::ScenePartition part = gss::partition_scene(points, cams, all_views(cams.size()), o);
+    const gss::ScenePartition part = cut(points, 4, margin);
     double lo[2] = {1e30, 1e30}, hi[2] = {-1e30, -1e30};
     for (const P3& p : points) {
       const gss::PlanePoint q = part.plane(p);
@@ -205,11 +203,7 @@ TEST_CASE("partition: every training view is in a cell, held-out views in none, 
 
 TEST_CASE("partition: the same input gives the same partition", "[unit]") {
   const std::vector<P3> points = ground_points(700);
-  const std::vector<gss::Camera> cams = overhead_cameras();
-  gss::PartitionOptions o;
-  o.cells = 5;
-  const gss::ScenePartition a = gss::partition_scene(points, cams, all_views(cams.size()), o);
-  const gss::ScenePartition b = gss::partition_scene(points, cams, all_views(cams.size()), o);
+  const gss::ScenePartition a = cut(points, 5), b = cut(points, 5);
   CHECK(a.origin == b.origin);
   CHECK(a.axis_u == b.axis_u);
   CHECK(a.axis_v == b.axis_v);
@@ -258,10 +252,7 @@ TEST_CASE("partition: degenerate inputs: one point, more cells than points, one 
 
 TEST_CASE("partition: the cells' core Gaussians, appended, hold every Gaussian once", "[unit]") {
   const std::vector<P3> points = ground_points(600);
-  const std::vector<gss::Camera> cams = overhead_cameras();
-  gss::PartitionOptions o;
-  o.cells = 3;
-  const gss::ScenePartition part = gss::partition_scene(points, cams, all_views(cams.size()), o);
+  const gss::ScenePartition part = cut(points, 3);
   gss::GaussianSet model;
   model.sh_degree = 1;
   model.resize(points.size() + 2);
