@@ -40,6 +40,7 @@ gss_add_tests(test_core unit gss_core
   core/test_orbit.cpp
   core/test_checkpoint_files.cpp
   core/test_schedule.cpp
+  core/test_partition.cpp             # scale-out cells (gsscale/partition.h)
   core/test_transforms.cpp
   core/test_dataset.cpp                # Dataset and the capture readers: gss_core, no device
   core/test_transforms_capture.cpp)
@@ -103,6 +104,10 @@ if(GSS_BUILD_APPS)
   add_test(NAME e2e:bench_host_adam COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bench_host_adam.sh
                                             $<TARGET_FILE_DIR:gsscale-bench>)
   set_tests_properties(e2e:bench_host_adam PROPERTIES LABELS e2e)
+  # Scale-out (--partition): cells in sequence and, when gsscale-train has MPI, under mpirun -np 2.
+  add_test(NAME e2e:partition COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_partition.sh $<TARGET_FILE_DIR:gsscale-train>
+                                      $<IF:$<BOOL:${GSS_HAVE_MPI}>,1,0>)
+  set_tests_properties(e2e:partition PROPERTIES LABELS e2e)
 endif()
 
 # A case whose name holds a ';' is cut in two by catch_discover_tests (a CMake list), and each piece
