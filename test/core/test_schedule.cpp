@@ -1,6 +1,8 @@
 // gss::recipe_schedule: the 30000-step recipe fitted to shorter runs (lib/train/schedule.cpp).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+
 #include "gsscale/train_config.h"
 
 namespace {
@@ -21,8 +23,10 @@ TEST_CASE("schedule: the refine phase is fitted to the run, the time constants k
   check_schedule(gss::recipe_schedule(15000), 500, 7500, 100, 3000, 1000);
   check_schedule(gss::recipe_schedule(7000), 500, 3500, 100, 2333, 1000);
   check_schedule(gss::recipe_schedule(3000), 500, 1500, 100, 1000, 500);
-  // 1000 steps: a window of 500 - 167 steps holds fewer than 10 refines at 100, so it is cut in 10.
-  check_schedule(gss::recipe_schedule(1000), 167, 500, 33, 333, 166);
+  // 1000 steps: the window 167..500 keeps the recipe's period of 100 (3 refines), and 300 steps the window
+  // 50..150 one refine.
+  check_schedule(gss::recipe_schedule(1000), 167, 500, 100, 333, 166);
+  check_schedule(gss::recipe_schedule(300), 50, 150, 100, 100, 50);
   // Degenerate runs still give a schedule every rule can run on (no zero period).
   check_schedule(gss::recipe_schedule(1), 1, 1, 1, 1, 1);
   check_schedule(gss::recipe_schedule(0), 1, 1, 1, 1, 1);
@@ -32,7 +36,8 @@ TEST_CASE("schedule: the refine phase is fitted to the run, the time constants k
     const gss::Schedule s = gss::recipe_schedule(n);
     INFO(n << " steps: " << gss::describe(s));
     CHECK(s.reset_every < s.refine_stop);
-    CHECK((s.refine_stop - s.refine_start) / s.refine_every >= 10);
+    CHECK((s.refine_stop - s.refine_start) / s.refine_every >= 1);  // at least one refine
+    CHECK(s.refine_every == std::min(100, s.refine_stop - s.refine_start));
     CHECK(3 * s.sh_degree_interval < n);
   }
 }
@@ -41,10 +46,10 @@ TEST_CASE("schedule: a config's schedule is set and read back, and described in 
   gss::TrainConfig c;
   check_schedule(gss::schedule_of(c), 500, 15000, 100, 3000, 1000);  // TrainConfig holds the recipe
   gss::set_schedule(c, gss::recipe_schedule(1000));
-  check_schedule(gss::schedule_of(c), 167, 500, 33, 333, 166);
+  check_schedule(gss::schedule_of(c), 167, 500, 100, 333, 166);
   CHECK(c.densify.refine_start == 167);
   CHECK(c.sh_degree_interval == 166);
   CHECK(gss::describe(gss::schedule_of(c)) ==
-        "refine every 33 from 167 to 500, opacity reset every 333 (too-big prune after the first), SH degree +1 "
+        "refine every 100 from 167 to 500, opacity reset every 333 (too-big prune after the first), SH degree +1 "
         "every 166");
 }
