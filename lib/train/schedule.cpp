@@ -18,7 +18,7 @@ Schedule recipe_schedule(int iterations) {
   out.refine_start = std::max(1, std::min(recipe.refine_start, int(std::lround(out.refine_stop / 3.0))));
   // The refine period stays the recipe's 100 steps (at most the window, so one refine always runs): its
   // statistic needs that many steps to mean something. Cutting the window in 10 instead (a refine every
-  // 10 steps in a 300-step run) made the model explode and score worse than its initial points
+  // 10 steps in a 300-step run) made the model explode: 10.6 dB where a refine every 100 gives 16.2
   // (docs/quality.md, "Short runs").
   out.refine_every = std::clamp(out.refine_stop - out.refine_start, 1, recipe.refine_every);
   out.reset_every = std::max(1, std::min(recipe.reset_every, int(std::lround(out.refine_stop * 2 / 3.0))));
