@@ -41,8 +41,62 @@ void check_png_chunks(const std::string& path) {
   }
 }
 
-std::pair<int, int> image_file_size(const std::string& path) {
+void check_jpeg_headers(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  unsigned char soi[2];
+  if (!f.read(reinterpret_cast<char*>(soi), 2) || soi[0] != 0xFF || soi[1] != 0xD8) return;
+  f.seekg(0, std::ios::end);
+  const uint64_t file_size = static_cast<uint64_t>(f.tellg());
+  auto bad = [&](uint64_t at, const std::string& what) {
+    throw InputError("image '" + path + "': corrupt JPEG: " + what + " at byte " + std::to_string(at));
+  };
+  uint64_t at = 2;
+  while (at + 4 <= file_size) {
+    unsigned char head[4];  // 0xFF, marker, 2-byte big-endian length (which counts itself)
+    f.seekg(static_cast<std::streamoff>(at));
+    if (!f.read(reinterpret_cast<char*>(head), 4)) return;
+    if (head[0] != 0xFF) return;  // not a marker: left to the decoder
+    const unsigned char marker = head[1];
+    if (marker == 0xFF) {  // fill byte
+      at += 1;
+      continue;
+    }
+    if (marker == 0xD8 || marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) {  // no length
+      at += 2;
+      continue;
+    }
+    if (marker == 0xD9 || marker == 0xDA) return;  // EOI, or SOS: the entropy-coded data follows
+    const uint64_t len = uint64_t(head[2]) << 8 | head[3];
+    if (len < 2 || len > file_size - at - 2) bad(at, "a segment whose length runs past the end of the file");
+    if (marker == 0xED) {
+      // APP13 "Photoshop 3.0": OpenImageIO reads its IPTC block with the block's own 2-byte size at payload
+      // byte 24 and never checks it against the segment (a heap over-read): the block must fit.
+      const uint64_t payload = len - 2;
+      std::string data(static_cast<size_t>(std::min<uint64_t>(payload, 26)), '\0');
+      f.read(&data[0], static_cast<std::streamsize>(data.size()));
+      // Even a short segment that begins like the signature is read as one (strcmp past its end).
+      const std::string signature = "Photoshop 3.0";
+      const size_t k = std::min(data.size(), signature.size());
+      if (k > 0 && data.compare(0, k, signature, 0, k) == 0) {
+        if (payload < 26) bad(at, "a Photoshop APP13 segment of " + std::to_string(payload) + " bytes");
+        const bool iptc = data.compare(14, 4, "8BIM") == 0 && uint8_t(data[18]) == 0x04 && uint8_t(data[19]) == 0x04;
+        const uint64_t size = uint64_t(uint8_t(data[24])) << 8 | uint8_t(data[25]);
+        if (iptc && 26 + size > payload)
+          bad(at, "an IPTC block claiming " + std::to_string(size) + " bytes in a " + std::to_string(payload) +
+                      "-byte APP13 segment");
+      }
+    }
+    at += 2 + len;
+  }
+}
+
+void check_image_headers(const std::string& path) {
   check_png_chunks(path);
+  check_jpeg_headers(path);
+}
+
+std::pair<int, int> image_file_size(const std::string& path) {
+  check_image_headers(path);
   auto in = OIIO::ImageInput::open(path);
   if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
   const OIIO::ImageSpec& spec = in->spec();
@@ -93,7 +147,7 @@ Image decode_training_image(const std::string& path, const AlphaHandling& opt) {
   // exact; formats that store premultiplied colour (EXR) say so through the same attribute.
   OIIO::ImageSpec config;
   config.attribute("oiio:UnassociatedAlpha", 1);
-  check_png_chunks(path);
+  check_image_headers(path);
   auto in = OIIO::ImageInput::open(path, &config);
   if (!in) throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());
   if (std::string(in->format_name()) == "jpeg") check_jpeg_complete(path);

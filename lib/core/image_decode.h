@@ -22,6 +22,12 @@ void check_jpeg_complete(const std::string& path);
 // 1 GiB costs 1 GiB. A PNG (by its signature; other files pass) is walked chunk by chunk first: every
 // length must fit in the bytes left. Throws gss::InputError naming the file, the chunk and its offset.
 void check_png_chunks(const std::string& path);
+// The same for a JPEG's header segments (by its start-of-image marker): each length fits in the file, and
+// a Photoshop APP13 segment's IPTC block fits in its segment (OpenImageIO 2.4 trusts the block's own size
+// and reads past the segment). Throws gss::InputError naming the file and the byte offset.
+void check_jpeg_headers(const std::string& path);
+// Both, run before OpenImageIO opens a file (read_image, image_file_size, decode_training_image).
+void check_image_headers(const std::string& path);
 
 // True for a .jpg / .jpeg name (either case), the files check_jpeg_complete is run on before a resize.
 bool has_jpeg_extension(const std::string& path);

@@ -24,7 +24,7 @@ bool has_image_extension(const std::string& path) {
 }
 
 Image read_image(const std::string& path) {
-  check_png_chunks(path);
+  check_image_headers(path);
   auto in = OIIO::ImageInput::open(path);
   if (!in) {
     throw InputError("image '" + path + "': cannot open: " + OIIO::geterror());

@@ -129,3 +129,46 @@ TEST_CASE("image_io: a PNG chunk longer than the file is refused before libpng a
   CHECK_NOTHROW(gss::check_png_chunks(other.string()));
   fs::remove_all(dir);
 }
+
+TEST_CASE("image_io: a JPEG whose IPTC block overruns its APP13 segment is refused before OpenImageIO reads it",
+          "[unit]") {
+  const fs::path dir = scratch_dir("jpeg_headers");
+  gss::Image img;
+  img.width = 8;
+  img.height = 8;
+  img.channels = 3;
+  img.pixels.assign(192, 0.5f);
+  const fs::path good = dir / "good.jpg";
+  gss::write_image(good.string(), img);
+  std::ifstream in(good, std::ios::binary);
+  const std::string jpeg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  REQUIRE(jpeg.size() > 4);
+  CHECK_NOTHROW(gss::check_jpeg_headers(good.string()));
+
+  // "Photoshop 3.0", 8BIM resource 0x0404 (IPTC), its size 185, then only 5 bytes: OpenImageIO 2.4 copies
+  // the 180 bytes the dataset header claims from past the segment (found by fuzz_image).
+  auto with_app13 = [&](const std::string& payload) {
+    const size_t len = payload.size() + 2;
+    return jpeg.substr(0, 2) + "\xff\xed" + char(len >> 8) + char(len & 0xff) + payload + jpeg.substr(2);
+  };
+  const std::string head = std::string("Photoshop 3.0\0", 14) + "8BIM" + std::string("\x04\x04\0\0\0\0", 6);
+  const fs::path overrun = dir / "iptc_overrun.jpg";
+  std::ofstream(overrun, std::ios::binary) << with_app13(head + std::string("\x00\xb9\x1c\x02\x41\x00\xb4", 7));
+  for (const auto& read : {+[](const std::string& p) { gss::check_jpeg_headers(p); },
+                           +[](const std::string& p) { gss::read_image(p); },
+                           +[](const std::string& p) { gss::image_file_size(p); }})
+    CHECK_THROWS_WITH(read(overrun.string()), Catch::Contains("iptc_overrun.jpg") &&
+                                                  Catch::Contains("IPTC block claiming 185 bytes in a 31-byte APP13"));
+  // The same block with its real size passes; a short segment that only begins like the signature does not.
+  const fs::path fitting = dir / "iptc_fits.jpg";
+  std::ofstream(fitting, std::ios::binary) << with_app13(head + std::string("\x00\x05\x1c\x02\x41\x00\x00", 7));
+  CHECK_NOTHROW(gss::check_jpeg_headers(fitting.string()));
+  const fs::path short_app13 = dir / "short_app13.jpg";
+  std::ofstream(short_app13, std::ios::binary) << with_app13("Photoshop 3");
+  CHECK_THROWS_AS(gss::check_jpeg_headers(short_app13.string()), gss::InputError);
+  // A segment length past the end of the file.
+  const fs::path cut = dir / "cut_segment.jpg";
+  std::ofstream(cut, std::ios::binary) << jpeg.substr(0, 2) + std::string("\xff\xe1\x7f\xff", 4) + "Exif";
+  CHECK_THROWS_WITH(gss::check_jpeg_headers(cut.string()), Catch::Contains("runs past the end of the file"));
+  fs::remove_all(dir);
+}

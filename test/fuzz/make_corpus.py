@@ -10,7 +10,8 @@
   ply/ also: a plain point cloud (x y z, red green blue uchar) in binary and ASCII, as nerfstudio's
       ply_file_path names, for read_ply_points.
   image/: small images for the training decode (core/image_decode.h), made with oiiotool: the book's first
-      frame at 16x9 as JPEG (and cut short, and with bytes after its end), the lego's first frame at 12x12 as
+      frame at 16x9 as JPEG (and cut short, with bytes after its end, with an IPTC block larger than its
+      APP13 segment), the lego's first frame at 12x12 as
       RGBA, grey and 16-bit PNG.
   transforms/: the lego scene's transforms_train.json cut to 3 frames, the same frames as a nerfstudio
       transforms.json with per-frame intrinsics, distortion, split lists and ply_file_path, and a minimal
@@ -222,6 +223,12 @@ def image():
     jpeg = open(os.path.join(d, "book.jpg"), "rb").read()
     open(os.path.join(d, "book_truncated.jpg"), "wb").write(jpeg[: len(jpeg) // 2])
     open(os.path.join(d, "book_trailing.jpg"), "wb").write(jpeg + b"appended video")
+    # A Photoshop APP13 segment whose IPTC block claims 185 bytes where 5 follow, the first of them a dataset
+    # header claiming 180: OpenImageIO 2.4 copies those 180 bytes from past the segment (the fuzzer's
+    # finding); check_jpeg_headers refuses the file first.
+    payload = b"Photoshop 3.0\0" + b"8BIM" + b"\x04\x04" + b"\0\0\0\0" + struct.pack(">H", 185) + b"\x1c\x02\x41\x00\xb4"
+    app13 = b"\xff\xed" + struct.pack(">H", 2 + len(payload)) + payload
+    open(os.path.join(d, "book_iptc_overread.jpg"), "wb").write(jpeg[:2] + app13 + jpeg[2:])
 
 
 colmap()
