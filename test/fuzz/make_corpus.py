@@ -223,6 +223,12 @@ def image():
     jpeg = open(os.path.join(d, "book.jpg"), "rb").read()
     open(os.path.join(d, "book_truncated.jpg"), "wb").write(jpeg[: len(jpeg) // 2])
     open(os.path.join(d, "book_trailing.jpg"), "wb").write(jpeg + b"appended video")
+    # A PNG text chunk claiming 1 GiB in a 1 KB file: libpng allocates the claimed length before reading
+    # (the fuzzer's out-of-memory finding); check_png_chunks refuses the file first.
+    png = open(os.path.join(d, "lego_grey.png"), "rb").read()
+    ihdr_end = 8 + 12 + 13
+    huge = struct.pack(">I", (1 << 30) + 32) + b"tEXtcomment\0" + b"x" * 16
+    open(os.path.join(d, "lego_huge_chunk.png"), "wb").write(png[:ihdr_end] + huge + png[ihdr_end:])
     # A Photoshop APP13 segment whose IPTC block claims 185 bytes where 5 follow, the first of them a dataset
     # header claiming 180: OpenImageIO 2.4 copies those 180 bytes from past the segment (the fuzzer's
     # finding); check_jpeg_headers refuses the file first.
