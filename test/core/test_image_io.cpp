@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +19,26 @@ namespace fs = std::filesystem;
 namespace {
 
 fs::path scratch_dir(const std::string& name) { return gss::test::scratch_dir("gss_test_image_" + name); }
+
+// Writes a grey w x h image to `path` (format by its extension) and returns the file's bytes.
+std::string written_image_bytes(const fs::path& path, int w, int h) {
+  gss::Image img;
+  img.width = w;
+  img.height = h;
+  img.channels = 3;
+  img.pixels.assign(size_t(w) * h * 3, 0.5f);
+  gss::write_image(path.string(), img);
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+using Reader = void (*)(const std::string& path);
+
+// The header check itself, then the two readers that must run it before OpenImageIO opens the file.
+std::array<Reader, 3> header_checked_readers(Reader check) {
+  return {check, +[](const std::string& p) { gss::read_image(p); },
+          +[](const std::string& p) { gss::image_file_size(p); }};
+}
 
 }  // namespace
 
@@ -88,15 +109,8 @@ TEST_CASE("image_io: errors name the file", "[unit]") {
 
 TEST_CASE("image_io: a PNG chunk longer than the file is refused before libpng allocates it", "[unit]") {
   const fs::path dir = scratch_dir("png_chunks");
-  gss::Image img;
-  img.width = 4;
-  img.height = 4;
-  img.channels = 3;
-  img.pixels.assign(48, 0.5f);
   const fs::path good = dir / "good.png";
-  gss::write_image(good.string(), img);
-  std::ifstream in(good, std::ios::binary);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string bytes = written_image_bytes(good, 4, 4);
   REQUIRE(bytes.size() > 33);
   CHECK_NOTHROW(gss::check_png_chunks(good.string()));
 
@@ -105,9 +119,7 @@ TEST_CASE("image_io: a PNG chunk longer than the file is refused before libpng a
   huge[8] = 0x40, huge[9] = 0, huge[10] = 0, huge[11] = 0;
   const fs::path huge_path = dir / "huge_chunk.png";
   std::ofstream(huge_path, std::ios::binary) << huge;
-  for (const auto& read : {+[](const std::string& p) { gss::check_png_chunks(p); },
-                           +[](const std::string& p) { gss::read_image(p); },
-                           +[](const std::string& p) { gss::image_file_size(p); }}) {
+  for (const Reader read : header_checked_readers(gss::check_png_chunks)) {
     try {
       read(huge_path.string());
       FAIL("accepted a chunk of 1 GiB in a " << huge.size() << "-byte file");
@@ -133,15 +145,8 @@ TEST_CASE("image_io: a PNG chunk longer than the file is refused before libpng a
 TEST_CASE("image_io: a JPEG whose IPTC block overruns its APP13 segment is refused before OpenImageIO reads it",
           "[unit]") {
   const fs::path dir = scratch_dir("jpeg_headers");
-  gss::Image img;
-  img.width = 8;
-  img.height = 8;
-  img.channels = 3;
-  img.pixels.assign(192, 0.5f);
   const fs::path good = dir / "good.jpg";
-  gss::write_image(good.string(), img);
-  std::ifstream in(good, std::ios::binary);
-  const std::string jpeg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string jpeg = written_image_bytes(good, 8, 8);
   REQUIRE(jpeg.size() > 4);
   CHECK_NOTHROW(gss::check_jpeg_headers(good.string()));
 
@@ -154,9 +159,7 @@ TEST_CASE("image_io: a JPEG whose IPTC block overruns its APP13 segment is refus
   const std::string head = std::string("Photoshop 3.0\0", 14) + "8BIM" + std::string("\x04\x04\0\0\0\0", 6);
   const fs::path overrun = dir / "iptc_overrun.jpg";
   std::ofstream(overrun, std::ios::binary) << with_app13(head + std::string("\x00\xb9\x1c\x02\x41\x00\xb4", 7));
-  for (const auto& read : {+[](const std::string& p) { gss::check_jpeg_headers(p); },
-                           +[](const std::string& p) { gss::read_image(p); },
-                           +[](const std::string& p) { gss::image_file_size(p); }})
+  for (const Reader read : header_checked_readers(gss::check_jpeg_headers))
     CHECK_THROWS_WITH(read(overrun.string()), Catch::Contains("iptc_overrun.jpg") &&
                                                   Catch::Contains("IPTC block claiming 185 bytes in a 31-byte APP13"));
   // The same block with its real size passes; a short segment that only begins like the signature does not.
