@@ -87,9 +87,12 @@ std::string cell_inputs(const PartitionCell& cell, const std::vector<std::string
 
 fs::path cell_dir(const TrainConfig& config, size_t c) { return fs::path(config.out_dir) / "cells" / std::to_string(c); }
 
-Plan make_plan(const TrainConfig& config, const PartitionOptions& options) {
+// The plan needs the cameras and the points, not the pixels, so no image is decoded, except on the rank
+// that makes the reduced copies of a --downscale run (rank 0, before the others start: one writer per file).
+Plan make_plan(const TrainConfig& config, const PartitionOptions& options, bool make_reduced_copies) {
   DatasetOptions dopt = dataset_options(config);
-  dopt.cache_bytes = std::min<size_t>(dopt.cache_bytes, size_t(64) << 20);  // the pixels are not needed here
+  dopt.decode_images = make_reduced_copies && config.downscale > 1;
+  dopt.cache_bytes = std::min<size_t>(dopt.cache_bytes, size_t(64) << 20);
   const Dataset data = Dataset::open(config.data_dir, dopt);
   Plan plan;
   if (data.points().size() == 0)
@@ -253,7 +256,7 @@ int train_cells(Context& ctx, const TrainConfig& config, const CellRunOptions& o
   std::string message;
   const auto plan_here = [&] {
     code = guarded(message, [&] {
-      plan = make_plan(config, options.partition);
+      plan = make_plan(config, options.partition, world.rank() == 0);
       if (world.rank() == 0) {
         fs::create_directories(fs::path(config.out_dir) / "cells");
         write_partition(fs::path(config.out_dir) / "partition.json", plan, options.partition);

@@ -266,7 +266,7 @@ Dataset Dataset::open(const std::string& dir, const DatasetOptions& options) {
     ds.test_.clear();
     for (size_t i = 0; i < ds.views_.size(); ++i) (ds.views_[i].test ? ds.test_ : ds.train_).push_back(i);
   }
-  decode_every_image(ds);
+  if (options.decode_images) decode_every_image(ds);
   ds.points_ = options.point_subset.empty() ? std::move(cap.points) : point_subset(cap.points, dir, options.point_subset);
   return ds;
 }

@@ -154,6 +154,26 @@ TEST_CASE("dataset: a view and point subset (a scale-out cell) keeps the roles o
   CHECK_THROWS_WITH(gss::Dataset::open(dir, far), Contains("point_subset holds index 1443 but the capture has 1443"));
 }
 
+TEST_CASE("dataset: decode_images = false opens the same capture without decoding a pixel", "[train]") {
+  GSS_REQUIRE_SHARED(dir, "colmap/statuette");
+  const gss::Dataset decoded = gss::Dataset::open(dir);
+  CHECK(decoded.cache_bytes_used() > 0);
+  gss::DatasetOptions plan;
+  plan.decode_images = false;
+  const gss::Dataset lazy = gss::Dataset::open(dir, plan);
+  CHECK(lazy.cache_bytes_used() == 0);
+  REQUIRE(lazy.size() == decoded.size());
+  for (size_t i = 0; i < lazy.size(); ++i) {
+    CHECK(lazy.view(i).name == decoded.view(i).name);
+    CHECK(lazy.view(i).camera.fx == decoded.view(i).camera.fx);
+    CHECK(lazy.view(i).camera.width == decoded.view(i).camera.width);
+  }
+  CHECK(lazy.test_views() == decoded.test_views());
+  CHECK(lazy.points().xyz == decoded.points().xyz);
+  CHECK(lazy.image(5).pixels == decoded.image(5).pixels);  // decoded on first use
+  CHECK(lazy.cache_bytes_used() > 0);
+}
+
 TEST_CASE("dataset: images load at their camera's size as RGB in 0..1", "[train]") {
   GSS_REQUIRE_SHARED(dir, "colmap/statuette");
   const gss::Dataset ds = gss::Dataset::open(dir);

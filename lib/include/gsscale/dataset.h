@@ -70,6 +70,9 @@ struct DatasetOptions {
   // points, in the order given). Empty: all of them. A name or index the capture lacks is an InputError.
   std::vector<std::string> view_subset;
   std::vector<uint32_t> point_subset;
+  // false: open checks every image's header against its camera but decodes none (the pixels are decoded
+  // on first use): for a caller that needs only the cameras and points, such as a scale-out plan.
+  bool decode_images = true;
 };
 
 // The capture's initial points in file order: COLMAP's SfM points, nerfstudio's ply_file_path; none for Blender.
@@ -89,7 +92,7 @@ class GSS_API Dataset {
   };
 
   // Reads the capture under `dir` (see the header comment) and checks every image file against its
-  // camera, then decodes each once. Throws gss::InputError naming the file and the field for a malformed
+  // camera, then decodes each once (unless options.decode_images is false). Throws gss::InputError naming the file and the field for a malformed
   // capture file, a distorted camera (unless undistorting), images it lists but the folder lacks (one
   // message listing them), or an image whose size disagrees with its camera (or, for Blender, with the
   // other frames). COLMAP: images on disk the model does not list are ignored with a one-line warning.
