@@ -104,6 +104,15 @@ Plan make_plan(const TrainConfig& config, const PartitionOptions& options, bool 
   return plan;
 }
 
+// How many cells a training view trains, on average: 1 when the cells share no view, the cell count when
+// every view is in every cell.
+double cells_per_training_view(const Plan& plan) {
+  size_t assigned = 0;
+  for (const PartitionCell& c : plan.partition.cells) assigned += c.views.size();
+  const size_t train = plan.names.size() - plan.test_names.size();
+  return train > 0 ? double(assigned) / double(train) : 0.0;
+}
+
 void write_partition(const fs::path& path, const Plan& plan, const PartitionOptions& options) {
   const ScenePartition& p = plan.partition;
   json cells = json::array();
@@ -123,6 +132,7 @@ void write_partition(const fs::path& path, const Plan& plan, const PartitionOpti
   write_json(path, {{"cells", cells},
                     {"margin", options.margin},
                     {"visibility", options.visibility},
+                    {"cells_per_training_view", cells_per_training_view(plan)},
                     {"origin", p.origin},
                     {"axis_u", p.axis_u},
                     {"axis_v", p.axis_v},
@@ -218,6 +228,7 @@ void merge_and_evaluate(Context& ctx, const TrainConfig& config, const CellRunOp
                           {"ranks", ranks},
                           {"margin", options.partition.margin},
                           {"visibility", options.partition.visibility},
+                          {"cells_per_training_view", cells_per_training_view(plan)},
                           {"merge_peak_rss_bytes", peak_rss_bytes()}};
   write_json(out / "metrics.json", metrics);
   if (options.on_merged) options.on_merged(r);
@@ -285,7 +296,15 @@ int train_cells(Context& ctx, const TrainConfig& config, const CellRunOptions& o
                  "views per cell:", n, world.size(), world.size() > 1 ? "s" : "", plan.partition.scene_scale,
                  double(options.partition.margin), double(options.partition.visibility));
     for (const PartitionCell& c : plan.partition.cells) std::fprintf(stderr, " %zu", c.views.size());
-    std::fprintf(stderr, "\n");
+    const double overlap = cells_per_training_view(plan);
+    std::fprintf(stderr, " (a training view trains %.2f cells on average)\n", overlap);
+    // Each cell's steps train only its own Gaussians, so a view shared by k cells costs k steps where one
+    // process spends one (docs/scale-out.md, "Quality at the same total steps").
+    if (n > 1 && overlap >= 0.75 * double(n))
+      std::fprintf(stderr, "gsscale-train: warning: most training views see most cells, so the cells barely split "
+                   "the work: at the same total steps the merged model gets about 1/%.1f of one process's updates "
+                   "per Gaussian; fewer cells, or a capture whose views each see a smaller part of it, suit "
+                   "--partition better\n", overlap);
     if (size_t(world.size()) > n)
       std::fprintf(stderr, "gsscale-train: %d ranks for %zu cells: ranks %zu and up have nothing to train\n",
                    world.size(), n, n);

@@ -48,6 +48,9 @@ for c in p["cells"]:
     assert c["views"] and c["core_points"] > 0 and c["points"] >= c["core_points"], c
     views |= set(c["views"])
 assert len(views) == 14, f"{len(views)} training views in the cells, the capture has 14"  # 16 views, every 8th held out
+overlap = sum(len(c["views"]) for c in p["cells"]) / 14
+assert abs(p["cells_per_training_view"] - overlap) < 1e-9 and 1 <= overlap <= 2, p["cells_per_training_view"]
+assert m["partition"]["cells_per_training_view"] == p["cells_per_training_view"], m["partition"]
 cells = m["partition"]["cells"]
 assert [c["cell"] for c in cells] == [0, 1], cells
 assert sum(c["gaussians_kept"] for c in cells) == m["num_gaussians"], (cells, m["num_gaussians"])
