@@ -33,7 +33,10 @@ namespace gss {
 struct PartitionOptions {
   int cells = 2;             // >= 1, at most the number of points
   float margin = 0.2f;       // >= 0: each side of a core grows by this fraction of its extent
-  float visibility = 0.25f;  // in (0, 1]: the share of a view's projected points that makes it the cell's
+  // In (0, 1]: the share of a view's projected points that makes it the cell's. 0.5 was measured better
+  // than 0.25 on city-aerial (docs/scale-out.md): a view that sees mostly other cells costs this cell's
+  // steps and makes its Gaussians fake what lies outside it.
+  float visibility = 0.5f;
 };
 
 // (u, v) on the ground plane.
