@@ -299,7 +299,7 @@ int train_cells(Context& ctx, const TrainConfig& config, const CellRunOptions& o
     const double overlap = cells_per_training_view(plan);
     std::fprintf(stderr, " (a training view trains %.2f cells on average)\n", overlap);
     // Each cell's steps train only its own Gaussians, so a view shared by k cells costs k steps where one
-    // process spends one (docs/scale-out.md, "Quality at the same total steps").
+    // process spends one (docs/scale-out.md, "Why the same total steps cost").
     if (n > 1 && overlap >= 0.75 * double(n))
       std::fprintf(stderr, "gsscale-train: warning: most training views see most cells, so the cells barely split "
                    "the work: at the same total steps the merged model gets about 1/%.1f of one process's updates "

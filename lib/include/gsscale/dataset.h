@@ -92,10 +92,10 @@ class GSS_API Dataset {
   };
 
   // Reads the capture under `dir` (see the header comment) and checks every image file against its
-  // camera, then decodes each once (unless options.decode_images is false). Throws gss::InputError naming the file and the field for a malformed
-  // capture file, a distorted camera (unless undistorting), images it lists but the folder lacks (one
-  // message listing them), or an image whose size disagrees with its camera (or, for Blender, with the
-  // other frames). COLMAP: images on disk the model does not list are ignored with a one-line warning.
+  // camera, then decodes each once (unless options.decode_images is false). Throws gss::InputError naming
+  // the file and the field for a malformed capture file, a distorted camera (unless undistorting), images
+  // it lists but the folder lacks (one message listing them), or an image whose size disagrees with its
+  // camera (or, for Blender, with the other frames). COLMAP: images on disk the model does not list are ignored with a one-line warning.
   static Dataset open(const std::string& dir, const DatasetOptions& options = {});
 
   struct Lens;  // a distorted camera and the pinhole camera it is undistorted to (library-side)
