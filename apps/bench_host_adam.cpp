@@ -22,11 +22,13 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Ascending ids, each row in with probability p (gaps drawn from the geometric distribution).
-std::vector<uint32_t> random_rows(size_t rows, double p, std::mt19937_64& rng) {
+// Ascending ids, a fraction p of the rows in runs of `run` consecutive ids with geometric gaps between
+// them (mean gap run (1 - p) / p). run 1: each row in with probability p, independently.
+std::vector<uint32_t> random_rows(size_t rows, double p, size_t run, std::mt19937_64& rng) {
   std::vector<uint32_t> ids;
-  std::geometric_distribution<size_t> gap(p);
-  for (size_t i = gap(rng); i < rows; i += 1 + gap(rng)) ids.push_back(uint32_t(i));
+  std::geometric_distribution<size_t> gap(p >= 1 ? 1.0 : p / (p + double(run) * (1 - p)));
+  for (size_t i = gap(rng); i < rows; i += gap(rng))
+    for (size_t end = std::min(rows, i + run); i < end; ++i) ids.push_back(uint32_t(i));
   return ids;
 }
 
@@ -122,7 +124,7 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
   std::mt19937_64 rng(o.seed);
   const int total = o.warmup + o.steps;
   std::vector<std::vector<uint32_t>> sets(size_t(total) + 2);
-  for (auto& s : sets) s = random_rows(rows, o.touched, rng);
+  for (auto& s : sets) s = random_rows(rows, o.touched, o.run_length, rng);
   size_t most = 0;
   for (const auto& s : sets) most = std::max(most, s.size());
   // Gradients of 3DGS size (1e-6 .. 1e-4), a fixed pattern: the arithmetic does not depend on them.
@@ -183,6 +185,7 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
   const double bytes = double(measured.bytes) / measured.calls;
   row["rows"] = rows;
   row["touched_fraction"] = o.touched;
+  row["run_length"] = o.run_length;
   row["precision"] = o.precision;
   row["host_adam_ms"] = per_step_s * 1e3;
   row["host_adam_gbps"] = bytes / per_step_s * 1e-9;
@@ -212,11 +215,12 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
 nlohmann::json run_host_adam_bench(const std::string& device, const HostAdamBenchOptions& o) {
   if (o.rows == 0 || o.rows > (size_t(1) << 32)) throw InputError("--rows must be in [1, 2^32]");
   if (!(o.touched > 0 && o.touched <= 1)) throw InputError("--touched must be in (0, 1]");
+  if (o.run_length < 1) throw InputError("--run-length must be at least 1");
   if (o.steps < 1 || o.warmup < 0) throw InputError("bad --steps/--warmup");
   if (o.sh_degree < 0 || o.sh_degree > 3) throw InputError("--sh-degree must be 0..3");
   Context ctx(device);
-  std::printf("host Adam alone: %zu rows (opacity + SH degree %d), %.3f touched a step, %d threads\n", o.rows,
-              o.sh_degree, o.touched, omp_get_max_threads());
+  std::printf("host Adam alone: %zu rows (opacity + SH degree %d), %.3f touched a step in runs of %zu, %d threads\n",
+              o.rows, o.sh_degree, o.touched, o.run_length, omp_get_max_threads());
   nlohmann::json runs = nlohmann::json::array();
   std::stringstream ss(o.modes);
   std::string m;

@@ -3,8 +3,8 @@
 //   gsscale-bench limit [--k K] [--json FILE]
 //   gsscale-bench offload [--gaussians N] [--steps S] [--width W --height H] [--device-budget B] --json FILE
 //       [--host-threads N] [--host-idle-priority] [--device-threads N] [--schedules fwd,nofwd:s1,...]
-//       (modes take +hN / +idle suffixes; gsscale-schedules runs the --schedules in turn in one trainer)
-//   gsscale-bench host-adam [--rows N] [--touched F] [--modes dense,exact,approx] [--precision P] [--json FILE]
+//       (modes take +hN / +idle / +unordered suffixes; gsscale-schedules runs the --schedules in turn in one trainer)
+//   gsscale-bench host-adam [--rows N] [--touched F] [--run-length L] [--modes dense,exact,approx] [--precision P] [--json FILE]
 // Every figure is a median over repeats after a warm-up. The machine this runs on is shared, so the raster
 // subcommand also runs the ceiling loop in the same process: only ratios measured together mean much.
 #include <omp.h>
@@ -240,7 +240,8 @@ std::string read_first_line(const char* path, const char* key = nullptr) {
 
 nlohmann::json run_offload_mode(const std::string& device, const std::string& scene, const OffloadOptions& o,
                                 const std::string& mode_name) {
-  // "gsscale+h1+idle": the mode, then the row's thread schedule (host Adam team 1, SCHED_IDLE).
+  // "gsscale+h1+idle": the mode, then the row's thread schedule (host Adam team 1, SCHED_IDLE); "+unordered"
+  // keeps the points' order for the Gaussians' ids (TrainConfig::spatial_order false).
   const std::string mode = mode_name.substr(0, mode_name.find('+'));
   gss::TrainConfig cfg;
   cfg.host_threads = o.host_threads;
@@ -252,10 +253,12 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
       cfg.host_idle_priority = true;
     else if (opt == "normal")
       cfg.host_idle_priority = false;
+    else if (opt == "unordered")
+      cfg.spatial_order = false;
     else if (opt.size() > 1 && opt[0] == 'h' && opt.find_first_not_of("0123456789", 1) == std::string::npos)
       cfg.host_threads = std::stoi(opt.substr(1));
     else
-      throw gss::InputError("mode '" + mode_name + "': unknown suffix '+" + opt + "' (+hN, +idle, +normal)");
+      throw gss::InputError("mode '" + mode_name + "': unknown suffix '+" + opt + "' (+hN, +idle, +normal, +unordered)");
     at = next;
   }
   cfg.data_dir = scene;
@@ -687,6 +690,9 @@ int main(int argc, char** argv) {
   CLI::App* host_adam = app.add_subcommand("host-adam", "time the host Adam alone against the triad and a memory floor");
   host_adam->add_option("--rows", ho.rows, "Gaussians (rows of each tensor)")->capture_default_str();
   host_adam->add_option("--touched", ho.touched, "fraction of rows with a gradient per step")->capture_default_str();
+  host_adam->add_option("--run-length", ho.run_length,
+                        "touched rows come in runs of this many consecutive ids (1: scattered)")
+      ->capture_default_str();
   host_adam->add_option("--steps", ho.steps, "measured steps per mode")->capture_default_str();
   host_adam->add_option("--warmup", ho.warmup, "steps before (the skip counters settle)")->capture_default_str();
   host_adam->add_option("--sh-degree", ho.sh_degree, "SH degree (SH rows of 3 (d+1)^2 floats)")->capture_default_str();

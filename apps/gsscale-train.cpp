@@ -236,6 +236,9 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_flag("--random-init", cfg.random_init, "start from random points even when the capture has SfM points");
+  app.add_flag("!--no-spatial-order", cfg.spatial_order,
+               "keep the points' order for the initial Gaussians' ids (default: Morton order of the means, so a "
+               "view's Gaussians are runs of nearby ids)");
   // The schedule's defaults depend on --iterations (gss::recipe_schedule), so the help states them.
   app.add_option("--refine-start-iter", cfg.densify.refine_start,
                  "first densification step (default: the recipe's 500, times --iterations / 30000 below 30000)");

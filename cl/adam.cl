@@ -41,21 +41,18 @@ __kernel void adam_step(__global float* param,        // [n] updated in place
 // The same update with compact gradients (offload modes): row r of the tensor ([rows, width]) takes its
 // gradient from row slot[r] of `grad`, or zero where slot[r] < 0 (not visible this step). Same float
 // operations as adam_step on the scattered gradient, so the same bits, without a full-size gradient.
-// Thread mapping: one work-item per scalar parameter.
-__kernel void adam_step_slots(__global float* param,        // [rows * width]
-                              __global float* exp_avg,      // [rows * width]
-                              __global float* exp_avg_sq,   // [rows * width]
-                              const __global float* grad,   // [M * width] compact
-                              const __global int* slot,     // [rows] row of grad, -1 = zero gradient
-                              const uint n, const uint width,
+// Thread mapping: one work-item per scalar parameter. The row of element i is i / width; the kernels for
+// widths 3 and 4 (means, log-scales, quaternions) divide by a constant, which compiles to a multiply and a
+// shift instead of a vector of integer divisions (the generic kernel's largest cost on a CPU device).
+inline void adam_slot_element(__global float* param, __global float* exp_avg, __global float* exp_avg_sq,
+                              const __global float* grad, const __global int* slot, const uint i,
+                              const uint row, const uint col, const uint width,
                               const float beta1, const float one_minus_beta1,
                               const float beta2, const float one_minus_beta2,
                               const float step_size, const float bc2_sqrt, const float eps)
 {
-  const uint i = get_global_id(0);
-  if (i >= n) return;
-  const int s = slot[i / width];
-  const float g = s >= 0 ? grad[(size_t)s * width + i % width] : 0.f;
+  const int s = slot[row];
+  const float g = s >= 0 ? grad[(size_t)s * width + col] : 0.f;
   const float m = beta1 * exp_avg[i] + one_minus_beta1 * g;
   const float v = beta2 * exp_avg_sq[i] + one_minus_beta2 * (g * g);
   exp_avg[i] = m;
@@ -63,3 +60,25 @@ __kernel void adam_step_slots(__global float* param,        // [rows * width]
   const float denom = sqrt(v) / bc2_sqrt + eps;
   param[i] = param[i] - step_size * (m / denom);
 }
+
+#define ADAM_STEP_SLOTS(NAME, WIDTH_EXPR)                                                                   \
+  __kernel void NAME(__global float* param,        /* [rows * width] */                                   \
+                     __global float* exp_avg,      /* [rows * width] */                                   \
+                     __global float* exp_avg_sq,   /* [rows * width] */                                   \
+                     const __global float* grad,   /* [M * width] compact */                              \
+                     const __global int* slot,     /* [rows] row of grad, -1 = zero gradient */           \
+                     const uint n, const uint width_arg,                                                  \
+                     const float beta1, const float one_minus_beta1,                                      \
+                     const float beta2, const float one_minus_beta2,                                      \
+                     const float step_size, const float bc2_sqrt, const float eps)                        \
+  {                                                                                                        \
+    const uint i = get_global_id(0);                                                                       \
+    if (i >= n) return;                                                                                    \
+    const uint width = (WIDTH_EXPR);                                                                       \
+    adam_slot_element(param, exp_avg, exp_avg_sq, grad, slot, i, i / width, i % width, width, beta1,       \
+                      one_minus_beta1, beta2, one_minus_beta2, step_size, bc2_sqrt, eps);                  \
+  }
+
+ADAM_STEP_SLOTS(adam_step_slots, width_arg)
+ADAM_STEP_SLOTS(adam_step_slots3, 3u)
+ADAM_STEP_SLOTS(adam_step_slots4, 4u)

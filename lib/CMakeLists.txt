@@ -41,6 +41,7 @@ add_library(gss_core OBJECT
   train/reduced_images.cpp
   train/image_cache.cpp
   train/init.cpp              # initial Gaussians from points, scene scale
+  train/spatial_order.cpp     # the initial Gaussians in Morton order
   scale/partition.cpp         # scale-out cells: the k-d split, margins, views (gsscale/partition.h)
 )
 target_include_directories(gss_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

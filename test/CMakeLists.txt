@@ -59,6 +59,7 @@ gss_add_tests(test_kernels kernel gsscale
   ops/test_cull_index.cpp)
 gss_add_tests(test_train train gsscale
   train/test_random_init.cpp
+  train/test_spatial_order.cpp
   train/test_deferred_adam.cpp
   train/test_host_adam_kernels.cpp
   train/test_image_split.cpp

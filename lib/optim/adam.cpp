@@ -68,11 +68,12 @@ void adam_step_slots(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_a
   const double b1 = p.beta1, b2 = p.beta2;
   const float step_size = float(double(p.lr) / (1.0 - std::pow(b1, step)));
   const float bc2_sqrt = float(std::sqrt(1.0 - std::pow(b2, step)));
-  cl_kernel k = ctx.impl().kernel("adam.cl", "adam_step_slots");
+  const char* name = width == 3 ? "adam_step_slots3" : width == 4 ? "adam_step_slots4" : "adam_step_slots";
+  cl_kernel k = ctx.impl().kernel("adam.cl", name);
   set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), slot.mem(), cl_uint(count),
                   cl_uint(width), p.beta1, float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, bc2_sqrt, p.eps);
   const size_t global = count;
-  enqueue_kernel(ctx.compute_queue(), k, "adam_step_slots", 1, &global, nullptr);
+  enqueue_kernel(ctx.compute_queue(), k, name, 1, &global, nullptr);
 }
 
 }  // namespace gss

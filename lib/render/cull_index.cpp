@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/env.h"
+#include "core/morton.h"
 #include "gsscale/errors.h"
 #include "render/scan.h"
 #include "render/sort.h"
@@ -23,12 +24,6 @@ constexpr int kMortonBits = 10;     // per axis: 30-bit codes
 constexpr int kScaleClassBits = 4;  // above them; non-finite means get the next bit (sorted last)
 
 bool env_enabled() { return env_flag("GSS_CULL_INDEX", true); }
-
-uint64_t spread_bits(uint32_t x) {  // 10 bits -> every third bit of 30
-  uint64_t r = 0;
-  for (int b = 0; b < kMortonBits; ++b) r |= uint64_t((x >> b) & 1u) << (3 * b);
-  return r;
-}
 
 bool usable_mean(const float* m) {
   for (int i = 0; i < 3; ++i)
@@ -178,7 +173,7 @@ void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
       const double e = double(hi[a]) - double(lo[a]);
       const double q = e > 0 ? (double(m[a]) - lo[a]) / e * cells_per_axis : 0.0;
       const uint32_t qi = uint32_t(std::clamp(q, 0.0, cells_per_axis - 1));
-      code |= spread_bits(qi) << a;
+      code |= spread_bits3(qi, kMortonBits) << a;
     }
     const float* ls = log_scales.data() + size_t(i) * 3;
     const double octave = std::max({double(ls[0]), double(ls[1]), double(ls[2])}) / std::log(2.0) - log2_extent;

@@ -28,6 +28,7 @@
 #include "train/evaluate.h"
 #include "train/init.h"
 #include "train/loss.h"
+#include "train/spatial_order.h"
 
 namespace gss {
 namespace {
@@ -128,6 +129,7 @@ void Trainer::Impl::init_model() {
     const PointCloud cloud = random_point_cloud(config_.random_init_points, lo, hi, config_.seed);
     init = init_from_points(cloud.xyz, cloud.rgb, config_.sh_degree, config_.init_opacity);
   }
+  if (config_.spatial_order) init = permuted(init, morton_order(init.means));
   // gsscale: the appearance goes straight to host memory, so the device never holds the whole model.
   state_->scene = make_trainable_scene(ctx_, init, !mode_->appearance_on_host());
   mode_->place_model(&init, nullptr);

@@ -1,5 +1,6 @@
 // Dense device Adam (cl/adam.cl) against the float64 reference, plus the edge cases the training loop
-// relies on: eps = 1e-15 with vanishing moments, empty tensors, zero gradients and determinism.
+// relies on: eps = 1e-15 with vanishing moments, empty tensors, zero gradients and determinism; the
+// compact-gradient form (adam_step_slots) against the dense one.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -200,6 +201,43 @@ TEST_CASE("adam_step is bit-identical across repeated runs", "[kernel]") {
   CHECK(same_bits(a.param, b.param));
   CHECK(same_bits(a.exp_avg, b.exp_avg));
   CHECK(same_bits(a.exp_avg_sq, b.exp_avg_sq));
+}
+
+TEST_CASE("adam_step_slots gives adam_step's bits on the scattered gradient, for every width", "[kernel]") {
+  Context& ctx = test::context();
+  const size_t rows = 1031;
+  const AdamParams ap{5e-3f};
+  // Widths 3 and 4 have kernels of their own (a constant divisor); 1 and 5 take the generic one.
+  for (const uint32_t width : {1u, 3u, 4u, 5u}) {
+    const size_t n = rows * width;
+    const std::vector<float> p0 = test::random_normal(n, 40 + width);
+    Buffer dense_param = make_buffer(ctx, "test", p0), slot_param = make_buffer(ctx, "test", p0);
+    AdamState dense = make_adam_state(ctx, n, "test"), slots = make_adam_state(ctx, n, "test");
+    std::mt19937 rng(width);
+    for (int t = 1; t <= 6; ++t) {
+      // About a third of the rows visible, in a shuffled compact order.
+      std::vector<int> slot(rows, -1);
+      std::vector<uint32_t> visible;
+      for (uint32_t r = 0; r < rows; ++r)
+        if (rng() % 3 == 0) visible.push_back(r);
+      std::shuffle(visible.begin(), visible.end(), rng);
+      const std::vector<float> compact = test::random_normal(std::max<size_t>(visible.size(), 1) * width, 100 + t);
+      std::vector<float> scattered(n, 0.f);
+      for (size_t s = 0; s < visible.size(); ++s) {
+        slot[visible[s]] = int(s);
+        for (uint32_t c = 0; c < width; ++c) scattered[visible[s] * width + c] = compact[s * width + c];
+      }
+      Buffer g_dense = make_buffer(ctx, "test", scattered), g_compact = make_buffer(ctx, "test", compact);
+      Buffer slot_buffer = make_buffer(ctx, "test", slot);
+      adam_step(ctx, dense_param, dense.exp_avg, dense.exp_avg_sq, g_dense, n, ap, t);
+      adam_step_slots(ctx, slot_param, slots.exp_avg, slots.exp_avg_sq, g_compact, slot_buffer, rows, width, ap, t);
+      ctx.finish();
+    }
+    CAPTURE(width);
+    CHECK(same_bits(slot_param.download<float>(n), dense_param.download<float>(n)));
+    CHECK(same_bits(slots.exp_avg.download<float>(n), dense.exp_avg.download<float>(n)));
+    CHECK(same_bits(slots.exp_avg_sq.download<float>(n), dense.exp_avg_sq.download<float>(n)));
+  }
 }
 
 TEST_CASE("adam_step with zero gradient and zero moments leaves the parameter unchanged", "[kernel]") {

@@ -20,6 +20,7 @@
 #include "support/device.h"
 #include "support/test_data.h"
 #include "train/init.h"
+#include "train/spatial_order.h"
 #include "train/trainer.h"
 
 namespace fs = std::filesystem;
@@ -170,6 +171,7 @@ TEST_CASE("init: random points go in a cube about the point the cameras look at"
 TEST_CASE("trainer: a capture without points starts from random ones, the same for a seed", "[train]") {
   const fs::path dir = blender_capture("trainer");
   gss::TrainConfig config = small_config(dir, "a");
+  config.spatial_order = false;  // Gaussian i is point i (the order has its own test below)
   gss::Trainer a(gss::test::context(), config);
   REQUIRE(a.gaussian_count() == 400);
   const gss::GaussianSet ga = a.gaussians();
@@ -205,6 +207,23 @@ TEST_CASE("trainer: a capture without points starts from random ones, the same f
 
   config.random_init_points = 0;
   CHECK_THROWS_AS(gss::Trainer(gss::test::context(), config), gss::InputError);
+}
+
+TEST_CASE("trainer: the initial Gaussians are the points in Morton order unless spatial_order is off", "[train]") {
+  const fs::path dir = blender_capture("order");
+  gss::TrainConfig config = small_config(dir, "in_order");
+  config.spatial_order = false;
+  const gss::GaussianSet points = gss::Trainer(gss::test::context(), config).gaussians();
+  config.spatial_order = true;
+  config.out_dir = (dir / "morton").string();
+  const gss::GaussianSet ordered = gss::Trainer(gss::test::context(), config).gaussians();
+  const gss::GaussianSet expected = gss::permuted(points, gss::morton_order(points.means));
+  CHECK(ordered.means == expected.means);
+  CHECK(ordered.log_scales == expected.log_scales);
+  CHECK(ordered.quats == expected.quats);
+  CHECK(ordered.opacity_logits == expected.opacity_logits);
+  CHECK(ordered.sh_coeffs == expected.sh_coeffs);
+  CHECK(ordered.means != points.means);  // 400 random points are not already in Morton order
 }
 
 TEST_CASE("trainer: a resumed run keeps its checkpoint's Gaussians and draws no new ones", "[train]") {

@@ -82,6 +82,10 @@ struct TrainConfig {
   bool random_init = false;
   uint32_t random_init_points = 100000;
   float random_init_extent = 1.0f / 3.0f;
+  // The initial Gaussians get their ids in the Morton order of their means (train/spatial_order.h), so a
+  // view's Gaussians are runs of nearby ids: the cull, the gather and the host Adam read memory in runs.
+  // Only the order changes (and with it which random draw each Gaussian gets); false keeps the points' order.
+  bool spatial_order = true;
   bool save_eval_images = false;  // evaluate() also writes OUT/eval/<view>.png: truth | render | error
   bool eval_lpips = true;         // evaluate() also computes LPIPS when its weights file exists (EvalOptions::lpips)
   std::string lpips_weights;      // that file; empty = gss::lpips_weights_path()
