@@ -133,7 +133,9 @@ __kernel void cull_word_counts(const __global uint* bits, const uint words, __gl
 }
 
 // cull_emit: one work-item per word: its Gaussians, ascending, at the word's scanned offset, and the slot
-// map of its 32 Gaussians (-1 for those not visible), so every slot is written here.
+// map of its 32 Gaussians (-1 for those not visible), so every slot is written here. Most words of a view
+// are empty (a view sees a few percent of a large model): a full empty word is two vector stores of -1
+// instead of a loop of 32 scalar stores, since this fill is the part of the cull that grows with the model.
 __kernel void cull_emit(const __global uint* bits, const __global uint* offsets, const uint words, const uint n,
                         __global uint* ids,   // [M]
                         __global int* slots)  // [N]
@@ -143,6 +145,11 @@ __kernel void cull_emit(const __global uint* bits, const __global uint* offsets,
   const uint word = bits[w];
   uint j = offsets[w];
   const uint end = min(32u, n - w * 32u);
+  if (word == 0u && end == 32u) {
+    vstore16((int16)(-1), 0, slots + (size_t)w * 32u);
+    vstore16((int16)(-1), 1, slots + (size_t)w * 32u);
+    return;
+  }
   for (uint b = 0; b < end; ++b) {
     const uint g = w * 32u + b;
     if ((word >> b) & 1u) {
