@@ -3,7 +3,7 @@
 //   gsscale-bench limit [--k K] [--json FILE]
 //   gsscale-bench offload [--gaussians N] [--steps S] [--width W --height H] [--device-budget B] --json FILE
 //       [--host-threads N] [--host-idle-priority] [--device-threads N] [--schedules fwd,nofwd:s1,...]
-//       (modes take +hN / +idle / +unordered suffixes; gsscale-schedules runs the --schedules in turn in one trainer)
+//       (modes take +hN / +idle / +unordered / +nofwd suffixes; gsscale-schedules runs the --schedules in turn in one trainer)
 //   gsscale-bench host-adam [--rows N] [--touched F] [--run-length L] [--modes dense,exact,approx] [--precision P] [--json FILE]
 // Every figure is a median over repeats after a warm-up. The machine this runs on is shared, so the raster
 // subcommand also runs the ceiling loop in the same process: only ratios measured together mean much.
@@ -241,7 +241,8 @@ std::string read_first_line(const char* path, const char* key = nullptr) {
 nlohmann::json run_offload_mode(const std::string& device, const std::string& scene, const OffloadOptions& o,
                                 const std::string& mode_name) {
   // "gsscale+h1+idle": the mode, then the row's thread schedule (host Adam team 1, SCHED_IDLE); "+unordered"
-  // keeps the points' order for the Gaussians' ids (TrainConfig::spatial_order false).
+  // keeps the points' order for the Gaussians' ids (TrainConfig::spatial_order false); "+nofwd" runs the host Adam
+  // in the step (TrainConfig::forwarding false) in any gsscale mode.
   const std::string mode = mode_name.substr(0, mode_name.find('+'));
   gss::TrainConfig cfg;
   cfg.host_threads = o.host_threads;
@@ -255,10 +256,12 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
       cfg.host_idle_priority = false;
     else if (opt == "unordered")
       cfg.spatial_order = false;
+    else if (opt == "nofwd")
+      cfg.forwarding = false;
     else if (opt.size() > 1 && opt[0] == 'h' && opt.find_first_not_of("0123456789", 1) == std::string::npos)
       cfg.host_threads = std::stoi(opt.substr(1));
     else
-      throw gss::InputError("mode '" + mode_name + "': unknown suffix '+" + opt + "' (+hN, +idle, +normal, +unordered)");
+      throw gss::InputError("mode '" + mode_name + "': unknown suffix '+" + opt + "' (+hN, +idle, +normal, +unordered, +nofwd)");
     at = next;
   }
   cfg.data_dir = scene;
@@ -278,7 +281,7 @@ nlohmann::json run_offload_mode(const std::string& device, const std::string& sc
   if (mode == "gsscale-split") cfg.split_threshold = 0.05f;
   if (mode == "gsscale-no-split") cfg.split_threshold = 0.f;
   if (!o.device_budget.empty()) cfg.device_budget = gss::parse_bytes(o.device_budget);
-  cfg.forwarding = mode != "gsscale-no-forwarding";
+  if (mode == "gsscale-no-forwarding") cfg.forwarding = false;
   struct Schedule {
     std::string name;
     bool forwarding = true, idle = false;

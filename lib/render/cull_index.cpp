@@ -25,6 +25,12 @@ constexpr int kScaleClassBits = 4;  // above them; non-finite means get the next
 
 bool env_enabled() { return env_flag("GSS_CULL_INDEX", true); }
 
+// b, reallocated when it does not hold `bytes` (the cull's scratch keeps its buffers across views).
+Buffer& sized(Buffer& b, Context& ctx, const char* owner, size_t bytes) {
+  if (b.bytes() != bytes) b = Buffer(ctx, owner, bytes);
+  return b;
+}
+
 bool usable_mean(const float* m) {
   for (int i = 0; i < 3; ++i)
     if (!std::isfinite(m[i]) || std::fabs(m[i]) > 1e30f) return false;
@@ -133,6 +139,8 @@ bool CullIndex::same_model(const GaussianBuffers& g) const {
 
 void CullIndex::release() {
   built_ = false;
+  scratch_ = Scratch();
+  spare_slots_ = Buffer();
   perm_ = Buffer();
   cell_of_ = Buffer();
   bounds_ = Buffer();
@@ -234,8 +242,8 @@ void CullIndex::geometry_moved(Context& ctx, const GaussianBuffers& g) {
   ++stats_.refits;
 }
 
-Buffer CullIndex::test_cells(Context& ctx, const Sides& sides) {
-  Buffer flags(ctx, "culling", size_t(cells_) * sizeof(uint32_t));
+const Buffer& CullIndex::test_cells(Context& ctx, const Sides& sides) {
+  const Buffer& flags = sized(scratch_.cell_flags, ctx, "culling", size_t(cells_) * sizeof(uint32_t));
   cl_kernel kc = ctx.impl().kernel("cull.cl", "cull_cells");
   set_kernel_args(kc, bounds_.mem(), cl_uint(cells_), sides.centre, sides.a, sides.b, sides.c, flags.mem());
   const size_t global = cells_;
@@ -268,9 +276,9 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
   ++stats_.culls;
 
   // 1. The cells that may hold a visible Gaussian, compacted into a list.
-  const Buffer cell_flags = test_cells(ctx, sides);
+  const Buffer& cell_flags = test_cells(ctx, sides);
   const size_t cells_global = cells_;
-  Buffer cell_offsets(ctx, "culling", (size_t(cells_) + 1) * sizeof(uint32_t));
+  Buffer& cell_offsets = sized(scratch_.cell_offsets, ctx, "culling", (size_t(cells_) + 1) * sizeof(uint32_t));
   exclusive_scan(ctx, cell_flags, cell_offsets, cells_);
   uint32_t candidates = 0;
   cell_offsets.read(&candidates, sizeof(uint32_t), size_t(cells_) * sizeof(uint32_t));
@@ -278,10 +286,10 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
 
   // 2. The exact rule on their Gaussians sets bits of a visibility bitmap.
   const uint32_t words = (g.n + 31) / 32;
-  Buffer bits(ctx, "culling", size_t(words) * sizeof(uint32_t));
+  Buffer& bits = sized(scratch_.bits, ctx, "culling", size_t(words) * sizeof(uint32_t));
   bits.fill_zero();
   if (candidates > 0) {
-    Buffer cells(ctx, "culling", size_t(candidates) * sizeof(uint32_t));
+    const Buffer& cells = sized(scratch_.cells, ctx, "culling", size_t(cells_) * sizeof(uint32_t));  // room for every cell
     cl_kernel kl = ctx.impl().kernel("gather.cl", "compact_ids");
     set_kernel_args(kl, cell_flags.mem(), cell_offsets.mem(), cl_uint(cells_), cells.mem());
     enqueue_kernel(ctx.compute_queue(), kl, "compact_ids", 1, &cells_global, nullptr);
@@ -295,22 +303,31 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
   }
 
   // 3. The bitmap, compacted: ids ascending, and the slot map.
-  Buffer counts(ctx, "culling", size_t(words) * sizeof(uint32_t));
+  const Buffer& counts = sized(scratch_.word_counts, ctx, "culling", size_t(words) * sizeof(uint32_t));
   cl_kernel kw = ctx.impl().kernel("cull.cl", "cull_word_counts");
   set_kernel_args(kw, bits.mem(), cl_uint(words), counts.mem());
   const size_t words_global = words;
   enqueue_kernel(ctx.compute_queue(), kw, "cull_word_counts", 1, &words_global, nullptr);
-  Buffer offsets(ctx, "culling", (size_t(words) + 1) * sizeof(uint32_t));
+  Buffer& offsets = sized(scratch_.word_offsets, ctx, "culling", (size_t(words) + 1) * sizeof(uint32_t));
   exclusive_scan(ctx, counts, offsets, words);
   VisibleSet set;
   offsets.read(&set.count, sizeof(uint32_t), size_t(words) * sizeof(uint32_t));
   set.ids = Buffer(ctx, "visible ids", size_t(set.count) * sizeof(uint32_t));
-  set.slots = Buffer(ctx, "visible ids", size_t(g.n) * sizeof(int32_t));
+  // cull_emit writes every slot, so a recycled map needs no clearing.
+  if (spare_slots_.bytes() == size_t(g.n) * sizeof(int32_t))
+    set.slots = std::move(spare_slots_);
+  else
+    set.slots = Buffer(ctx, "visible ids", size_t(g.n) * sizeof(int32_t));
   cl_kernel km = ctx.impl().kernel("cull.cl", "cull_emit");
   set_kernel_args(km, bits.mem(), offsets.mem(), cl_uint(words), cl_uint(g.n), set.ids.mem(), set.slots.mem());
   enqueue_kernel(ctx.compute_queue(), km, "cull_emit", 1, &words_global, nullptr);
   set.host = set.ids.download<uint32_t>(set.count);
   return set;
+}
+
+void CullIndex::recycle(VisibleSet&& used) {
+  if (built_ && used.slots.bytes() == size_t(n_) * sizeof(int32_t) && used.slots.bytes() > 0) spare_slots_ = std::move(used.slots);
+  used = VisibleSet();
 }
 
 }  // namespace gss

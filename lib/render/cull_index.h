@@ -34,6 +34,10 @@ class CullIndex {
   void geometry_moved(Context& ctx, const GaussianBuffers& geometry);
   // The model was replaced (densification, resume, load): the next cull rebuilds.
   void model_changed() { built_ = false; }
+  // Hands back a set this index's cull() returned, once every reader of it is enqueued: the next cull of the
+  // same model size reuses its [N] slot map (enqueued on the same in-order queue, so it is overwritten only
+  // after those readers ran).
+  void recycle(VisibleSet&& used);
 
   // For tests: the index's permutation and, for one view, which cells cull_cells keeps ([cells] 0/1).
   std::vector<uint32_t> permutation() const { return perm_.download<uint32_t>(n_); }
@@ -50,7 +54,7 @@ class CullIndex {
   struct Sides;  // a view's conservative bounds (cull_index.cpp)
 
  private:
-  Buffer test_cells(Context& ctx, const Sides& sides);
+  const Buffer& test_cells(Context& ctx, const Sides& sides);
   void build(Context& ctx, const GaussianBuffers& geometry);
   void release();
   void refit_dirty(Context& ctx, const GaussianBuffers& geometry);
@@ -66,6 +70,14 @@ class CullIndex {
   Buffer cell_of_;  // [N] uint: the cell of each Gaussian
   Buffer bounds_;   // [cells, 2] float4: (box low, log-scale limit), (box high, always): cl/cull.cl
   Buffer dirty_;    // [cells] uint: a Gaussian left the bounds: refit
+  // The cull's scratch, kept from one view to the next (ledger owner "culling"), and a recycled slot map: a
+  // fresh device allocation the size of a large model costs a page fault per 4 KB on a CPU device (a 40 MB
+  // slot map at 10M Gaussians: about 10 ms fresh against 1 ms reused), the one cost of a view that grew
+  // with the model.
+  struct Scratch {
+    Buffer cell_flags, cell_offsets, cells, bits, word_counts, word_offsets;
+  } scratch_;
+  Buffer spare_slots_;
   Stats stats_;
 };
 

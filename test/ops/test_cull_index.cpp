@@ -115,8 +115,8 @@ std::vector<View> random_views(const GaussianSet& g, int count, uint32_t seed) {
   return views;
 }
 
-// Every view: the index's set equals the brute force's (ids and slots); returns the visible and candidate
-// totals.
+// Every view: the index's set equals the brute force's (ids and slots), with the slot map fresh or
+// recycled from the view before; returns the visible and candidate totals.
 std::pair<uint64_t, uint64_t> check_views(CullIndex& index, const SceneBuffers& scene, const std::vector<View>& views) {
   Context& ctx = test::context();
   const GaussianBuffers geometry = scene.geometry();
@@ -124,7 +124,7 @@ std::pair<uint64_t, uint64_t> check_views(CullIndex& index, const SceneBuffers& 
   for (size_t v = 0; v < views.size(); ++v) {
     const View& view = views[v];
     const VisibleSet brute = cull_visible(ctx, geometry, view.cam, view.params, view.window);
-    const VisibleSet indexed = index.cull(ctx, geometry, view.cam, view.params, view.window);
+    VisibleSet indexed = index.cull(ctx, geometry, view.cam, view.params, view.window);
     INFO("view " << v << ": " << brute.count << " visible");
     REQUIRE(indexed.count == brute.count);
     CHECK(indexed.host == brute.host);
@@ -132,6 +132,9 @@ std::pair<uint64_t, uint64_t> check_views(CullIndex& index, const SceneBuffers& 
     CHECK(indexed.slots.download<int32_t>(geometry.n) == brute.slots.download<int32_t>(geometry.n));
     visible += brute.count;
     candidates += uint64_t(index.stats().candidate_cells) * kCullCellSize;
+    // Every other view hands its set back, so the next cull writes over this view's slot map (the
+    // trainer's case) and the one after that gets a fresh map.
+    if (v % 2 == 0) index.recycle(std::move(indexed));
   }
   return {visible, candidates};
 }
