@@ -132,34 +132,34 @@ __kernel void cull_word_counts(const __global uint* bits, const uint words, __gl
   counts[w] = popcount(bits[w]);
 }
 
-// cull_emit: one work-item per word: its Gaussians, ascending, at the word's scanned offset, and the slot
-// map of its 32 Gaussians (-1 for those not visible), so every slot is written here. Most words of a view
-// are empty (a view sees a few percent of a large model): a full empty word is two vector stores of -1
-// instead of a loop of 32 scalar stores, since this fill is the part of the cull that grows with the model.
-__kernel void cull_emit(const __global uint* bits, const __global uint* offsets, const uint words, const uint n,
+// cull_emit: one work-item per word: its visible Gaussians, ascending, at the word's scanned offset, and
+// their slots. The other slots already hold -1 (the host fills a fresh map, or resets the previous view's
+// slots of a recycled one with cull_unslot), so an empty word, most of them in a view of a large model,
+// writes nothing: the per-view cost of the map follows the visible count, not the model.
+__kernel void cull_emit(const __global uint* bits, const __global uint* offsets, const uint words,
                         __global uint* ids,   // [M]
                         __global int* slots)  // [N]
 {
   const uint w = get_global_id(0);
   if (w >= words) return;
-  const uint word = bits[w];
+  uint word = bits[w];
   uint j = offsets[w];
-  const uint end = min(32u, n - w * 32u);
-  if (word == 0u && end == 32u) {
-    vstore16((int16)(-1), 0, slots + (size_t)w * 32u);
-    vstore16((int16)(-1), 1, slots + (size_t)w * 32u);
-    return;
-  }
-  for (uint b = 0; b < end; ++b) {
+  while (word != 0u) {
+    const uint b = 31u - clz(word & (0u - word));  // the lowest set bit
     const uint g = w * 32u + b;
-    if ((word >> b) & 1u) {
-      ids[j] = g;
-      slots[g] = (int)j;
-      ++j;
-    } else {
-      slots[g] = -1;
-    }
+    ids[j] = g;
+    slots[g] = (int)j;
+    ++j;
+    word &= word - 1u;
   }
+}
+
+// cull_unslot: one work-item per id of a previous visible set: its slot back to -1, so the map holds -1
+// everywhere before cull_emit writes the new set's slots.
+__kernel void cull_unslot(const __global uint* ids, const uint count, __global int* slots)
+{
+  const uint j = get_global_id(0);
+  if (j < count) slots[ids[j]] = -1;
 }
 
 // The exact test of the indexed cull (lib/render/cull_index.cpp): project_visible's rule, run only on the

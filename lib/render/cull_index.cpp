@@ -141,6 +141,8 @@ void CullIndex::release() {
   built_ = false;
   scratch_ = Scratch();
   spare_slots_ = Buffer();
+  spare_ids_ = Buffer();
+  spare_count_ = 0;
   perm_ = Buffer();
   cell_of_ = Buffer();
   bounds_ = Buffer();
@@ -313,20 +315,36 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
   VisibleSet set;
   offsets.read(&set.count, sizeof(uint32_t), size_t(words) * sizeof(uint32_t));
   set.ids = Buffer(ctx, "visible ids", size_t(set.count) * sizeof(uint32_t));
-  // cull_emit writes every slot, so a recycled map needs no clearing.
-  if (spare_slots_.bytes() == size_t(g.n) * sizeof(int32_t))
+  // The slot map holds -1 but at the visible ids: a recycled one has its previous set's slots reset, a
+  // fresh one is filled; cull_emit then writes only the slots of this view's visible Gaussians.
+  if (spare_slots_.bytes() == size_t(g.n) * sizeof(int32_t)) {
     set.slots = std::move(spare_slots_);
-  else
+    ++stats_.recycled_slot_maps;
+    if (spare_count_ > 0) {
+      cl_kernel ku = ctx.impl().kernel("cull.cl", "cull_unslot");
+      set_kernel_args(ku, spare_ids_.mem(), cl_uint(spare_count_), set.slots.mem());
+      const size_t unslot_global = spare_count_;
+      enqueue_kernel(ctx.compute_queue(), ku, "cull_unslot", 1, &unslot_global, nullptr);
+    }
+  } else {
     set.slots = Buffer(ctx, "visible ids", size_t(g.n) * sizeof(int32_t));
+    set.slots.fill_u32(0xffffffffu);
+  }
   cl_kernel km = ctx.impl().kernel("cull.cl", "cull_emit");
-  set_kernel_args(km, bits.mem(), offsets.mem(), cl_uint(words), cl_uint(g.n), set.ids.mem(), set.slots.mem());
+  set_kernel_args(km, bits.mem(), offsets.mem(), cl_uint(words), set.ids.mem(), set.slots.mem());
   enqueue_kernel(ctx.compute_queue(), km, "cull_emit", 1, &words_global, nullptr);
   set.host = set.ids.download<uint32_t>(set.count);
+  spare_ids_ = Buffer();  // read by cull_unslot above, which the download waited for
+  spare_count_ = 0;
   return set;
 }
 
-void CullIndex::recycle(VisibleSet&& used) {
-  if (built_ && used.slots.bytes() == size_t(n_) * sizeof(int32_t) && used.slots.bytes() > 0) spare_slots_ = std::move(used.slots);
+void CullIndex::recycle(VisibleSet&& used) noexcept {
+  if (built_ && used.slots.bytes() > 0 && used.slots.bytes() == size_t(n_) * sizeof(int32_t)) {
+    spare_slots_ = std::move(used.slots);
+    spare_ids_ = std::move(used.ids);
+    spare_count_ = used.count;
+  }
   used = VisibleSet();
 }
 

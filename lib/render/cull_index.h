@@ -34,10 +34,11 @@ class CullIndex {
   void geometry_moved(Context& ctx, const GaussianBuffers& geometry);
   // The model was replaced (densification, resume, load): the next cull rebuilds.
   void model_changed() { built_ = false; }
-  // Hands back a set this index's cull() returned, once every reader of it is enqueued: the next cull of the
-  // same model size reuses its [N] slot map (enqueued on the same in-order queue, so it is overwritten only
-  // after those readers ran).
-  void recycle(VisibleSet&& used);
+  // Hands back a set (one this index's cull() returned, or any VisibleSet of this model) once every reader of
+  // it is enqueued: the next cull of the same model size reuses its [N] slot map, resetting only that set's
+  // slots (enqueued on the same in-order queue, so after those readers ran). The trainer's cull per step
+  // then costs what the view sees, not a write of 4 B per Gaussian.
+  void recycle(VisibleSet&& used) noexcept;
 
   // For tests: the index's permutation and, for one view, which cells cull_cells keeps ([cells] 0/1).
   std::vector<uint32_t> permutation() const { return perm_.download<uint32_t>(n_); }
@@ -45,7 +46,7 @@ class CullIndex {
                                    const PixelRect& window = {});
 
   struct Stats {
-    uint64_t builds = 0, refits = 0, culls = 0;
+    uint64_t builds = 0, refits = 0, culls = 0, recycled_slot_maps = 0;
     uint32_t cells = 0, candidate_cells = 0;  // of the last cull
     uint64_t device_bytes = 0;                // the index's own buffers (ledger owner "cull index")
   };
@@ -70,14 +71,13 @@ class CullIndex {
   Buffer cell_of_;  // [N] uint: the cell of each Gaussian
   Buffer bounds_;   // [cells, 2] float4: (box low, log-scale limit), (box high, always): cl/cull.cl
   Buffer dirty_;    // [cells] uint: a Gaussian left the bounds: refit
-  // The cull's scratch, kept from one view to the next (ledger owner "culling"), and a recycled slot map: a
-  // fresh device allocation the size of a large model costs a page fault per 4 KB on a CPU device (a 40 MB
-  // slot map at 10M Gaussians: about 10 ms fresh against 1 ms reused), the one cost of a view that grew
-  // with the model.
+  // The cull's scratch, kept from one view to the next (ledger owner "culling"), and the recycled slot map
+  // with the ids whose slots it still holds.
   struct Scratch {
     Buffer cell_flags, cell_offsets, cells, bits, word_counts, word_offsets;
   } scratch_;
-  Buffer spare_slots_;
+  Buffer spare_slots_, spare_ids_;
+  uint32_t spare_count_ = 0;
   Stats stats_;
 };
 

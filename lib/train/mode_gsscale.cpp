@@ -72,7 +72,6 @@ class GsscaleMode final : public OffloadMode {
   // staged, so the copy overlaps the staging of the next; the render waits on the events. 3. The host Adam
   // of the previous step starts, overlapping the device work of the parts that follow.
   uint32_t gather(const StepView& v) override {
-    cull_index_.recycle(std::move(visible_));  // the previous step's readers of its slot map are enqueued
     visible_ = cull_index_.cull(s_.ctx, s_.scene.params.geometry(), v.camera, v.settings.projection);
     const uint32_t m = visible_.count;
     const uint32_t K3 = 3 * uint32_t(s_.scene.params.K());
@@ -235,7 +234,7 @@ class GsscaleMode final : public OffloadMode {
     uploaded_sh_ = Buffer();
     opacity_ = {};
     sh_ = {};
-    visible_ = VisibleSet{};
+    cull_index_.recycle(std::move(visible_));  // every reader of its slot map is enqueued; the next cull reuses it
   }
 
   // Each test view is rendered from its visible rows, as in training: the device never holds the whole model.

@@ -121,6 +121,7 @@ std::pair<uint64_t, uint64_t> check_views(CullIndex& index, const SceneBuffers& 
   Context& ctx = test::context();
   const GaussianBuffers geometry = scene.geometry();
   uint64_t visible = 0, candidates = 0;
+  const uint64_t recycled_before = index.stats().recycled_slot_maps;
   for (size_t v = 0; v < views.size(); ++v) {
     const View& view = views[v];
     const VisibleSet brute = cull_visible(ctx, geometry, view.cam, view.params, view.window);
@@ -136,6 +137,7 @@ std::pair<uint64_t, uint64_t> check_views(CullIndex& index, const SceneBuffers& 
     // trainer's case) and the one after that gets a fresh map.
     if (v % 2 == 0) index.recycle(std::move(indexed));
   }
+  if (views.size() > 2) CHECK(index.stats().recycled_slot_maps > recycled_before);
   return {visible, candidates};
 }
 

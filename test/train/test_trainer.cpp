@@ -525,6 +525,7 @@ TEST_CASE("gsscale trains the same bits with the cull index as with the brute-fo
     CHECK(index.culls > 13);   // whole views and parts from the index
     CHECK(index.builds >= 2);  // on the first cull after the resume, after each densification
     CHECK(index.refits > 0);
+    CHECK(index.recycled_slot_maps > 0);  // a step's slot map reused by the next step's cull
     const EvalResult eval = resumed.evaluate();
     REQUIRE(eval.views.size() == brute_eval.views.size());
     for (size_t i = 0; i < eval.views.size(); ++i) {
