@@ -12,6 +12,7 @@
 
 #include "bench_stream.h"
 #include "gsscale/errors.h"
+#include "optim/host_adam_kernels.h"
 #include "train/host_appearance.h"
 
 namespace gss::bench {
@@ -30,6 +31,34 @@ std::vector<uint32_t> random_rows(size_t rows, double p, size_t run, std::mt1993
   for (size_t i = gap(rng); i < rows; i += gap(rng))
     for (size_t end = std::min(rows, i + run); i < end; ++i) ids.push_back(uint32_t(i));
   return ids;
+}
+
+// The exact replay's arithmetic alone: `moves` moves a call (the last with a gradient, as a touched row's)
+// on rows of `width` floats that stay in L1 (32 rows a thread), on the caller's OpenMP team, for about 0.2 s.
+// Returns float moves per second: what the divides and square roots allow, whatever the memory does.
+double exact_float_moves_per_s(uint32_t width, int moves) {
+  constexpr int kRows = 32;
+  double total_moves = 0, seconds = 0;
+  const auto t0 = Clock::now();
+#pragma omp parallel reduction(+ : total_moves)
+  {
+    std::vector<float> p(kRows * width, 0.5f), m(kRows * width, 1e-5f), v(kRows * width, 1e-10f);
+    std::vector<float> g(kRows * width, 3e-5f), step_size(width, 1e-3f);
+    std::vector<host_adam::MoveConsts> mc(static_cast<size_t>(moves));
+    for (int s = 0; s < moves; ++s) mc[size_t(s)] = {step_size.data(), 0.3f + 0.01f * float(s)};
+    const host_adam::RowConsts rc{0.9f, 0.1f, 0.999f, 0.001f, 1e-15f};
+    const host_adam::ExactFn exact = host_adam::kernels().exact;
+    do {
+      for (int rep = 0; rep < 64; ++rep)
+        for (int r = 0; r < kRows; ++r) {
+          const size_t at = size_t(r) * width;
+          exact(p.data() + at, m.data() + at, v.data() + at, g.data() + at, width, rc, mc.data(), moves);
+        }
+      total_moves += 64.0 * kRows * width * moves;
+    } while (seconds_since(t0) < 0.2);
+  }
+  seconds = seconds_since(t0);
+  return total_moves / seconds;
 }
 
 // One array the floor touches: rows of `row_bytes` bytes.
@@ -135,6 +164,7 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
   std::vector<float> fwd_opacity(most), fwd_sh(most * w);
   double forward_s = 0;
   std::vector<std::vector<uint32_t>> moved_sets;  // the rows each measured step moved, for the floor
+  double replayed_float_moves = 0;                // over the measured steps (deferred modes)
   for (int t = 1; t <= total; ++t) {
     const std::vector<uint32_t>& ids = sets[size_t(t)];
     h.pending.step = t;
@@ -154,10 +184,22 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
         for (size_t i = 0; i < rows; ++i) moved[i] = uint32_t(i);
       } else {
         const uint8_t* c = h.sh_adam.counters();
+        const size_t mb = host_precision_bytes(prec);
+        const char* sh_m = static_cast<const char*>(h.sh_m.raw());
+        const char* sh_v = static_cast<const char*>(h.sh_v.raw());
+        auto all_zero = [&](const char* a, size_t i) {
+          return std::all_of(a + i * w * mb, a + (i + 1) * w * mb, [](char b) { return b == 0; });
+        };
         for (size_t i = 0, j = 0; i < rows; ++i) {
           const bool touched = j < ids.size() && ids[j] == i;
           j += touched;
-          if (touched || (c[i] & 0x0F) >= HostAdam::max_skips) moved.push_back(uint32_t(i));
+          if (!touched && (c[i] & 0x0F) < HostAdam::max_skips) continue;
+          moved.push_back(uint32_t(i));
+          // The float moves the kernels will run: an SH row whose moments are still zero replays nothing
+          // (deferred_adam.cpp, moments_all_zero); opacity rows are batched and always replay.
+          const double row_moves = double(c[i] & 0x0F) + 1;
+          const bool zero = all_zero(sh_m, i) && all_zero(sh_v, i);
+          replayed_float_moves += row_moves + (zero ? 1.0 : row_moves) * double(w);
         }
       }
       moved_sets.push_back(std::move(moved));
@@ -199,13 +241,31 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
   row["floor_gbps"] = bytes / (floor_s / o.steps) * 1e-9;
   row["floor_vs_triad"] = row["floor_gbps"].get<double>() / row["triad_gbps"].get<double>();
   row["forward_ms"] = forward_s * 1e3 / o.steps;
+  std::string ceiling_text;
+  if (mode == DeferredMode::exact && measured.moved_rows > 0) {
+    // The float moves the step ran at the arithmetic's own rate: the fastest this step could be on this
+    // CPU with exact mode's bits, and the GB/s that would read as.
+    const int moves = int(std::clamp(std::lround(double(measured.row_moves) / double(measured.moved_rows)), 1L, 16L));
+    const double rate = exact_float_moves_per_s(uint32_t(w), moves);
+    const double ceiling_s = replayed_float_moves / o.steps / rate;
+    row["exact_arithmetic"] = {{"moves_per_call", moves},
+                               {"float_moves_per_step", replayed_float_moves / o.steps},
+                               {"float_moves_per_s", rate},
+                               {"ceiling_ms", ceiling_s * 1e3},
+                               {"ceiling_gbps", bytes / ceiling_s * 1e-9},
+                               {"ceiling_vs_triad", bytes / ceiling_s * 1e-9 / row["triad_gbps"].get<double>()}};
+    char text[160];
+    std::snprintf(text, sizeof text, "; arithmetic alone %.2f ms (%.2f x triad, %.2e float moves/s)", ceiling_s * 1e3,
+                  row["exact_arithmetic"]["ceiling_vs_triad"].get<double>(), rate);
+    ceiling_text = text;
+  }
   std::printf("  %-6s %s: %7.2f ms/step %6.2f GB/s (%.2f x triad %.2f GB/s); floor %6.2f ms %6.2f GB/s (%.2f x triad); "
-              "forward_rows %.2f ms; %.1f MB, %llu rows, %llu row moves a step\n",
+              "forward_rows %.2f ms; %.1f MB, %llu rows, %llu row moves a step%s\n",
               mode_name.c_str(), o.precision.c_str(), per_step_s * 1e3, row["host_adam_gbps"].get<double>(),
               row["host_adam_vs_triad"].get<double>(), row["triad_gbps"].get<double>(), row["floor_ms"].get<double>(),
               row["floor_gbps"].get<double>(), row["floor_vs_triad"].get<double>(), row["forward_ms"].get<double>(),
               bytes * 1e-6, (unsigned long long)(measured.moved_rows / uint64_t(measured.calls)),
-              (unsigned long long)(measured.row_moves / uint64_t(measured.calls)));
+              (unsigned long long)(measured.row_moves / uint64_t(measured.calls)), ceiling_text.c_str());
   std::fflush(stdout);
   return row;
 }

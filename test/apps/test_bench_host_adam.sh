@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # gsscale-bench's host Adam figures exist and are consistent (their values are not judged here):
 # offload on a tiny city, where every gsscale row must report its host Adam (issue 14: the counter was
-# once left unconnected and every row said null), and host-adam on a few thousand rows.
+# once left unconnected and every row said null), and host-adam on a few thousand rows, with exact mode's
+# arithmetic ceiling.
 # Usage: test_bench_host_adam.sh APPS_DIR
 set -uo pipefail
 apps="$1"
@@ -68,6 +69,16 @@ for r in runs:
         bad.append(f"{r['mode']}: rows {rows}")
     if r["mode"] != "dense" and not rows.get("forced", 0) > 0:
         bad.append(f"{r['mode']}: no forced rows after 17 steps")
+    # Exact mode's arithmetic ceiling: as many float moves as the rows' replays (at most 16 a row), at a rate.
+    arith = r.get("exact_arithmetic")
+    if r["mode"] == "exact":
+        moves = (arith or {}).get("float_moves_per_step", 0)
+        if not (arith and arith.get("float_moves_per_s", 0) > 0 and arith.get("ceiling_ms", 0) > 0):
+            bad.append(f"exact: exact_arithmetic = {arith!r}")
+        elif not rows.get("moved", 0) * 49 <= moves <= rows.get("moved", 0) * 49 * 16:
+            bad.append(f"exact: {moves} float moves for {rows.get('moved')} rows of 49 floats")
+    elif arith is not None:
+        bad.append(f"{r['mode']}: an exact-mode ceiling in {r['mode']} mode")
 for b in bad:
     print("FAIL:", b)
 sys.exit(1 if bad else 0)
