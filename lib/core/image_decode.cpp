@@ -50,24 +50,32 @@ void check_jpeg_headers(const std::string& path) {
   auto bad = [&](uint64_t at, const std::string& what) {
     throw InputError("image '" + path + "': corrupt JPEG: " + what + " at byte " + std::to_string(at));
   };
+  // The markers as libjpeg's next_marker finds them: bytes that are not 0xFF before a marker are skipped,
+  // not refused (libjpeg warns and goes on), fill bytes 0xFF are swallowed and FF 00 is stuffed data. A
+  // segment behind such garbage is still read by the decoder, so it is checked here too.
   uint64_t at = 2;
-  while (at + 4 <= file_size) {
-    unsigned char head[4];  // 0xFF, marker, 2-byte big-endian length (which counts itself)
-    f.seekg(static_cast<std::streamoff>(at));
-    if (!f.read(reinterpret_cast<char*>(head), 4)) return;
-    if (head[0] != 0xFF) return;  // not a marker: left to the decoder
-    const unsigned char marker = head[1];
-    if (marker == 0xFF) {  // fill byte
-      at += 1;
-      continue;
-    }
-    if (marker == 0xD8 || marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) {  // no length
-      at += 2;
-      continue;
-    }
+  f.seekg(static_cast<std::streamoff>(at));
+  auto next_byte = [&]() {
+    const int c = f.get();
+    if (c != std::char_traits<char>::eof()) ++at;
+    return c;
+  };
+  for (;;) {
+    int c;
+    do c = next_byte();
+    while (c != 0xFF && c != std::char_traits<char>::eof());
+    do c = next_byte();
+    while (c == 0xFF);
+    if (c == std::char_traits<char>::eof()) return;  // no further marker: left to the decoder
+    if (c == 0x00) continue;                          // stuffed zero, not a marker
+    const unsigned char marker = static_cast<unsigned char>(c);
+    const uint64_t marker_at = at - 2;  // the 0xFF before the marker byte
+    if (marker == 0xD8 || marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) continue;  // no length
     if (marker == 0xD9 || marker == 0xDA) return;  // EOI, or SOS: the entropy-coded data follows
-    const uint64_t len = uint64_t(head[2]) << 8 | head[3];
-    if (len < 2 || len > file_size - at - 2) bad(at, "a segment whose length runs past the end of the file");
+    unsigned char length[2];  // 2-byte big-endian length, which counts itself
+    if (!f.read(reinterpret_cast<char*>(length), 2)) return;
+    const uint64_t len = uint64_t(length[0]) << 8 | length[1];
+    if (len < 2 || len > file_size - marker_at - 2) bad(marker_at, "a segment whose length runs past the end of the file");
     if (marker == 0xED) {
       // APP13 "Photoshop 3.0": OpenImageIO reads its IPTC block with the block's own 2-byte size at payload
       // byte 24 and never checks it against the segment (a heap over-read): the block must fit.
@@ -78,15 +86,17 @@ void check_jpeg_headers(const std::string& path) {
       const std::string signature = "Photoshop 3.0";
       const size_t k = std::min(data.size(), signature.size());
       if (k > 0 && data.compare(0, k, signature, 0, k) == 0) {
-        if (payload < 26) bad(at, "a Photoshop APP13 segment of " + std::to_string(payload) + " bytes");
+        if (payload < 26) bad(marker_at, "a Photoshop APP13 segment of " + std::to_string(payload) + " bytes");
         const bool iptc = data.compare(14, 4, "8BIM") == 0 && uint8_t(data[18]) == 0x04 && uint8_t(data[19]) == 0x04;
         const uint64_t size = uint64_t(uint8_t(data[24])) << 8 | uint8_t(data[25]);
         if (iptc && 26 + size > payload)
-          bad(at, "an IPTC block claiming " + std::to_string(size) + " bytes in a " + std::to_string(payload) +
+          bad(marker_at, "an IPTC block claiming " + std::to_string(size) + " bytes in a " + std::to_string(payload) +
                       "-byte APP13 segment");
       }
     }
-    at += 2 + len;
+    at = marker_at + 2 + len;
+    f.clear();
+    f.seekg(static_cast<std::streamoff>(at));
   }
 }
 

@@ -169,6 +169,15 @@ TEST_CASE("image_io: a JPEG whose IPTC block overruns its APP13 segment is refus
   const fs::path short_app13 = dir / "short_app13.jpg";
   std::ofstream(short_app13, std::ios::binary) << with_app13("Photoshop 3");
   CHECK_THROWS_AS(gss::check_jpeg_headers(short_app13.string()), gss::InputError);
+  // The same overrun behind bytes that are no marker: libjpeg skips them to the next 0xFF and reads the
+  // segment, so the check must find it too (found by fuzz_image: an EXIF segment whose length ends early).
+  const fs::path hidden = dir / "iptc_behind_garbage.jpg";
+  const std::string garbage = std::string("\x00\x13\x92\x02\xff\x00\x01", 7);  // FF 00: stuffed, not a marker
+  std::ofstream(hidden, std::ios::binary)
+      << jpeg.substr(0, 2) + garbage + with_app13(head + std::string("\x00\xb9\x1c\x02\x41\x00\xb4", 7)).substr(2);
+  for (const Reader read : header_checked_readers(gss::check_jpeg_headers))
+    CHECK_THROWS_WITH(read(hidden.string()), Catch::Contains("IPTC block claiming 185 bytes") &&
+                                                 Catch::Contains("at byte 9"));
   // A segment length past the end of the file.
   const fs::path cut = dir / "cut_segment.jpg";
   std::ofstream(cut, std::ios::binary) << jpeg.substr(0, 2) + std::string("\xff\xe1\x7f\xff", 4) + "Exif";

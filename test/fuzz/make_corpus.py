@@ -235,6 +235,10 @@ def image():
     payload = b"Photoshop 3.0\0" + b"8BIM" + b"\x04\x04" + b"\0\0\0\0" + struct.pack(">H", 185) + b"\x1c\x02\x41\x00\xb4"
     app13 = b"\xff\xed" + struct.pack(">H", 2 + len(payload)) + payload
     open(os.path.join(d, "book_iptc_overread.jpg"), "wb").write(jpeg[:2] + app13 + jpeg[2:])
+    # The same segment behind bytes that are no marker (and a stuffed FF 00): libjpeg skips them and reads
+    # it, so check_jpeg_headers must walk the markers as libjpeg does (the fuzzer's second finding).
+    garbage = b"\x00\x13\x92\x02\xff\x00\x01"
+    open(os.path.join(d, "book_iptc_behind_garbage.jpg"), "wb").write(jpeg[:2] + garbage + app13 + jpeg[2:])
 
 
 colmap()
