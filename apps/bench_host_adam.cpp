@@ -45,7 +45,7 @@ double exact_float_moves_per_s(uint32_t width, int moves) {
     std::vector<float> p(kRows * width, 0.5f), m(kRows * width, 1e-5f), v(kRows * width, 1e-10f);
     std::vector<float> g(kRows * width, 3e-5f), step_size(width, 1e-3f);
     std::vector<host_adam::MoveConsts> mc(static_cast<size_t>(moves));
-    for (int s = 0; s < moves; ++s) mc[size_t(s)] = {step_size.data(), 0.3f + 0.01f * float(s)};
+    for (int s = 0; s < moves; ++s) mc[size_t(s)] = {step_size.data(), 1e-15f * (0.03f + 0.01f * float(s))};
     const host_adam::RowConsts rc{0.9f, 0.1f, 0.999f, 0.001f, 1e-15f};
     const host_adam::ExactFn exact = host_adam::kernels().exact;
     do {

@@ -1,6 +1,6 @@
-// Dense Adam step (torch.optim.Adam's default single-tensor formula, no amsgrad, no weight decay).
-// The bias corrections depend only on the step number, so the host computes them once in double and
-// passes the resulting scalars; the kernel does the per-element float work.
+// Dense Adam step (torch.optim.Adam's function, no amsgrad, no weight decay), in Kingma & Ba's efficient
+// order: the bias corrections depend only on the step number, so the host folds them into two scalars
+// (lib/optim/adam.h) and each element costs one divide and one square root.
 
 // Contraction into fma would make the rounding depend on the compiler; keep each operation rounded as
 // written so every device gives the same bits as the formula's float evaluation order.
@@ -10,7 +10,8 @@
 // Each element is read and written by exactly one work-item, so the result is deterministic.
 //   m = b1 m + (1 - b1) g
 //   v = b2 v + (1 - b2) g^2
-//   p = p - step_size * m / (sqrt(v) / bc2_sqrt + eps),  step_size = lr / (1 - b1^t), bc2_sqrt = sqrt(1 - b2^t)
+//   p = p - step_size * (m / (sqrt(v) + eps_hat)),
+//   step_size = lr sqrt(1 - b2^t) / (1 - b1^t),  eps_hat = eps sqrt(1 - b2^t)
 __kernel void adam_step(__global float* param,        // [n] updated in place
                         __global float* exp_avg,      // [n] first moment m, updated in place
                         __global float* exp_avg_sq,   // [n] second moment v, updated in place
@@ -18,9 +19,8 @@ __kernel void adam_step(__global float* param,        // [n] updated in place
                         const uint n,
                         const float beta1, const float one_minus_beta1,
                         const float beta2, const float one_minus_beta2,
-                        const float step_size,        // lr / bias_correction1
-                        const float bc2_sqrt,         // sqrt(bias_correction2)
-                        const float eps,
+                        const float step_size,        // lr sqrt(bias_correction2) / bias_correction1
+                        const float eps_hat,          // eps sqrt(bias_correction2)
                         const uint period,            // elements i with i % period >= head use tail_step_size
                         const uint head,              // (SH DC and SH rest share one [N, K, 3] tensor)
                         const float tail_step_size)
@@ -32,8 +32,8 @@ __kernel void adam_step(__global float* param,        // [n] updated in place
   const float v = beta2 * exp_avg_sq[i] + one_minus_beta2 * (g * g);
   exp_avg[i] = m;
   exp_avg_sq[i] = v;
-  // eps is added after the bias-corrected sqrt (torch's order), so a zero v gives denom = eps, not 0.
-  const float denom = sqrt(v) / bc2_sqrt + eps;
+  // eps_hat > 0 (the host keeps it a normal float), so a zero v gives denom = eps_hat, not 0.
+  const float denom = sqrt(v) + eps_hat;
   const float lr = i % period < head ? step_size : tail_step_size;
   param[i] = param[i] - lr * (m / denom);
 }
@@ -49,7 +49,7 @@ inline void adam_slot_element(__global float* param, __global float* exp_avg, __
                               const uint row, const uint col, const uint width,
                               const float beta1, const float one_minus_beta1,
                               const float beta2, const float one_minus_beta2,
-                              const float step_size, const float bc2_sqrt, const float eps)
+                              const float step_size, const float eps_hat)
 {
   const int s = slot[row];
   const float g = s >= 0 ? grad[(size_t)s * width + col] : 0.f;
@@ -57,7 +57,7 @@ inline void adam_slot_element(__global float* param, __global float* exp_avg, __
   const float v = beta2 * exp_avg_sq[i] + one_minus_beta2 * (g * g);
   exp_avg[i] = m;
   exp_avg_sq[i] = v;
-  const float denom = sqrt(v) / bc2_sqrt + eps;
+  const float denom = sqrt(v) + eps_hat;
   param[i] = param[i] - step_size * (m / denom);
 }
 
@@ -70,13 +70,13 @@ inline void adam_slot_element(__global float* param, __global float* exp_avg, __
                      const uint n, const uint width_arg,                                                  \
                      const float beta1, const float one_minus_beta1,                                      \
                      const float beta2, const float one_minus_beta2,                                      \
-                     const float step_size, const float bc2_sqrt, const float eps)                        \
+                     const float step_size, const float eps_hat)                                          \
   {                                                                                                        \
     const uint i = get_global_id(0);                                                                       \
     if (i >= n) return;                                                                                    \
     const uint width = (WIDTH_EXPR);                                                                       \
     adam_slot_element(param, exp_avg, exp_avg_sq, grad, slot, i, i / width, i % width, width, beta1,       \
-                      one_minus_beta1, beta2, one_minus_beta2, step_size, bc2_sqrt, eps);                  \
+                      one_minus_beta1, beta2, one_minus_beta2, step_size, eps_hat);                        \
   }
 
 ADAM_STEP_SLOTS(adam_step_slots, width_arg)

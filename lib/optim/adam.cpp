@@ -41,14 +41,14 @@ void adam_step(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq,
   const double b1 = p.beta1, b2 = p.beta2;
   const double bc1 = 1.0 - std::pow(b1, step);
   const double bc2 = 1.0 - std::pow(b2, step);
-  const float step_size = float(double(p.lr) / bc1);
-  const float tail_step_size = float(double(p.tail_lr) / bc1);
+  const float step_size = adam_step_size(double(p.lr) / bc1, bc2);
+  const float tail_step_size = adam_step_size(double(p.tail_lr) / bc1, bc2);
   if (p.period == 0 || p.head > p.period) throw Error("adam_step: period must be > 0 and head <= period");
-  const float bc2_sqrt = float(std::sqrt(bc2));
+  const float eps_hat = adam_eps_hat(p.eps, bc2);
 
   cl_kernel k = ctx.impl().kernel("adam.cl", "adam_step");
   set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), cl_uint(count), p.beta1,
-                  float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, bc2_sqrt, p.eps, cl_uint(p.period),
+                  float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, eps_hat, cl_uint(p.period),
                   cl_uint(p.head), tail_step_size);
   const size_t global = count;
   enqueue_kernel(ctx.compute_queue(), k, "adam_step", 1, &global, nullptr);
@@ -66,12 +66,13 @@ void adam_step_slots(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_a
   if (slot.bytes() < rows * sizeof(int32_t)) throw Error("adam_step_slots: slot holds fewer than rows ints");
   if (count == 0) return;
   const double b1 = p.beta1, b2 = p.beta2;
-  const float step_size = float(double(p.lr) / (1.0 - std::pow(b1, step)));
-  const float bc2_sqrt = float(std::sqrt(1.0 - std::pow(b2, step)));
+  const double bc2 = 1.0 - std::pow(b2, step);
+  const float step_size = adam_step_size(double(p.lr) / (1.0 - std::pow(b1, step)), bc2);
+  const float eps_hat = adam_eps_hat(p.eps, bc2);
   const char* name = width == 3 ? "adam_step_slots3" : width == 4 ? "adam_step_slots4" : "adam_step_slots";
   cl_kernel k = ctx.impl().kernel("adam.cl", name);
   set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), slot.mem(), cl_uint(count),
-                  cl_uint(width), p.beta1, float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, bc2_sqrt, p.eps);
+                  cl_uint(width), p.beta1, float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, eps_hat);
   const size_t global = count;
   enqueue_kernel(ctx.compute_queue(), k, name, 1, &global, nullptr);
 }

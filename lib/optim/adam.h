@@ -1,8 +1,18 @@
-// Device Adam optimizer step (cl/adam.cl): the dense update, every element every step, with
-// torch.optim.Adam's default formula. The deferred and host-side variants build on the same math.
+// Device Adam optimizer step (cl/adam.cl): the dense update, every element every step. The function is
+// torch.optim.Adam's default (eps added to the bias-corrected sqrt(v)); the evaluation order is Kingma &
+// Ba's "more efficient" one (Adam paper, end of §2), with the bias corrections folded into two per-step
+// scalars so each element costs one divide and one square root:
+//   lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)  ==  step_size_t * m / (sqrt(v) + eps_hat_t),
+//   step_size_t = lr sqrt(1 - b2^t) / (1 - b1^t),   eps_hat_t = eps sqrt(1 - b2^t).
+// It rounds differently from torch's order (ulps), not to a different function. The host Adam's exact
+// replay (deferred_adam.h) runs the same order, and its cost is these divides and square roots.
+// The deferred and host-side variants build on the same math.
 #pragma once
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 
 #include "runtime/buffer.h"
@@ -28,9 +38,18 @@ struct AdamState {
 // Zero-initialized moments for `count` floats, recorded in the ledger under `owner`.
 AdamState make_adam_state(Context& ctx, size_t count, const std::string& owner);
 
+// The per-step scalars of the update, rounded once from double (host and device use these, so they see
+// the same floats). lr_over_bc1 = lr / (1 - b1^t) in double, bc2 = 1 - b2^t.
+inline float adam_step_size(double lr_over_bc1, double bc2) { return float(lr_over_bc1 * std::sqrt(bc2)); }
+// eps sqrt(1 - b2^t), never below the smallest normal float: a zero or flushed denormal eps_hat would
+// turn a never-touched element's 0 / eps_hat into NaN.
+inline float adam_eps_hat(float eps, double bc2) {
+  return std::max(float(double(eps) * std::sqrt(bc2)), std::numeric_limits<float>::min());
+}
+
 // One Adam step on `count` floats, in place on param, exp_avg and exp_avg_sq (all [count] float):
 //   m = b1 m + (1-b1) g;  v = b2 v + (1-b2) g^2;
-//   p -= lr / (1 - b1^step) * m / (sqrt(v) / sqrt(1 - b2^step) + eps).
+//   p -= step_size * (m / (sqrt(v) + eps_hat))   (adam_step_size, adam_eps_hat below).
 // `step` is 1-based (the step being taken). Enqueued on the compute queue; not waited for.
 // Throws gss::Error when step < 1, a buffer is smaller than count floats, or count exceeds 2^32-1.
 void adam_step(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq, const Buffer& grad, size_t count,

@@ -46,6 +46,7 @@
 #include <string>
 
 #include "gsscale/errors.h"
+#include "optim/adam.h"
 #include "optim/host_adam_kernels.h"
 
 namespace gss {
@@ -97,13 +98,14 @@ void make_window(const HostAdamConfig& cfg, const float* lr_ring, int end, float
   for (int j = 0; j < ring; ++j) {
     const int s = end - (ring - 1) + j;
     w.moves[j].step_size = w.step_size.data() + size_t(j) * stride;
-    w.moves[j].bc2_sqrt = 1.f;
+    w.moves[j].eps_hat = cfg.eps;
     if (s < 1) continue;  // before the first step: never replayed
     const double bc1 = 1.0 - std::pow(b1, s), bc2 = 1.0 - std::pow(b2, s);
     const double lr = lr_at(s);
-    // Same rounding as adam.cpp: lr (float) -> double, divided in double, rounded to float once.
-    for (uint32_t k = 0; k < stride; ++k) w.step_size[size_t(j) * stride + k] = float(lr * col_scale(k) / bc1);
-    w.moves[j].bc2_sqrt = float(std::sqrt(bc2));
+    // Same rounding as adam.cpp: lr (float) -> double, the scalars in double, rounded to float once.
+    for (uint32_t k = 0; k < stride; ++k)
+      w.step_size[size_t(j) * stride + k] = adam_step_size(lr * col_scale(k) / bc1, bc2);
+    w.moves[j].eps_hat = adam_eps_hat(cfg.eps, bc2);
   }
   for (int k = 0; k <= ring; ++k) {
     w.b1_pow[k] = float(std::pow(b1, k));

@@ -8,10 +8,11 @@
 // Gradients arrive compact: for the touched row ids[j], its gradient is grads[j*width .. j*width+width);
 // every row not in ids has a zero gradient this step.
 //
-// The update of one row is torch.optim.Adam's, evaluated in the same float order as cl/adam.cl:
+// The update of one row is the device's (optim/adam.h), evaluated in the same float order as cl/adam.cl:
 //   m = b1 m + (1-b1) g;  v = b2 v + (1-b2) (g g);
-//   p = p - step_size_t * (m / (sqrt(v) / bc2_sqrt_t + eps)),
-//   step_size_t = float(lr_t / (1 - b1^t)), bc2_sqrt_t = float(sqrt(1 - b2^t)) (both from double).
+//   p = p - step_size_t * (m / (sqrt(v) + eps_hat_t)),
+//   step_size_t = float(lr_t sqrt(1 - b2^t) / (1 - b1^t)), eps_hat_t = float(eps sqrt(1 - b2^t)) (from double).
+// One divide and one square root per float per move: what an exact replay costs.
 //
 // Modes:
 //  - dense:  every row moves every step (untouched rows with g = 0). The reference; same bits as the

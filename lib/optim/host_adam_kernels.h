@@ -11,12 +11,13 @@ namespace gss::host_adam {
 
 // Per-step constants of one Adam move, as cl/adam.cl receives them (from double, rounded once).
 struct MoveConsts {
-  const float* step_size;  // [row floats] lr_s * column scale / (1 - b1^s)
-  float bc2_sqrt;          // sqrt(1 - b2^s)
+  const float* step_size;  // [row floats] lr_s * column scale * sqrt(1 - b2^s) / (1 - b1^s)
+  float eps_hat;           // eps * sqrt(1 - b2^s) (optim/adam.h)
 };
 
 struct RowConsts {
-  float b1, one_minus_b1, b2, one_minus_b2, eps;
+  float b1, one_minus_b1, b2, one_minus_b2;
+  float eps;  // as configured: approx's catch-up adds it to the stale sqrt(v)
 };
 
 // n Adam moves on `width` contiguous floats, in place. Move s (0-based) uses mc[s]; the last move uses

@@ -18,7 +18,7 @@ static inline void exact_vectors(float* __restrict p, float* __restrict m, float
                                  int n) {
   using T = typename V::T;
   const T b1 = V::set1(rc.b1), omb1 = V::set1(rc.one_minus_b1);
-  const T b2 = V::set1(rc.b2), omb2 = V::set1(rc.one_minus_b2), eps = V::set1(rc.eps);
+  const T b2 = V::set1(rc.b2), omb2 = V::set1(rc.one_minus_b2);
   T pk[N], mk[N], vk[N];
   for (int i = 0; i < N; ++i) {
     pk[i] = V::load(p + k + i * V::lanes);
@@ -27,13 +27,13 @@ static inline void exact_vectors(float* __restrict p, float* __restrict m, float
   }
   for (int s = 0; s < n; ++s) {
     const float* gs = (s == n - 1) ? g : nullptr;
-    const T bc2 = V::set1(mc[s].bc2_sqrt);
+    const T eps = V::set1(mc[s].eps_hat);
     const float* ss = mc[s].step_size + k;
     for (int i = 0; i < N; ++i) {
       const T gk = gs ? V::load(gs + k + i * V::lanes) : V::zero();
       mk[i] = V::add(V::mul(b1, mk[i]), V::mul(omb1, gk));
       vk[i] = V::add(V::mul(b2, vk[i]), V::mul(omb2, V::mul(gk, gk)));
-      const T denom = V::add(V::div(V::sqrt(vk[i]), bc2), eps);
+      const T denom = V::add(V::sqrt(vk[i]), eps);
       pk[i] = V::sub(pk[i], V::mul(V::load(ss + i * V::lanes), V::div(mk[i], denom)));
     }
   }
@@ -64,7 +64,7 @@ static void exact_row(float* __restrict p, float* __restrict m, float* __restric
       const float gk = (s == n - 1 && g) ? g[k] : 0.f;
       mk = rc.b1 * mk + rc.one_minus_b1 * gk;
       vk = rc.b2 * vk + rc.one_minus_b2 * (gk * gk);
-      const float denom = Scal::sqrt(vk) / mc[s].bc2_sqrt + rc.eps;
+      const float denom = Scal::sqrt(vk) + mc[s].eps_hat;
       pk = pk - mc[s].step_size[k] * (mk / denom);
     }
     p[k] = pk;
@@ -92,7 +92,7 @@ static void approx_row(float* __restrict p, float* __restrict m, float* __restri
         const typename V::T gk = g ? V::load(g + k) : V::zero();
         mk = V::add(V::mul(ms, mk), V::mul(omb1, gk));
         vk = V::add(V::mul(vs, vk), V::mul(omb2, V::mul(gk, gk)));
-        const typename V::T denom = V::add(V::div(V::sqrt(vk), V::set1(cur->bc2_sqrt)), eps);
+        const typename V::T denom = V::add(V::sqrt(vk), V::set1(cur->eps_hat));
         pk = V::sub(pk, V::mul(V::load(cur->step_size + k), V::div(mk, denom)));
       } else {
         mk = V::mul(ms, mk);
@@ -110,7 +110,7 @@ static void approx_row(float* __restrict p, float* __restrict m, float* __restri
       const float gk = g ? g[k] : 0.f;
       mk = m_scale * mk + rc.one_minus_b1 * gk;
       vk = v_scale * vk + rc.one_minus_b2 * (gk * gk);
-      const float denom = Scal::sqrt(vk) / cur->bc2_sqrt + rc.eps;
+      const float denom = Scal::sqrt(vk) + cur->eps_hat;
       pk = pk - cur->step_size[k] * (mk / denom);
     } else {
       mk = m_scale * mk;
