@@ -247,19 +247,28 @@ bool moments_all_zero(const float* m, const float* v, uint32_t n) {
   return bits == 0;
 }
 
-// The jobs[0 .. n) of one skip count, n <= batch_rows(width): a wide fp32 row in place, anything
-// else through the thread's scratch (gathered, run, written back or forwarded). A wide row whose moments
+// The jobs[0 .. n) of one skip count, n <= batch_rows(width). A single fp32 row runs in place, or when
+// forwarding on its output row and copies of its moments (the stored state is only read); anything else
+// goes through the thread's scratch (gathered, run, written back or forwarded). A single row whose moments
 // are still zero skips its replay (moments_all_zero); a batch of narrow rows replays them all.
 void run_batch(const Pass& pass, const Tensor& t, const Job* jobs, size_t n, Scratch& s) {
   const uint32_t w = t.width;
   int c = jobs[0].skips;
-  if (n == 1 && !t.out && t.storage == HostPrecision::fp32) {
+  if (n == 1 && t.storage == HostPrecision::fp32) {
     const size_t r = jobs[0].row;
     const float* g = jobs[0].grad >= 0 ? t.grads + size_t(jobs[0].grad) * w : nullptr;
     float* m = static_cast<float*>(t.m) + r * w;
     float* v = static_cast<float*>(t.v) + r * w;
     if (c > 0 && moments_all_zero(m, v, w)) c = 0;
-    pass.run(t.p + r * w, m, v, g, w, c);
+    if (!t.out) {
+      pass.run(t.p + r * w, m, v, g, w, c);
+      return;
+    }
+    float* p = t.out + size_t(jobs[0].out) * w;
+    copy_row(p, t.p + r * w, w);
+    copy_row(s.m.data(), m, w);
+    copy_row(s.v.data(), v, w);
+    pass.run(p, s.m.data(), s.v.data(), g, w, c);
     return;
   }
   bool any_grad = false;

@@ -1,4 +1,5 @@
-// Plain-loop float64 Adam, the formula of torch.optim.Adam's _single_tensor_adam written out.
+// Plain-loop float64 Adam, the formula of torch.optim.Adam's _single_tensor_adam written out. The kernels
+// evaluate the same function in Kingma & Ba's order (lib/optim/adam.h): equal up to float rounding.
 #include "reference/adam_ref.h"
 
 #include <cmath>
