@@ -6,12 +6,44 @@
 // written so every device gives the same bits as the formula's float evaluation order.
 #pragma OPENCL FP_CONTRACT OFF
 
-// Thread mapping: one work-item per scalar parameter (the launch is rounded up; items >= n return).
-// Each element is read and written by exactly one work-item, so the result is deterministic.
+// Thread mapping: one work-item per 16 consecutive elements (global = ceil(n / 16); items past the end
+// return), loaded and stored as float16: on a CPU device these are whole-vector loads and stores, where a
+// work-item per element became gathers through the slot map (2.4x slower at 10M rows, docs/benchmarks.md).
+// The last, partial group of 16 is done one element at a time with the same operations. Each element is
+// read and written by exactly one work-item, and vector operations round element by element as the scalar
+// ones do, so the result is deterministic and the same bits as the scalar formula.
 //   m = b1 m + (1 - b1) g
 //   v = b2 v + (1 - b2) g^2
 //   p = p - step_size * (m / (sqrt(v) + eps_hat)),
 //   step_size = lr sqrt(1 - b2^t) / (1 - b1^t),  eps_hat = eps sqrt(1 - b2^t)
+// eps_hat > 0 (the host keeps it a normal float), so a zero v gives denom = eps_hat, not 0.
+
+// One element i with gradient g and step size lr.
+inline void adam_element(__global float* param, __global float* exp_avg, __global float* exp_avg_sq, const uint i,
+                         const float g, const float lr, const float beta1, const float one_minus_beta1,
+                         const float beta2, const float one_minus_beta2, const float eps_hat)
+{
+  const float m = beta1 * exp_avg[i] + one_minus_beta1 * g;
+  const float v = beta2 * exp_avg_sq[i] + one_minus_beta2 * (g * g);
+  exp_avg[i] = m;
+  exp_avg_sq[i] = v;
+  const float denom = sqrt(v) + eps_hat;
+  param[i] = param[i] - lr * (m / denom);
+}
+
+// Elements 16 j .. 16 j + 15, the same operations lane by lane.
+inline void adam_element16(__global float* param, __global float* exp_avg, __global float* exp_avg_sq, const uint j,
+                           const float16 g, const float16 lr, const float beta1, const float one_minus_beta1,
+                           const float beta2, const float one_minus_beta2, const float eps_hat)
+{
+  const float16 m = beta1 * vload16(j, exp_avg) + one_minus_beta1 * g;
+  const float16 v = beta2 * vload16(j, exp_avg_sq) + one_minus_beta2 * (g * g);
+  vstore16(m, j, exp_avg);
+  vstore16(v, j, exp_avg_sq);
+  const float16 denom = sqrt(v) + eps_hat;
+  vstore16(vload16(j, param) - lr * (m / denom), j, param);
+}
+
 __kernel void adam_step(__global float* param,        // [n] updated in place
                         __global float* exp_avg,      // [n] first moment m, updated in place
                         __global float* exp_avg_sq,   // [n] second moment v, updated in place
@@ -25,60 +57,60 @@ __kernel void adam_step(__global float* param,        // [n] updated in place
                         const uint head,              // (SH DC and SH rest share one [N, K, 3] tensor)
                         const float tail_step_size)
 {
-  const uint i = get_global_id(0);
-  if (i >= n) return;
-  const float g = grad[i];
-  const float m = beta1 * exp_avg[i] + one_minus_beta1 * g;
-  const float v = beta2 * exp_avg_sq[i] + one_minus_beta2 * (g * g);
-  exp_avg[i] = m;
-  exp_avg_sq[i] = v;
-  // eps_hat > 0 (the host keeps it a normal float), so a zero v gives denom = eps_hat, not 0.
-  const float denom = sqrt(v) + eps_hat;
-  const float lr = i % period < head ? step_size : tail_step_size;
-  param[i] = param[i] - lr * (m / denom);
+  const uint j = get_global_id(0), i0 = 16u * j;
+  if (i0 >= n) return;
+  if (n - i0 < 16u) {
+    for (uint i = i0; i < n; ++i)
+      adam_element(param, exp_avg, exp_avg_sq, i, grad[i], i % period < head ? step_size : tail_step_size, beta1,
+                   one_minus_beta1, beta2, one_minus_beta2, eps_hat);
+    return;
+  }
+  float16 lr = (float16)(step_size);
+  if (period > 1) {
+    const uint16 i = i0 + (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    lr = select((float16)(tail_step_size), lr, i % period < head);
+  }
+  adam_element16(param, exp_avg, exp_avg_sq, j, vload16(j, grad), lr, beta1, one_minus_beta1, beta2,
+                 one_minus_beta2, eps_hat);
 }
 
 // The same update with compact gradients (offload modes): row r of the tensor ([rows, width]) takes its
 // gradient from row slot[r] of `grad`, or zero where slot[r] < 0 (not visible this step). Same float
 // operations as adam_step on the scattered gradient, so the same bits, without a full-size gradient.
-// Thread mapping: one work-item per scalar parameter. The row of element i is i / width; the kernels for
-// widths 3 and 4 (means, log-scales, quaternions) divide by a constant, which compiles to a multiply and a
-// shift instead of a vector of integer divisions (the generic kernel's largest cost on a CPU device).
-inline void adam_slot_element(__global float* param, __global float* exp_avg, __global float* exp_avg_sq,
-                              const __global float* grad, const __global int* slot, const uint i,
-                              const uint row, const uint col, const uint width,
+// A group of 16 elements whose rows are all unseen (most of them: few Gaussians are visible) reads no
+// gradient; the others gather theirs walking the rows, without a division per element.
+__kernel void adam_step_slots(__global float* param,        // [rows * width]
+                              __global float* exp_avg,      // [rows * width]
+                              __global float* exp_avg_sq,   // [rows * width]
+                              const __global float* grad,   // [M * width] compact
+                              const __global int* slot,     // [rows] row of grad, -1 = zero gradient
+                              const uint n, const uint width,
                               const float beta1, const float one_minus_beta1,
                               const float beta2, const float one_minus_beta2,
                               const float step_size, const float eps_hat)
 {
-  const int s = slot[row];
-  const float g = s >= 0 ? grad[(size_t)s * width + col] : 0.f;
-  const float m = beta1 * exp_avg[i] + one_minus_beta1 * g;
-  const float v = beta2 * exp_avg_sq[i] + one_minus_beta2 * (g * g);
-  exp_avg[i] = m;
-  exp_avg_sq[i] = v;
-  const float denom = sqrt(v) + eps_hat;
-  param[i] = param[i] - step_size * (m / denom);
-}
-
-#define ADAM_STEP_SLOTS(NAME, WIDTH_EXPR)                                                                   \
-  __kernel void NAME(__global float* param,        /* [rows * width] */                                   \
-                     __global float* exp_avg,      /* [rows * width] */                                   \
-                     __global float* exp_avg_sq,   /* [rows * width] */                                   \
-                     const __global float* grad,   /* [M * width] compact */                              \
-                     const __global int* slot,     /* [rows] row of grad, -1 = zero gradient */           \
-                     const uint n, const uint width_arg,                                                  \
-                     const float beta1, const float one_minus_beta1,                                      \
-                     const float beta2, const float one_minus_beta2,                                      \
-                     const float step_size, const float eps_hat)                                          \
-  {                                                                                                        \
-    const uint i = get_global_id(0);                                                                       \
-    if (i >= n) return;                                                                                    \
-    const uint width = (WIDTH_EXPR);                                                                       \
-    adam_slot_element(param, exp_avg, exp_avg_sq, grad, slot, i, i / width, i % width, width, beta1,       \
-                      one_minus_beta1, beta2, one_minus_beta2, step_size, eps_hat);                        \
+  const uint j = get_global_id(0), i0 = 16u * j;
+  if (i0 >= n) return;
+  const uint last = min(n, i0 + 16u) - 1u;
+  uint row = i0 / width, col = i0 - row * width;
+  int seen = 0;
+  for (uint r = row; r <= last / width; ++r) seen |= slot[r] >= 0;
+  float g[16];
+  if (seen)
+    for (uint k = 0; k <= last - i0; ++k) {
+      const int s = slot[row];
+      g[k] = s >= 0 ? grad[(size_t)s * width + col] : 0.f;  // +0: the bits of adam_step's zero gradient
+      if (++col == width) {
+        col = 0;
+        ++row;
+      }
+    }
+  if (last - i0 < 15u) {
+    for (uint i = i0; i <= last; ++i)
+      adam_element(param, exp_avg, exp_avg_sq, i, seen ? g[i - i0] : 0.f, step_size, beta1, one_minus_beta1,
+                   beta2, one_minus_beta2, eps_hat);
+    return;
   }
-
-ADAM_STEP_SLOTS(adam_step_slots, width_arg)
-ADAM_STEP_SLOTS(adam_step_slots3, 3u)
-ADAM_STEP_SLOTS(adam_step_slots4, 4u)
+  adam_element16(param, exp_avg, exp_avg_sq, j, seen ? vload16(0, g) : (float16)(0.f), (float16)(step_size),
+                 beta1, one_minus_beta1, beta2, one_minus_beta2, eps_hat);
+}

@@ -50,7 +50,7 @@ void adam_step(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq,
   set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), cl_uint(count), p.beta1,
                   float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, eps_hat, cl_uint(p.period),
                   cl_uint(p.head), tail_step_size);
-  const size_t global = count;
+  const size_t global = (count + 15) / 16;  // 16 elements a work-item (cl/adam.cl)
   enqueue_kernel(ctx.compute_queue(), k, "adam_step", 1, &global, nullptr);
 }
 
@@ -69,12 +69,11 @@ void adam_step_slots(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_a
   const double bc2 = 1.0 - std::pow(b2, step);
   const float step_size = adam_step_size(double(p.lr) / (1.0 - std::pow(b1, step)), bc2);
   const float eps_hat = adam_eps_hat(p.eps, bc2);
-  const char* name = width == 3 ? "adam_step_slots3" : width == 4 ? "adam_step_slots4" : "adam_step_slots";
-  cl_kernel k = ctx.impl().kernel("adam.cl", name);
+  cl_kernel k = ctx.impl().kernel("adam.cl", "adam_step_slots");
   set_kernel_args(k, param.mem(), exp_avg.mem(), exp_avg_sq.mem(), grad.mem(), slot.mem(), cl_uint(count),
                   cl_uint(width), p.beta1, float(1.0 - b1), p.beta2, float(1.0 - b2), step_size, eps_hat);
-  const size_t global = count;
-  enqueue_kernel(ctx.compute_queue(), k, name, 1, &global, nullptr);
+  const size_t global = (count + 15) / 16;
+  enqueue_kernel(ctx.compute_queue(), k, "adam_step_slots", 1, &global, nullptr);
 }
 
 }  // namespace gss

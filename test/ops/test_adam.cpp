@@ -205,21 +205,23 @@ TEST_CASE("adam_step is bit-identical across repeated runs", "[kernel]") {
 
 TEST_CASE("adam_step_slots gives adam_step's bits on the scattered gradient, for every width", "[kernel]") {
   Context& ctx = test::context();
-  const size_t rows = 1031;
+  const size_t rows = 1031;  // rows * width is never a multiple of 16: the last work-item's partial group
   const AdamParams ap{5e-3f};
-  // Widths 3 and 4 have kernels of their own (a constant divisor); 1 and 5 take the generic one.
-  for (const uint32_t width : {1u, 3u, 4u, 5u}) {
+  // Work-items take 16 elements: of widths 1 to 5 and 16 rows spanning one (width 1) to several groups.
+  // One row in `every` is visible: with 3 most groups of 16 read some gradient, with 40 most read none.
+  for (const uint32_t width : {1u, 3u, 4u, 5u, 16u})
+  for (const uint32_t every : {3u, 40u}) {
     const size_t n = rows * width;
     const std::vector<float> p0 = test::random_normal(n, 40 + width);
     Buffer dense_param = make_buffer(ctx, "test", p0), slot_param = make_buffer(ctx, "test", p0);
     AdamState dense = make_adam_state(ctx, n, "test"), slots = make_adam_state(ctx, n, "test");
-    std::mt19937 rng(width);
+    std::mt19937 rng(width * 100 + every);
     for (int t = 1; t <= 6; ++t) {
-      // About a third of the rows visible, in a shuffled compact order.
+      // About one row in `every` visible, in a shuffled compact order.
       std::vector<int> slot(rows, -1);
       std::vector<uint32_t> visible;
       for (uint32_t r = 0; r < rows; ++r)
-        if (rng() % 3 == 0) visible.push_back(r);
+        if (rng() % every == 0) visible.push_back(r);
       std::shuffle(visible.begin(), visible.end(), rng);
       const std::vector<float> compact = test::random_normal(std::max<size_t>(visible.size(), 1) * width, 100 + t);
       std::vector<float> scattered(n, 0.f);
@@ -233,7 +235,7 @@ TEST_CASE("adam_step_slots gives adam_step's bits on the scattered gradient, for
       adam_step_slots(ctx, slot_param, slots.exp_avg, slots.exp_avg_sq, g_compact, slot_buffer, rows, width, ap, t);
       ctx.finish();
     }
-    CAPTURE(width);
+    CAPTURE(width, every);
     CHECK(same_bits(slot_param.download<float>(n), dense_param.download<float>(n)));
     CHECK(same_bits(slots.exp_avg.download<float>(n), dense.exp_avg.download<float>(n)));
     CHECK(same_bits(slots.exp_avg_sq.download<float>(n), dense.exp_avg_sq.download<float>(n)));
