@@ -66,9 +66,10 @@ __kernel void adam_step(__global float* param,        // [n] updated in place
     return;
   }
   float16 lr = (float16)(step_size);
-  if (period > 1) {
-    const uint16 i = i0 + (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-    lr = select((float16)(tail_step_size), lr, i % period < head);
+  if (period > 1) {  // lane k is column (i0 + k) % period: one scalar division, not one per lane
+    uint16 col = i0 % period + (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    col = period >= 16u ? select(col, col - period, col >= period) : col % period;
+    lr = select((float16)(tail_step_size), lr, col < head);
   }
   adam_element16(param, exp_avg, exp_avg_sq, j, vload16(j, grad), lr, beta1, one_minus_beta1, beta2,
                  one_minus_beta2, eps_hat);

@@ -280,12 +280,16 @@ TEST_CASE("adam_step's first step moves each parameter by about lr * sign(g)", "
 }
 
 TEST_CASE("adam_step's second learning rate applies to the tail of each period", "[kernel]") {
-  // [N, 2, 3] like SH with K = 2: the first 3 floats of every 6 use lr, the other 3 use tail_lr.
+  // [N, K, 3] like SH: the first 3 floats of every 3K use lr, the others tail_lr. A work-item's 16
+  // elements span several periods (K = 2) or part of one (K = 16, and 9: 27 floats, groups straddle);
+  // N * 3K is no multiple of 16, so the last group is partial.
+  const uint32_t period = GENERATE(6u, 16u, 27u, 48u);
+  CAPTURE(period);
   Context& ctx = test::context();
-  const size_t n = 6 * 50;
+  const size_t n = period * 37;
   const std::vector<float> p0 = test::random_normal(n, 3), g0 = test::random_normal(n, 4);
   AdamParams ap{0.01f};
-  ap.period = 6;
+  ap.period = period;
   ap.head = 3;
   ap.tail_lr = 0.0005f;
   Buffer param = make_buffer(ctx, "test", p0);
@@ -295,7 +299,7 @@ TEST_CASE("adam_step's second learning rate applies to the tail of each period",
   const std::vector<float> p = param.download<float>(n);
   for (size_t i = 0; i < n; ++i) {
     std::vector<double> rp = {p0[i]}, m = {0}, v = {0};
-    ref::adam_step(rp, m, v, {g0[i]}, ref::Adam{i % 6 < 3 ? ap.lr : ap.tail_lr}, 1);
+    ref::adam_step(rp, m, v, {g0[i]}, ref::Adam{i % period < 3 ? ap.lr : ap.tail_lr}, 1);
     CHECK(std::abs(p[i] - rp[0]) <= 1e-6 * std::max(1.0, std::abs(rp[0])));
   }
 }
