@@ -5,6 +5,7 @@
 //       [--host-threads N] [--host-idle-priority] [--device-threads N] [--schedules fwd,nofwd:s1,...]
 //       (modes take +hN / +idle / +unordered / +nofwd suffixes; gsscale-schedules runs the --schedules in turn in one trainer)
 //   gsscale-bench host-adam [--rows N] [--touched F] [--run-length L] [--modes dense,exact,approx] [--precision P] [--json FILE]
+//   gsscale-bench device-adam [--rows N] [--visible F] [--repeats R] [--json FILE]
 // Every figure is a median over repeats after a warm-up. The machine this runs on is shared, so the raster
 // subcommand also runs the ceiling loop in the same process: only ratios measured together mean much.
 #include <omp.h>
@@ -25,6 +26,7 @@
 #include <vector>
 
 #include "app_common.h"
+#include "bench_device_adam.h"
 #include "bench_host_adam.h"
 #include "bench_offload_scene.h"
 #include "bench_stream.h"
@@ -100,11 +102,15 @@ LimitResult run_limit(gss::Context& ctx, int k, int repeats) {
   return r;
 }
 
+// Written to a temporary file beside `path`, then renamed over it: a failed run leaves no half-written JSON.
 void write_json(const std::string& path, const nlohmann::json& j) {
   if (path.empty()) return;
-  std::ofstream f(path);
-  if (!f) throw gss::Error("cannot write " + path);
-  f << j.dump(2) << "\n";
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    if (!(f << j.dump(2) << "\n")) throw gss::Error("cannot write " + tmp);
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw gss::Error("cannot rename " + tmp + " to " + path);
 }
 
 struct RasterOptions {
@@ -703,7 +709,16 @@ int main(int argc, char** argv) {
   host_adam->add_option("--precision", ho.precision, "moment storage: fp32, fp16, bf16")->capture_default_str();
   host_adam->add_option("--json", host_adam_json, "write the figures here");
 
+  gss::bench::DeviceAdamBenchOptions dao;
+  std::string device_adam_json;
+  CLI::App* device_adam = app.add_subcommand("device-adam", "time the device Adam kernels alone against the triad");
+  device_adam->add_option("--rows", dao.rows, "Gaussians (rows of each tensor)")->capture_default_str();
+  device_adam->add_option("--visible", dao.visible, "fraction of rows with a geometry gradient")->capture_default_str();
+  device_adam->add_option("--repeats", dao.repeats, "timed steps (median)")->capture_default_str();
+  device_adam->add_option("--json", device_adam_json, "write the figures here");
+
   return gss::app::run(app, argc, argv, [&] {
+    if (device_adam->parsed()) write_json(device_adam_json, gss::bench::run_device_adam_bench(device, dao));
     if (host_adam->parsed()) {
       nlohmann::json j = gss::bench::run_host_adam_bench(device, ho);
       j["machine"] = {{"cpu", read_first_line("/proc/cpuinfo", "model name")},

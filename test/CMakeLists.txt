@@ -101,7 +101,7 @@ if(GSS_BUILD_APPS)
   add_test(NAME e2e:bad_captures COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bad_captures.sh
                                          $<TARGET_FILE_DIR:gsscale-info> ${GSS_SHARED_DATA})
   set_tests_properties(e2e:bad_captures PROPERTIES LABELS e2e)
-  # gsscale-bench's host Adam figures: every gsscale row of offload on a tiny scene, and host-adam.
+  # gsscale-bench's Adam figures: every gsscale row of offload on a tiny scene, host-adam and device-adam.
   add_test(NAME e2e:bench_host_adam COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bench_host_adam.sh
                                             $<TARGET_FILE_DIR:gsscale-bench>)
   set_tests_properties(e2e:bench_host_adam PROPERTIES LABELS e2e)

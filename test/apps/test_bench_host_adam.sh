@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# gsscale-bench's host Adam figures exist and are consistent (their values are not judged here):
-# offload on a tiny city, where every gsscale row must report its host Adam (issue 14: the counter was
-# once left unconnected and every row said null), and host-adam on a few thousand rows, with exact mode's
-# arithmetic ceiling.
+# gsscale-bench's Adam figures exist and are consistent (their values are not judged here): offload on a
+# tiny city, where every gsscale row must report its host Adam (issue 14: the counter was once left
+# unconnected and every row said null), host-adam on a few thousand rows, with exact mode's arithmetic
+# ceiling, and device-adam's two groups of kernels.
 # Usage: test_bench_host_adam.sh APPS_DIR
 set -uo pipefail
 apps="$1"
@@ -83,3 +83,28 @@ for b in bad:
     print("FAIL:", b)
 sys.exit(1 if bad else 0)
 PY
+[ $? -eq 0 ] || exit 1
+
+# device-adam: both groups timed, their bytes those of the tensors; a bad option is refused.
+if ! "$apps/gsscale-bench" device-adam --rows 5000 --repeats 2 --json "$tmp/device-adam.json" >"$tmp/out" 2>&1; then
+  echo "FAIL: gsscale-bench device-adam exited non-zero"; sed 's/^/    /' "$tmp/out"; exit 1
+fi
+python3 - "$tmp/device-adam.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+bad = []
+for name, least in (("geometry", 5000 * 244), ("appearance", 5000 * 49 * 28)):
+    e = j.get(name) or {}
+    for key in ("ms", "gbps", "vs_triad"):
+        if not isinstance(e.get(key), (int, float)) or not e[key] > 0:
+            bad.append(f"{name}: {key} = {e.get(key)!r}")
+    if not least <= e.get("bytes", 0) <= least * 1.2:
+        bad.append(f"{name}: {e.get('bytes')} bytes, expected about {least}")
+for b in bad:
+    print("FAIL:", b)
+sys.exit(1 if bad else 0)
+PY
+[ $? -eq 0 ] || exit 1
+if "$apps/gsscale-bench" device-adam --visible 2 >"$tmp/out" 2>&1 || ! grep -q -- "--visible" "$tmp/out"; then
+  echo "FAIL: device-adam --visible 2 was not refused with a message naming the option"; sed 's/^/    /' "$tmp/out"; exit 1
+fi
