@@ -7,6 +7,7 @@
 #include <random>
 #include <vector>
 
+#include "bench_rows.h"
 #include "bench_stream.h"
 #include "gsscale/errors.h"
 #include "optim/adam.h"
@@ -55,17 +56,16 @@ nlohmann::json run_device_adam_bench(const std::string& device, const DeviceAdam
   if (o.rows == 0 || o.rows > (size_t(1) << 28)) throw InputError("--rows must be in [1, 2^28]");
   if (!(o.visible >= 0 && o.visible <= 1)) throw InputError("--visible must be in [0, 1]");
   if (o.repeats < 1) throw InputError("--repeats must be at least 1");
+  if (o.run_length < 1) throw InputError("--run-length must be at least 1");
   Context ctx(device);
   const double triad = triad_gbps();
-  std::printf("device Adam alone: %zu rows, %.3f visible, median of %d\n", o.rows, o.visible, o.repeats);
+  std::printf("device Adam alone: %zu rows, %.3f visible in runs of %zu, median of %d\n", o.rows, o.visible,
+              o.run_length, o.repeats);
 
-  // Visible rows drawn at random, in a shuffled compact order as the cull's slots are not.
+  // The visible rows' slots in a shuffled compact order (the kernel must not depend on the cull's order).
   std::mt19937_64 rng(1);
   std::vector<int32_t> slot(o.rows, -1);
-  std::vector<uint32_t> visible;
-  std::bernoulli_distribution seen(o.visible);
-  for (uint32_t r = 0; r < o.rows; ++r)
-    if (seen(rng)) visible.push_back(r);
+  std::vector<uint32_t> visible = random_rows(o.rows, o.visible, o.run_length, rng);
   std::shuffle(visible.begin(), visible.end(), rng);
   for (size_t s = 0; s < visible.size(); ++s) slot[visible[s]] = int32_t(s);
   Buffer slots(ctx, "bench", o.rows * 4);
@@ -95,6 +95,8 @@ nlohmann::json run_device_adam_bench(const std::string& device, const DeviceAdam
   }
   j["rows"] = o.rows;
   j["visible"] = o.visible;
+  j["visible_rows"] = visible.size();
+  j["run_length"] = o.run_length;
   j["triad_gbps"] = triad;
   return j;
 }

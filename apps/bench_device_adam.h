@@ -1,7 +1,8 @@
 // `gsscale-bench device-adam`: the device Adam kernels alone (cl/adam.cl) on the tensors of a model of
 // `rows` Gaussians, each launch followed by a device wait, against the same process's STREAM triad:
 //  - geometry: adam_step_slots over means, log-scales and quaternions (3 + 3 + 4 floats a row), a
-//    `visible` fraction of the rows with a gradient (the gsscale mode's geometry Adam every step);
+//    `visible` fraction of the rows with a gradient, in runs of `run_length` ids (bench_rows.h; the
+//    gsscale mode's geometry Adam every step);
 //  - appearance: adam_step over opacity (1 float) and SH (48 floats, the SH rest at its own learning
 //    rate: period 48, head 3), the device-resident mode's appearance Adam.
 // Bytes: p, m and v read and written (24 B a float), the gradient read (dense: 4 B a float; slots: the
@@ -17,6 +18,7 @@ namespace gss::bench {
 struct DeviceAdamBenchOptions {
   size_t rows = 1000000;
   double visible = 0.068;
+  size_t run_length = 64;
   int repeats = 10;
 };
 

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <vector>
 
+#include "bench_rows.h"
 #include "bench_stream.h"
 #include "gsscale/errors.h"
 #include "optim/host_adam_kernels.h"
@@ -22,16 +23,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-// Ascending ids, a fraction p of the rows in runs of `run` consecutive ids with geometric gaps between
-// them (mean gap run (1 - p) / p). run 1: each row in with probability p, independently.
-std::vector<uint32_t> random_rows(size_t rows, double p, size_t run, std::mt19937_64& rng) {
-  std::vector<uint32_t> ids;
-  std::geometric_distribution<size_t> gap(p >= 1 ? 1.0 : p / (p + double(run) * (1 - p)));
-  for (size_t i = gap(rng); i < rows; i += gap(rng))
-    for (size_t end = std::min(rows, i + run); i < end; ++i) ids.push_back(uint32_t(i));
-  return ids;
-}
 
 // The exact replay's arithmetic alone: `moves` moves a call (the last with a gradient, as a touched row's)
 // on rows of `width` floats that stay in L1 (32 rows a thread), on the caller's OpenMP team, for about 0.2 s.

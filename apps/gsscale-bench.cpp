@@ -5,7 +5,7 @@
 //       [--host-threads N] [--host-idle-priority] [--device-threads N] [--schedules fwd,nofwd:s1,...]
 //       (modes take +hN / +idle / +unordered / +nofwd suffixes; gsscale-schedules runs the --schedules in turn in one trainer)
 //   gsscale-bench host-adam [--rows N] [--touched F] [--run-length L] [--modes dense,exact,approx] [--precision P] [--json FILE]
-//   gsscale-bench device-adam [--rows N] [--visible F] [--repeats R] [--json FILE]
+//   gsscale-bench device-adam [--rows N] [--visible F] [--run-length L] [--repeats R] [--json FILE]
 // Every figure is a median over repeats after a warm-up. The machine this runs on is shared, so the raster
 // subcommand also runs the ceiling loop in the same process: only ratios measured together mean much.
 #include <omp.h>
@@ -714,6 +714,9 @@ int main(int argc, char** argv) {
   CLI::App* device_adam = app.add_subcommand("device-adam", "time the device Adam kernels alone against the triad");
   device_adam->add_option("--rows", dao.rows, "Gaussians (rows of each tensor)")->capture_default_str();
   device_adam->add_option("--visible", dao.visible, "fraction of rows with a geometry gradient")->capture_default_str();
+  device_adam->add_option("--run-length", dao.run_length,
+                          "visible rows come in runs of this many consecutive ids (1: scattered)")
+      ->capture_default_str();
   device_adam->add_option("--repeats", dao.repeats, "timed steps (median)")->capture_default_str();
   device_adam->add_option("--json", device_adam_json, "write the figures here");
 
