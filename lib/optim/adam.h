@@ -4,9 +4,9 @@
 // scalars so each element costs one divide and one square root:
 //   lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)  ==  step_size_t * m / (sqrt(v) + eps_hat_t),
 //   step_size_t = lr sqrt(1 - b2^t) / (1 - b1^t),   eps_hat_t = eps sqrt(1 - b2^t).
-// It rounds differently from torch's order (ulps), not to a different function. The host Adam's exact
-// replay (deferred_adam.h) runs the same order, and its cost is these divides and square roots.
-// The deferred and host-side variants build on the same math.
+// (The paper's epsilon-hat is a constant; scaling eps keeps torch's function.) It rounds differently from
+// torch's order (ulps), not to a different function. The host Adam (deferred_adam.h), its exact replay
+// included, runs the same order, and a replayed move costs these divides and square roots.
 #pragma once
 #include <algorithm>
 #include <cmath>
