@@ -29,7 +29,7 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 // Returns float moves per second: what the divides and square roots allow, whatever the memory does.
 double exact_float_moves_per_s(uint32_t width, int moves) {
   constexpr int kRows = 32;
-  double total_moves = 0, seconds = 0;
+  double total_moves = 0;
   const auto t0 = Clock::now();
 #pragma omp parallel reduction(+ : total_moves)
   {
@@ -48,8 +48,7 @@ double exact_float_moves_per_s(uint32_t width, int moves) {
       total_moves += 64.0 * kRows * width * moves;
     } while (seconds_since(t0) < 0.2);
   }
-  seconds = seconds_since(t0);
-  return total_moves / seconds;
+  return total_moves / seconds_since(t0);
 }
 
 // One array the floor touches: rows of `row_bytes` bytes.

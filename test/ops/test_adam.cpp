@@ -243,7 +243,11 @@ TEST_CASE("adam_step_slots gives adam_step's bits on the scattered gradient, for
 }
 
 TEST_CASE("adam_step with zero gradient and zero moments leaves the parameter unchanged", "[kernel]") {
-  // What makes a deferred (skipped) update equivalent to a dense one for never-touched Gaussians.
+  // What makes a deferred (skipped) update equivalent to a dense one for never-touched Gaussians. With the
+  // smallest eps, eps sqrt(1 - b2^t) rounds to 0 in float: adam_eps_hat keeps it a normal float, else
+  // 0 / 0 would be NaN.
+  const float eps = GENERATE(1e-15f, std::numeric_limits<float>::denorm_min());
+  CAPTURE(eps);
   Context& ctx = test::context();
   std::vector<float> p0 = test::random_normal(1000, 4);
   p0[0] = 0.f;
@@ -256,8 +260,9 @@ TEST_CASE("adam_step with zero gradient and zero moments leaves the parameter un
   AdamState st = make_adam_state(ctx, p0.size(), "test");
   Buffer g(ctx, "test", p0.size() * sizeof(float));
   g.fill_zero();
-  for (const int step : {1, 2, 7, 1000, 100000}) adam_step(ctx, param, st.exp_avg, st.exp_avg_sq, g, p0.size(),
-                                                            AdamParams{1.f}, step);
+  AdamParams ap{1.f};
+  ap.eps = eps;
+  for (const int step : {1, 2, 7, 1000, 100000}) adam_step(ctx, param, st.exp_avg, st.exp_avg_sq, g, p0.size(), ap, step);
   CHECK(same_bits(param.download<float>(p0.size()), p0));
   CHECK(same_bits(st.exp_avg.download<float>(p0.size()), std::vector<float>(p0.size(), 0.f)));
   CHECK(same_bits(st.exp_avg_sq.download<float>(p0.size()), std::vector<float>(p0.size(), 0.f)));
