@@ -173,7 +173,7 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
         moved.resize(rows);
         for (size_t i = 0; i < rows; ++i) moved[i] = uint32_t(i);
       } else {
-        const uint8_t* c = h.sh_adam.counters();
+        const uint8_t* c = h.adam.counters();
         const size_t mb = host_precision_bytes(prec);
         const char* sh_m = static_cast<const char*>(h.sh_m.raw());
         const char* sh_v = static_cast<const char*>(h.sh_v.raw());
@@ -205,7 +205,7 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
       {reinterpret_cast<char*>(h.opacity.data()), 4},        {static_cast<char*>(h.opacity_m.raw()), mb},
       {static_cast<char*>(h.opacity_v.raw()), mb},           {reinterpret_cast<char*>(h.sh.data()), w * 4},
       {static_cast<char*>(h.sh_m.raw()), w * mb},            {static_cast<char*>(h.sh_v.raw()), w * mb}};
-  std::vector<uint8_t> counters(rows * 2);  // both tensors' counters
+  std::vector<uint8_t> counters(rows);  // the skip counters both tensors share
   volatile uint8_t zero_source = 0;
   double floor_s = 0;
   for (int t = 0; t < o.steps; ++t) {

@@ -624,10 +624,10 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
                   {"loadavg_before", load_before},
                   {"loadavg_after", read_first_line("/proc/loadavg")}};
   j["host_adam_bytes"] =
-      "per HostAdam tensor (opacity w=1, SH w=3K): moved rows * w * 4 B * 3 arrays * 2 (read+write) + touched rows "
-      "* w * 4 (gradients) + touched * 4 (ids) + rows * 2 (skip counters); moved = touched + forced (deferred) or "
-      "all rows (dense); seconds inside HostAdam::step only; overlap_fraction = the part of those seconds before the "
-      "step waited for the host Adam thread / seconds";
+      "per tensor (opacity w=1, SH w=3K): moved rows * w * 4 B * 3 arrays * 2 (read+write) + touched rows * w * 4 "
+      "(gradients); once for both: touched * 4 (ids) + rows * 2 (their shared skip counters); moved = touched + "
+      "forced (deferred) or all rows (dense); seconds inside HostAdam::step only; overlap_fraction = the part of "
+      "those seconds before the step waited for the host Adam thread / seconds";
   write_json(o.json, j);
   if (remove) fs::remove_all(scene);
 }

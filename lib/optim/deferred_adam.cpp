@@ -302,26 +302,26 @@ void run_batch(const Pass& pass, const Tensor& t, const Job* jobs, size_t n, Scr
 // (a stable counting sort) and run in batches of batch_rows(width).
 void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, size_t moves) {
   const uint32_t B = batch_rows(t.width);
-  std::vector<Job>& jobs = buf.jobs;
-  size_t first[ring + 1] = {};  // group c (B > 1): jobs[first[c] .. first[c + 1])
+  const std::vector<Job>* list = &buf.jobs;  // buf.jobs stays as it is: the next tensor of the call runs it too
+  size_t first[ring + 1] = {};  // group c (B > 1): grouped[first[c] .. first[c + 1])
   if (B > 1) {
-    for (const Job& j : jobs) ++first[j.skips + 1];
+    for (const Job& j : buf.jobs) ++first[j.skips + 1];
     for (int c = 0; c < ring; ++c) first[c + 1] += first[c];
-    buf.grouped.resize(jobs.size());
+    buf.grouped.resize(buf.jobs.size());
     size_t next[ring];
     std::copy(first, first + ring, next);
-    for (const Job& j : jobs) buf.grouped[next[j.skips]++] = j;
-    jobs.swap(buf.grouped);
+    for (const Job& j : buf.jobs) buf.grouped[next[j.skips]++] = j;
+    list = &buf.grouped;
   }
   size_t batch_first[ring + 1];  // batches of group c: batch_first[c] .. batch_first[c + 1]
   batch_first[0] = 0;
   for (int c = 0; c < ring; ++c)
     batch_first[c + 1] = batch_first[c] + (B > 1 ? (first[c + 1] - first[c] + B - 1) / B : 0);
-  const long long batches = B > 1 ? (long long)batch_first[ring] : (long long)jobs.size();
+  const long long batches = B > 1 ? (long long)batch_first[ring] : (long long)list->size();
   if (batches == 0) return;
   const size_t ahead = std::max<size_t>(8, B);  // jobs: eight wide rows, or the next batch of narrow ones
-  const Job* job = jobs.data();
-  const size_t n_jobs = jobs.size();
+  const Job* job = list->data();
+  const size_t n_jobs = list->size();
   const int chunk = int(std::max<uint32_t>(1, 32 / B));
   const size_t row_bytes = size_t(t.width) * sizeof(float);
   const size_t moment_bytes = size_t(t.width) * host_precision_bytes(t.storage);
@@ -413,19 +413,43 @@ void rows_with_counter(const uint8_t* cnt, size_t rows, uint8_t value, std::vect
 
 }  // namespace
 
-HostAdam::HostAdam(const HostAdamConfig& cfg, size_t rows) : cfg_(cfg), counters_(rows, 0) {
-  if (cfg_.width == 0) throw Error("HostAdam: width must be >= 1");
-  if (!(cfg_.beta1 >= 0.f && cfg_.beta1 < 1.f) || !(cfg_.beta2 >= 0.f && cfg_.beta2 < 1.f))
-    throw Error("HostAdam: betas must be in [0, 1), got " + std::to_string(cfg_.beta1) + ", " +
-                std::to_string(cfg_.beta2));
-  if (!(cfg_.eps > 0.f) || !std::isfinite(cfg_.eps))
+namespace {
+
+void check_config(const HostAdamConfig& cfg, DeferredMode mode) {
+  if (cfg.width == 0) throw Error("HostAdam: width must be >= 1");
+  if (!(cfg.beta1 >= 0.f && cfg.beta1 < 1.f) || !(cfg.beta2 >= 0.f && cfg.beta2 < 1.f))
+    throw Error("HostAdam: betas must be in [0, 1), got " + std::to_string(cfg.beta1) + ", " +
+                std::to_string(cfg.beta2));
+  if (!(cfg.eps > 0.f) || !std::isfinite(cfg.eps))
     throw Error("HostAdam: eps must be finite and > 0 (a never-touched row has m = v = 0), got " +
-                std::to_string(cfg_.eps));
-  if (!cfg_.column_lr_scale.empty() && cfg_.column_lr_scale.size() != cfg_.width)
-    throw Error("HostAdam: column_lr_scale has " + std::to_string(cfg_.column_lr_scale.size()) +
-                " entries, width is " + std::to_string(cfg_.width));
-  if (cfg_.mode == DeferredMode::approx && cfg_.beta2 == 0.f)
+                std::to_string(cfg.eps));
+  if (!cfg.column_lr_scale.empty() && cfg.column_lr_scale.size() != cfg.width)
+    throw Error("HostAdam: column_lr_scale has " + std::to_string(cfg.column_lr_scale.size()) +
+                " entries, width is " + std::to_string(cfg.width));
+  if (cfg.mode == DeferredMode::approx && cfg.beta2 == 0.f)
     throw Error("HostAdam: approx mode needs beta2 > 0 (w_scale divides by sqrt(beta2))");
+  if (cfg.mode != mode) throw Error("HostAdam: tensors sharing rows must have the same mode");
+}
+
+// The arrays of tensor k in one call, with its config.
+Tensor tensor_of(const HostAdamConfig& cfg, const HostAdam::TensorArgs& a) {
+  return Tensor{a.params, a.exp_avg, a.exp_avg_sq, cfg.width, cfg.moments, a.grads, a.out};
+}
+
+Pass pass_of(const HostAdamConfig& cfg, const Window& w, bool current) {
+  return Pass{cfg.mode, host_adam::kernels().exact, host_adam::kernels().approx, &w, current};
+}
+
+}  // namespace
+
+HostAdam::HostAdam(const HostAdamConfig& cfg, size_t rows) : HostAdam(std::vector<HostAdamConfig>{cfg}, rows) {}
+
+HostAdam::HostAdam(std::vector<HostAdamConfig> tensors, size_t rows) : counters_(rows, 0) {
+  if (tensors.empty()) throw Error("HostAdam: needs at least one tensor");
+  for (HostAdamConfig& cfg : tensors) {
+    check_config(cfg, tensors[0].mode);
+    tensors_.push_back(TensorState{std::move(cfg)});
+  }
 }
 
 void HostAdam::set_simd_level(int level) { host_adam::set_simd_level(level); }
@@ -443,8 +467,7 @@ void HostAdam::check_next_step(int step, const char* what) const {
                 " while updates are pending (flush() first to jump)");
 }
 
-void HostAdam::step(float* params, void* exp_avg, void* exp_avg_sq, const uint32_t* ids, const float* grads,
-                    size_t n_ids, int step, float lr) {
+void HostAdam::step(const TensorArgs* args, const uint32_t* ids, size_t n_ids, int step) {
   check_next_step(step, "step");
   const size_t rows = counters_.size();
   uint8_t* cnt = counters_.data();
@@ -459,19 +482,20 @@ void HostAdam::step(float* params, void* exp_avg, void* exp_avg_sq, const uint32
     }
     cnt[id] |= 0x80;
   }
-
-  lr_ring_[unsigned(step) % ring] = lr;
   Window w;
-  make_window(cfg_, lr_ring_, step, lr, true, w);
-  const Pass pass{cfg_.mode, host_adam::kernels().exact, host_adam::kernels().approx, &w, true};
-  const Tensor t{params, exp_avg, exp_avg_sq, cfg_.width, cfg_.moments, grads, nullptr};
+  HostAdamScratch::Buffers& buf = scratch_.get();
 
-  if (cfg_.mode == DeferredMode::dense) {
-    std::vector<std::pair<uint32_t, int64_t>>& touched = scratch_.get().touched;
+  if (mode() == DeferredMode::dense) {
+    std::vector<std::pair<uint32_t, int64_t>>& touched = buf.touched;
     touched.resize(n_ids);
     for (size_t j = 0; j < n_ids; ++j) touched[j] = {ids[j], int64_t(j)};
     if (!std::is_sorted(touched.begin(), touched.end())) std::sort(touched.begin(), touched.end());
-    run_dense(pass, t, rows, touched);
+    for (size_t k = 0; k < tensors_.size(); ++k) {
+      TensorState& ts = tensors_[k];
+      ts.lr_ring[unsigned(step) % ring] = args[k].lr;
+      make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
+      run_dense(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, args[k]), rows, touched);
+    }
     for (size_t j = 0; j < n_ids; ++j) cnt[ids[j]] = 0;
     last_step_ = step;
     all_current_ = true;
@@ -480,7 +504,6 @@ void HostAdam::step(float* params, void* exp_avg, void* exp_avg_sq, const uint32
 
   // The rows this step moves (paper Fig. 10 line 11): the touched ones and the untouched ones at 15 skips
   // (forced: 15 replayed moves and a zero-gradient current one), in ascending row order when the ids are.
-  HostAdamScratch::Buffers& buf = scratch_.get();
   std::vector<uint32_t>& forced = buf.forced;
   forced.clear();
   rows_with_counter(cnt, rows, max_skips, forced);
@@ -499,20 +522,21 @@ void HostAdam::step(float* params, void* exp_avg, void* exp_avg_sq, const uint32
   // Counters: moved rows (touched: bit 7 set; forced: at 15) start again at 0, the others count one more
   // skip. (One unsigned compare covers both, so the loop vectorizes.)
   for (size_t i = 0; i < rows; ++i) cnt[i] = cnt[i] >= max_skips ? uint8_t(0) : uint8_t(cnt[i] + 1);
-  run_jobs(pass, t, buf, moves);
+  for (size_t k = 0; k < tensors_.size(); ++k) {
+    TensorState& ts = tensors_[k];
+    ts.lr_ring[unsigned(step) % ring] = args[k].lr;
+    make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
+    run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, args[k]), buf, moves);
+  }
   last_step_ = step;
   all_current_ = rows == 0;
 }
 
-void HostAdam::flush(float* params, void* exp_avg, void* exp_avg_sq) {
+void HostAdam::flush(const TensorArgs* args) {
   if (all_current_ || last_step_ == 0) {
     all_current_ = true;
     return;
   }
-  Window w;
-  make_window(cfg_, lr_ring_, last_step_, 0.f, false, w);
-  const Pass pass{cfg_.mode, host_adam::kernels().exact, host_adam::kernels().approx, &w, false};
-  const Tensor t{params, exp_avg, exp_avg_sq, cfg_.width, cfg_.moments, nullptr, nullptr};
   // A row with c pending skips catches up steps last-c+1 .. last: window entries 16-c .. 15, all zero
   // gradient, no current move.
   uint8_t* cnt = counters_.data();
@@ -526,38 +550,45 @@ void HostAdam::flush(float* params, void* exp_avg, void* exp_avg_sq) {
     jobs.push_back(Job{uint32_t(i), 0, -1, cnt[i]});
     moves += cnt[i];
   }
-  run_jobs(pass, t, buf, moves);
+  Window w;
+  for (size_t k = 0; k < tensors_.size(); ++k) {
+    const TensorState& ts = tensors_[k];
+    make_window(ts.cfg, ts.lr_ring, last_step_, 0.f, false, w);
+    TensorArgs a = args[k];
+    a.grads = nullptr;
+    a.out = nullptr;
+    run_jobs(pass_of(ts.cfg, w, false), tensor_of(ts.cfg, a), buf, moves);
+  }
   std::fill(counters_.begin(), counters_.end(), uint8_t(0));
   all_current_ = true;
 }
 
-void HostAdam::forward_rows(const float* params, const void* exp_avg, const void* exp_avg_sq,
-                            const uint32_t* ids, size_t n_ids, const int64_t* grad_index, const float* grads,
-                            int step, float lr, float* out) const {
+void HostAdam::forward_rows(const TensorArgs* args, const uint32_t* ids, size_t n_ids, const int64_t* grad_index,
+                            int step) const {
   check_next_step(step, "forward_rows");
   const size_t rows = counters_.size();
   for (size_t i = 0; i < n_ids; ++i)
     if (ids[i] >= rows)
       throw Error("HostAdam::forward_rows: id " + std::to_string(ids[i]) + " at position " + std::to_string(i) +
                   " is out of range (rows " + std::to_string(rows) + ")");
-  Window w;
-  make_window(cfg_, lr_ring_, step, lr, true, w);
-  const Pass pass{cfg_.mode, host_adam::kernels().exact, host_adam::kernels().approx, &w, true};
-  // The same kernels as step(), run on private copies of the rows (Tensor::out set): the stored state is
-  // only read.
-  const Tensor t{const_cast<float*>(params), const_cast<void*>(exp_avg), const_cast<void*>(exp_avg_sq),
-                 cfg_.width, cfg_.moments, grads, out};
   const uint8_t* cnt = counters_.data();
   HostAdamScratch::Buffers& buf = scratch_.get();
   std::vector<Job>& jobs = buf.jobs;
   jobs.resize(n_ids);
   size_t moves = 0;
   for (size_t i = 0; i < n_ids; ++i) {
-    const int c = cfg_.mode == DeferredMode::dense ? 0 : cnt[ids[i]] & 0x0F;
+    const int c = mode() == DeferredMode::dense ? 0 : cnt[ids[i]] & 0x0F;
     jobs[i] = Job{ids[i], uint32_t(i), grad_index ? grad_index[i] : int64_t(i), c};
     moves += size_t(c) + 1;
   }
-  run_jobs(pass, t, buf, moves);
+  // The same kernels as step(), run on private copies of the rows (Tensor::out set): the stored state is
+  // only read.
+  Window w;
+  for (size_t k = 0; k < tensors_.size(); ++k) {
+    const TensorState& ts = tensors_[k];
+    make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
+    run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, args[k]), buf, moves);
+  }
 }
 
 void HostAdam::resize(size_t rows) { counters_.resize(rows, 0); }

@@ -34,6 +34,12 @@
 // So any schedule is replayed exactly. Steps must therefore be consecutive (t = previous + 1); after a
 // flush() (or on a fresh object) the next step may be any t >= 1, e.g. when resuming from a checkpoint.
 //
+// Tensors sharing rows: one HostAdam may hold several tensors of the same rows (opacity, 1 float a row,
+// and SH, 48: both are touched by the same views). They share the skip counters, so a call validates the
+// ids, scans the counters and builds its job list once for all of them; each tensor keeps its own width,
+// betas, eps, lr scale, moment storage and lr history, and moves exactly as a HostAdam of its own would
+// (same bits: the counters of two such objects always agree).
+//
 // Scheduling (deferred_adam.cpp): the rows a call moves become a list of jobs (row, skipped steps,
 // gradient row). Rows of 16 floats or more run one by one in row order; narrower rows (opacity) are
 // grouped by skipped steps, which share every constant of their moves, and gathered about 32 floats to a
@@ -91,32 +97,60 @@ class HostAdam {
  public:
   static constexpr uint8_t max_skips = 15;  // the paper's 4-bit counter
 
-  // `rows` rows, all counters 0. Throws gss::Error on an invalid config.
+  // `rows` rows, all counters 0: one tensor, or several that share the rows (every config's mode must
+  // be the same). Throws gss::Error on an invalid config.
   HostAdam(const HostAdamConfig& cfg, size_t rows);
+  HostAdam(std::vector<HostAdamConfig> tensors, size_t rows);
 
-  // Step t (1-based) with learning rate lr. ids: n_ids distinct row ids (< rows(), any order); grads:
-  // n_ids * width floats, row j for ids[j]. Updates params/exp_avg/exp_avg_sq in place according to the
-  // mode and advances the counters. Throws gss::Error (before touching anything) on an out-of-range or
-  // repeated id, or a non-consecutive step.
+  // One tensor's part of a call, tensors[k] for the k-th config: its arrays (params rows * width floats,
+  // the moments in the config's storage), the step's gradient rows and lr, and where forward_rows
+  // writes. Fields a call does not use are ignored.
+  struct TensorArgs {
+    float* params = nullptr;
+    void* exp_avg = nullptr;
+    void* exp_avg_sq = nullptr;
+    const float* grads = nullptr;  // step, forward_rows: gradient rows of `width` floats
+    float lr = 0.f;                // step, forward_rows
+    float* out = nullptr;          // forward_rows: n_ids rows of `width` floats
+  };
+
+  // Step t (1-based). ids: n_ids distinct row ids (< rows(), any order); tensors[k].grads: n_ids rows, row
+  // j for ids[j]. Updates every tensor's params and moments in place according to the mode and advances
+  // the counters. Throws gss::Error (before touching anything) on an out-of-range or repeated id, or a
+  // non-consecutive step.
+  void step(const TensorArgs* tensors, const uint32_t* ids, size_t n_ids, int step);
   void step(float* params, void* exp_avg, void* exp_avg_sq, const uint32_t* ids, const float* grads,
-            size_t n_ids, int step, float lr);
+            size_t n_ids, int step, float lr) {
+    const TensorArgs t{params, exp_avg, exp_avg_sq, grads, lr, nullptr};
+    this->step(&t, ids, n_ids, step);
+  }
 
   // Brings every pending row up to date through the last step taken (replays or closes its skipped
   // moves, no current move); all counters become 0. Run before densification, evaluation and saving.
-  void flush(float* params, void* exp_avg, void* exp_avg_sq);
+  void flush(const TensorArgs* tensors);
+  void flush(float* params, void* exp_avg, void* exp_avg_sq) {
+    const TensorArgs t{params, exp_avg, exp_avg_sq, nullptr, 0.f, nullptr};
+    flush(&t);
+  }
 
   // Parameter forwarding (paper §4.3.3; docs/offload.md): the value each row ids[i] will have after step
-  // `step`, written to out[i*width ..], without modifying params, moments or counters. Call it before
-  // step(step, ...) (i.e. step == last_step() + 1, or any step when nothing is pending).
-  // grad_index: for ids[i], the row of `grads` holding its step gradient, or -1 for a zero gradient;
-  // nullptr means grads row i belongs to ids[i] (the ids of step() itself). The ids need not be
+  // `step`, written to tensors[k].out[i*width ..], without modifying params, moments or counters. Call it
+  // before step(step, ...) (i.e. step == last_step() + 1, or any step when nothing is pending).
+  // grad_index: for ids[i], the row of the tensors' grads holding its step gradient, or -1 for a zero
+  // gradient; nullptr means grads row i belongs to ids[i] (the ids of step() itself). The ids need not be
   // distinct here. For a touched row the output is exactly what step() then writes. For an untouched
   // row it is the dense-equivalent value after `step` (replay of its pending moves plus a zero move): in
   // dense and exact mode the same bits a later update produces; in approx mode the closed form over a
   // shorter window, so a later catch-up may differ from it by the approximation's rounding.
+  void forward_rows(const TensorArgs* tensors, const uint32_t* ids, size_t n_ids, const int64_t* grad_index,
+                    int step) const;
   void forward_rows(const float* params, const void* exp_avg, const void* exp_avg_sq, const uint32_t* ids,
                     size_t n_ids, const int64_t* grad_index, const float* grads, int step, float lr,
-                    float* out) const;
+                    float* out) const {
+    const TensorArgs t{const_cast<float*>(params), const_cast<void*>(exp_avg), const_cast<void*>(exp_avg_sq),
+                       grads, lr, out};
+    forward_rows(&t, ids, n_ids, grad_index, step);
+  }
 
   // Densification. resize: keeps the first min(old, new) counters, new rows start at 0 (a new row must
   // be up to date, e.g. freshly initialized moments). permute: new row i takes the counter of old row
@@ -126,9 +160,11 @@ class HostAdam {
   void permute(const uint32_t* src, size_t new_rows);
 
   size_t rows() const { return counters_.size(); }
-  uint32_t width() const { return cfg_.width; }
-  DeferredMode mode() const { return cfg_.mode; }
-  HostPrecision moment_storage() const { return cfg_.moments; }
+  size_t tensor_count() const { return tensors_.size(); }
+  const HostAdamConfig& config(size_t tensor = 0) const { return tensors_[tensor].cfg; }
+  uint32_t width(size_t tensor = 0) const { return config(tensor).width; }
+  DeferredMode mode() const { return config().mode; }
+  HostPrecision moment_storage(size_t tensor = 0) const { return config(tensor).moments; }
   int last_step() const { return last_step_; }  // 0 before the first step
   const uint8_t* counters() const { return counters_.data(); }
   bool pending() const;  // any row with skipped moves (a scan of the counters)
@@ -140,11 +176,14 @@ class HostAdam {
   static constexpr int ring = 16;  // steps of learning rates kept: max_skips + 1
 
  private:
+  struct TensorState {
+    HostAdamConfig cfg;
+    float lr_ring[ring] = {};  // the lr of step s at [s % ring]
+  };
   void check_next_step(int step, const char* what) const;
 
-  HostAdamConfig cfg_;
+  std::vector<TensorState> tensors_;
   std::vector<uint8_t> counters_;  // low 4 bits: skipped steps; bit 7 marks "touched" inside step()
-  float lr_ring_[ring] = {};
   int last_step_ = 0;
   bool all_current_ = true;  // every counter is 0 (fresh, after flush or in dense mode)
   HostAdamScratch scratch_;  // used by every call, forward_rows too: calls on one object never overlap

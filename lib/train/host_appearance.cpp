@@ -128,17 +128,17 @@ HostAppearance::HostAppearance(Context& ctx, size_t n, int K_, DeferredMode mode
       sh(ctx, "host appearance", n * 3 * K_),
       sh_m(ctx, "host adam", n * 3 * K_, moments, MomentKind::first),
       sh_v(ctx, "host adam", n * 3 * K_, moments, MomentKind::second),
-      opacity_adam(opacity_config(mode, moments), n),
-      sh_adam(sh_config(K_, mode, lrs_, moments), n) {}
+      adam({opacity_config(mode, moments), sh_config(K_, mode, lrs_, moments)}, n) {}
 
 void HostAppearance::apply_pending() {
   if (pending.step == 0) return;
   const size_t m = pending.ids.size();
-  uint64_t forced = 0, moves = sh_adam.mode() == DeferredMode::dense ? rows : m;
-  if (traffic && sh_adam.mode() != DeferredMode::dense && sh_adam.last_step() > 0) {
-    // Both tensors see the same ids every step, so their counters agree: rows at 15 skips that this step
-    // does not touch are forced (15 replayed moves + the current one); a touched row replays its skips.
-    const uint8_t* c = sh_adam.counters();
+  const bool dense = adam.mode() == DeferredMode::dense;
+  uint64_t forced = 0, moves = dense ? rows : m;
+  if (traffic && !dense && adam.last_step() > 0) {
+    // Rows at 15 skips that this step does not touch are forced (15 replayed moves + the current one); a
+    // touched row replays its skips.
+    const uint8_t* c = adam.counters();
     for (size_t i = 0; i < rows; ++i) forced += (c[i] & 0x0F) >= HostAdam::max_skips;
     for (size_t j = 0; j < m; ++j) {
       const uint8_t k = c[pending.ids[j]] & 0x0F;
@@ -147,21 +147,20 @@ void HostAppearance::apply_pending() {
     }
     moves += forced * (HostAdam::max_skips + 1);
   }
+  HostAdam::TensorArgs t[2];
+  t[opacity_tensor] = {opacity.data(), opacity_m.raw(), opacity_v.raw(), pending.v_opacity.data(), lrs.opacity};
+  t[sh_tensor] = {sh.data(), sh_m.raw(), sh_v.raw(), pending.v_sh.data(), lrs.sh0};
   const auto t0 = std::chrono::steady_clock::now();
-  opacity_adam.step(opacity.data(), opacity_m.raw(), opacity_v.raw(), pending.ids.data(), pending.v_opacity.data(),
-                    m, pending.step, lrs.opacity);
-  sh_adam.step(sh.data(), sh_m.raw(), sh_v.raw(), pending.ids.data(), pending.v_sh.data(), m, pending.step,
-               lrs.sh0);
+  adam.step(t, pending.ids.data(), m, pending.step);
   if (traffic) {
     const auto t1 = std::chrono::steady_clock::now();
     traffic->seconds += std::chrono::duration<double>(t1 - t0).count();
     traffic->last_start = t0;
     traffic->last_end = t1;
-    const bool dense = sh_adam.mode() == DeferredMode::dense;
     const uint64_t moved = dense ? rows : m + forced;
-    const uint64_t element_bytes = 4 + 2 * host_precision_bytes(sh_adam.moment_storage());
-    for (const uint64_t w : {uint64_t(1), uint64_t(3) * uint64_t(K)})
-      traffic->bytes += moved * w * element_bytes * 2 + m * w * 4 + m * 4 + uint64_t(rows) * 2;
+    const uint64_t element_bytes = 4 + 2 * host_precision_bytes(adam.moment_storage());
+    for (const uint64_t w : {uint64_t(1), uint64_t(3) * uint64_t(K)}) traffic->bytes += moved * w * element_bytes * 2 + m * w * 4;
+    traffic->bytes += m * 4 + uint64_t(rows) * 2;
     traffic->touched_rows += m;
     traffic->forced_rows += forced;
     traffic->moved_rows += moved;
@@ -173,8 +172,10 @@ void HostAppearance::apply_pending() {
 
 void HostAppearance::sync() {
   apply_pending();
-  opacity_adam.flush(opacity.data(), opacity_m.raw(), opacity_v.raw());
-  sh_adam.flush(sh.data(), sh_m.raw(), sh_v.raw());
+  HostAdam::TensorArgs t[2];
+  t[opacity_tensor] = {opacity.data(), opacity_m.raw(), opacity_v.raw()};
+  t[sh_tensor] = {sh.data(), sh_m.raw(), sh_v.raw()};
+  adam.flush(t);
 }
 
 void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out) const {
@@ -192,10 +193,16 @@ void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opaci
     while (j < pending.ids.size() && pending.ids[j] < ids[i]) ++j;
     if (j < pending.ids.size() && pending.ids[j] == ids[i]) grad_index[i] = int64_t(j);
   }
-  opacity_adam.forward_rows(opacity.data(), opacity_m.raw(), opacity_v.raw(), ids.data(), ids.size(),
-                            grad_index.data(), pending.v_opacity.data(), pending.step, lrs.opacity, opacity_out);
-  sh_adam.forward_rows(sh.data(), sh_m.raw(), sh_v.raw(), ids.data(), ids.size(), grad_index.data(),
-                       pending.v_sh.data(), pending.step, lrs.sh0, sh_out);
+  // forward_rows only reads the arrays.
+  auto args = [](const HostArray& p, const HostArray& m, const HostArray& v, const std::vector<float>& g, float lr,
+                 float* out) {
+    return HostAdam::TensorArgs{const_cast<float*>(p.data()), const_cast<void*>(m.raw()), const_cast<void*>(v.raw()),
+                                g.data(), lr, out};
+  };
+  HostAdam::TensorArgs t[2];
+  t[opacity_tensor] = args(opacity, opacity_m, opacity_v, pending.v_opacity, lrs.opacity, opacity_out);
+  t[sh_tensor] = args(sh, sh_m, sh_v, pending.v_sh, lrs.sh0, sh_out);
+  adam.forward_rows(t, ids.data(), ids.size(), grad_index.data(), pending.step);
 }
 
 }  // namespace gss

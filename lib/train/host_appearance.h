@@ -53,11 +53,11 @@ class HostArray {
 };
 
 // Optional accounting of what apply_pending costs (benchmarks): wall time and the bytes the host Adam
-// touches. Counted per HostAdam of width w over R rows with m touched and f forced (15 skips) rows,
-// with b = 4 + 2 * (moment bytes: 4 for fp32, 2 for fp16/bf16) the bytes of one element's param, m, v:
-//   deferred: (m + f) * w * b * 2 (read + write) + m * w * 4 (gradients) + m * 4 (ids)
-//             + R * 2 (skip counters, read + write);
-//   dense:    R * w * b * 2 + m * w * 4 + m * 4 + R * 2.
+// touches. Over R rows with m touched and f forced (15 skips) rows, with b = 4 + 2 * (moment bytes: 4 for
+// fp32, 2 for fp16/bf16) the bytes of one element's param, m, v, summed over the tensors' widths w
+// (opacity 1, SH 3K), plus the ids and the skip counters the two tensors share:
+//   deferred: sum_w [(m + f) * w * b * 2 (read + write) + m * w * 4 (gradients)] + m * 4 + R * 2;
+//   dense:    sum_w [R * w * b * 2 + m * w * 4] + m * 4 + R * 2.
 // The forced rows are counted by a scan of the counters before the step, outside the timed interval.
 // hidden_seconds: the part of `seconds` that ran before the step that started it on its thread (parameter
 // forwarding) waited for it, i.e. under the device work of that step; 0 where it runs in the step.
@@ -91,7 +91,10 @@ struct HostAppearance {
   AppearanceLrs lrs;
   HostArray opacity, opacity_m, opacity_v;  // [N]
   HostArray sh, sh_m, sh_v;                 // [N, K, 3]  (the moments possibly 16-bit, see HostArray)
-  HostAdam opacity_adam, sh_adam;
+  // One host Adam for both tensors, opacity (tensor 0) and SH (tensor 1): the same rows are touched, so
+  // they share one set of skip counters and one job list per step.
+  HostAdam adam;
+  static constexpr size_t opacity_tensor = 0, sh_tensor = 1;
   HostAdamTraffic* traffic = nullptr;  // optional, see HostAdamTraffic
 
   // The gradients of the last step, applied by the host Adam while the device runs the next step.

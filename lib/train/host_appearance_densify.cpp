@@ -37,7 +37,7 @@ std::unique_ptr<HostAppearance> refined_appearance(Context& ctx, HostAppearance&
   if (codes.size() != n || offsets.size() != n + 1 || offsets[n] != m)
     throw Error("refined_appearance: a plan for " + std::to_string(codes.size()) + " Gaussians and " +
                 std::to_string(m) + " rows does not fit " + std::to_string(n) + " host rows");
-  if (a.pending.step != 0 || a.sh_adam.pending())
+  if (a.pending.step != 0 || a.adam.pending())
     throw Error("refined_appearance: the host appearance has pending updates (sync() first)");
   // For every output row: the old row it copies (parameters), and whether it is new (zero moments).
   std::vector<uint32_t> param_from(m), moment_from(m);
@@ -52,7 +52,7 @@ std::unique_ptr<HostAppearance> refined_appearance(Context& ctx, HostAppearance&
       ++row;
     }
   }
-  auto out = std::make_unique<HostAppearance>(ctx, m, a.K, a.sh_adam.mode(), a.lrs, a.sh_adam.moment_storage());
+  auto out = std::make_unique<HostAppearance>(ctx, m, a.K, a.adam.mode(), a.lrs, a.adam.moment_storage());
   out->traffic = a.traffic;
   const size_t w = size_t(3) * a.K;
   move_rows(a.opacity, out->opacity, param_from, 1);
@@ -61,11 +61,9 @@ std::unique_ptr<HostAppearance> refined_appearance(Context& ctx, HostAppearance&
   move_rows(a.opacity_v, out->opacity_v, moment_from, 1);
   move_rows(a.sh_m, out->sh_m, moment_from, w);
   move_rows(a.sh_v, out->sh_v, moment_from, w);
-  // The Adams carry on from the same step (their counters are all 0 after the sync).
-  out->opacity_adam = a.opacity_adam;
-  out->sh_adam = a.sh_adam;
-  out->opacity_adam.permute(moment_from.data(), m);
-  out->sh_adam.permute(moment_from.data(), m);
+  // The Adam carries on from the same step (its counters are all 0 after the sync).
+  out->adam = a.adam;
+  out->adam.permute(moment_from.data(), m);
   return out;
 }
 

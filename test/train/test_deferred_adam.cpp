@@ -85,6 +85,16 @@ bool all_finite(const std::vector<float>& a) {
   return std::all_of(a.begin(), a.end(), [](float x) { return std::isfinite(x); });
 }
 
+// Row i of the result is row src[i] of x (rows of `width` elements): what densification does to the arrays.
+template <typename T>
+std::vector<T> moved_rows(const std::vector<T>& x, const std::vector<uint32_t>& src, size_t width) {
+  std::vector<T> out(src.size() * width);
+  for (size_t i = 0; i < src.size(); ++i)
+    std::copy(x.begin() + std::ptrdiff_t(src[i] * width), x.begin() + std::ptrdiff_t((src[i] + 1) * width),
+              out.begin() + std::ptrdiff_t(i * width));
+  return out;
+}
+
 HostAdamConfig config(uint32_t width, DeferredMode mode) {
   HostAdamConfig c;
   c.width = width;
@@ -408,6 +418,93 @@ TEST_CASE("host Adam gives the same bits for any thread count and instruction se
     }
   HostAdam::set_simd_level(3);  // clamped to the widest this CPU has
   omp_set_num_threads(omp_get_num_procs());
+}
+
+TEST_CASE("tensors sharing rows move as host Adams of their own, bit for bit", "[train][optim]") {
+  // Opacity-like (1 float, its own lr) and SH-like (13 floats, a column lr scale, other betas, 16-bit
+  // moments) over the same rows: one HostAdam with both against one HostAdam each, through steps with
+  // forced rows, forwarding of every row, a flush, a permutation and a final flush.
+  const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
+  const size_t rows = 200;
+  HostAdamConfig narrow = config(1, mode), wide = config(13, mode);
+  wide.beta1 = 0.8f;
+  wide.beta2 = 0.99f;
+  wide.eps = 1e-8f;
+  wide.moments = HostPrecision::bf16;
+  wide.column_lr_scale.assign(13, 0.05);
+  wide.column_lr_scale[0] = 1.0;
+  HostAdam both({narrow, wide}, rows), a(narrow, rows), b(wide, rows);
+  REQUIRE(both.tensor_count() == 2);
+  REQUIRE(both.width(1) == 13);
+  State sa(rows, 1, 3), sb(rows, 13, 4), ta = sa, tb = sb;
+  std::vector<uint16_t> bm(rows * 13, 0), bv(rows * 13, 0), tbm = bm, tbv = bv;
+  TouchPlan plan(rows, 14, 5);  // a gradient row of 14 floats: the narrow tensor's one and the wide one's 13
+  std::vector<uint32_t> ids, all(rows);
+  std::vector<float> g14, ga, gb, fa, fb, fta(rows), ftb(rows * 13);
+  for (size_t i = 0; i < rows; ++i) all[i] = uint32_t(i);
+  std::vector<int64_t> gidx(rows);
+  auto args = [&](State& s, void* m, void* v, const std::vector<float>& g, float lr, float* out) {
+    return HostAdam::TensorArgs{s.p.data(), m, v, g.data(), lr, out};
+  };
+  size_t forward_mismatch = 0;
+  for (int t = 1; t <= 700; ++t) {
+    plan.make(t, ids, g14);
+    ga.resize(ids.size());
+    gb.resize(ids.size() * 13);
+    for (size_t j = 0; j < ids.size(); ++j) {
+      ga[j] = g14[j * 14];
+      std::copy(g14.begin() + std::ptrdiff_t(j * 14 + 1), g14.begin() + std::ptrdiff_t(j * 14 + 14), gb.begin() + std::ptrdiff_t(j * 13));
+    }
+    const float lr_a = 5e-2f, lr_b = lr_of(t, true);
+    std::fill(gidx.begin(), gidx.end(), -1);
+    for (size_t j = 0; j < ids.size(); ++j) gidx[ids[j]] = int64_t(j);
+    fa.assign(rows, 0.f);
+    fb.assign(rows * 13, 0.f);
+    const HostAdam::TensorArgs fwd[2] = {args(sa, sa.m.data(), sa.v.data(), ga, lr_a, fa.data()),
+                                         args(sb, bm.data(), bv.data(), gb, lr_b, fb.data())};
+    both.forward_rows(fwd, all.data(), rows, gidx.data(), t);
+    a.forward_rows(ta.p.data(), ta.m.data(), ta.v.data(), all.data(), rows, gidx.data(), ga.data(), t, lr_a, fta.data());
+    b.forward_rows(tb.p.data(), tbm.data(), tbv.data(), all.data(), rows, gidx.data(), gb.data(), t, lr_b, ftb.data());
+    forward_mismatch += !same_bits(fa, fta) + !same_bits(fb, ftb);
+    const HostAdam::TensorArgs st[2] = {args(sa, sa.m.data(), sa.v.data(), ga, lr_a, nullptr),
+                                        args(sb, bm.data(), bv.data(), gb, lr_b, nullptr)};
+    both.step(st, ids.data(), ids.size(), t);
+    a.step(ta.p.data(), ta.m.data(), ta.v.data(), ids.data(), ga.data(), ids.size(), t, lr_a);
+    b.step(tb.p.data(), tbm.data(), tbv.data(), ids.data(), gb.data(), ids.size(), t, lr_b);
+    REQUIRE(std::equal(both.counters(), both.counters() + rows, a.counters()));
+    if (t == 250) {  // a flush in the middle
+      both.flush(st);
+      a.flush(ta.p.data(), ta.m.data(), ta.v.data());
+      b.flush(tb.p.data(), tbm.data(), tbv.data());
+    }
+    if (t == 400) {  // densification with rows pending: rows cloned and reordered, arrays moved alike
+      std::vector<uint32_t> src(rows);
+      for (size_t i = 0; i < rows; ++i) src[i] = i % 2 ? uint32_t(rows - 1 - i) : uint32_t(i / 2);
+      for (auto* x : {&sa.p, &sa.m, &sa.v, &ta.p, &ta.m, &ta.v}) *x = moved_rows(*x, src, 1);
+      for (auto* x : {&sb.p, &tb.p}) *x = moved_rows(*x, src, 13);
+      for (auto* x : {&bm, &bv, &tbm, &tbv}) *x = moved_rows(*x, src, 13);
+      both.permute(src.data(), rows);
+      a.permute(src.data(), rows);
+      b.permute(src.data(), rows);
+      REQUIRE(both.pending() == (mode != DeferredMode::dense));
+    }
+  }
+  const HostAdam::TensorArgs last[2] = {args(sa, sa.m.data(), sa.v.data(), ga, 0.f, nullptr),
+                                        args(sb, bm.data(), bv.data(), gb, 0.f, nullptr)};
+  both.flush(last);
+  a.flush(ta.p.data(), ta.m.data(), ta.v.data());
+  b.flush(tb.p.data(), tbm.data(), tbv.data());
+  CHECK(forward_mismatch == 0);
+  CHECK(same_bits(sa.p, ta.p));
+  CHECK(same_bits(sa.m, ta.m));
+  CHECK(same_bits(sa.v, ta.v));
+  CHECK(same_bits(sb.p, tb.p));
+  CHECK(bm == tbm);
+  CHECK(bv == tbv);
+  CHECK(all_finite(sb.p));
+  // Tensors sharing rows share one mode; at least one tensor.
+  CHECK_THROWS_AS(HostAdam({config(1, DeferredMode::exact), config(4, DeferredMode::approx)}, 4), Error);
+  CHECK_THROWS_AS(HostAdam(std::vector<HostAdamConfig>{}, 4), Error);
 }
 
 TEST_CASE("host Adam rejects bad ids and steps, and follows densification", "[train][optim]") {
