@@ -181,8 +181,16 @@ struct Job {
 
 }  // namespace
 
+// A run of the kernels over jobs [first, first + n) of a call's batch order (narrow rows): gathered into
+// the thread's scratch, or, for consecutive rows that lie next to each other, on the arrays themselves.
+struct Batch {
+  uint32_t first, n;
+  bool in_place;
+};
+
 struct HostAdamScratch::Buffers {
-  std::vector<Job> jobs, grouped;
+  std::vector<Job> jobs, grouped, loose;
+  std::vector<Batch> batches;
   std::vector<uint32_t> forced;
   std::vector<std::pair<uint32_t, int64_t>> touched;  // dense mode: (row, gradient row), ascending
 };
@@ -296,32 +304,83 @@ void run_batch(const Pass& pass, const Tensor& t, const Job* jobs, size_t n, Scr
   }
 }
 
+// Consecutive jobs whose floats lie next to each other: rows r, r + 1 with the same skips, gradient rows
+// j, j + 1 (or both zero) and, when forwarding, output rows o, o + 1. A view's rows in Morton order come
+// in such runs (TrainConfig::spatial_order).
+bool adjacent(const Job& a, const Job& b, bool forwarding) {
+  return b.row == a.row + 1 && b.skips == a.skips && (!forwarding || b.out == a.out + 1) &&
+         (a.grad < 0 ? b.grad < 0 : b.grad == a.grad + 1);
+}
+
+// jobs[0 .. n) of one skip count lying next to each other (adjacent), run as one contiguous stretch of
+// n * width floats: in place for fp32 moments, else with the moments widened in the thread's scratch; when
+// forwarding, on the output rows and copies of the moments.
+void run_stretch(const Pass& pass, const Tensor& t, const Job& first, size_t n, Scratch& s) {
+  const uint32_t w = t.width, floats = uint32_t(n * w);
+  const size_t r = first.row;
+  const float* g = first.grad >= 0 ? t.grads + size_t(first.grad) * w : nullptr;
+  if (t.storage == HostPrecision::fp32 && !t.out) {
+    pass.run(t.p + r * w, static_cast<float*>(t.m) + r * w, static_cast<float*>(t.v) + r * w, g, floats, first.skips);
+    return;
+  }
+  float* p = t.p + r * w;
+  if (t.out) {
+    p = t.out + size_t(first.out) * w;
+    std::memcpy(p, t.p + r * w, floats * sizeof(float));
+  }
+  load_moments(t, r, s.m.data(), s.v.data(), n);
+  pass.run(p, s.m.data(), s.v.data(), g, floats, first.skips);
+  if (!t.out) store_moments(t, r, s.m.data(), s.v.data(), n);
+}
+
+// The batch order of narrow rows (batch_rows(width) > 1) into buf.grouped and buf.batches. A whole
+// batch of adjacent jobs runs in place as one stretch; the other jobs are grouped by skips (a stable
+// counting sort) and gathered batch_rows(width) at a time. (Shorter stretches in place were measured
+// slower: forward_rows, whose rows' skips change along a run, then ran many half-empty batches.)
+void plan_batches(uint32_t width, bool forwarding, HostAdamScratch::Buffers& buf) {
+  const std::vector<Job>& jobs = buf.jobs;
+  const uint32_t B = batch_rows(width);
+  buf.grouped.clear();
+  buf.loose.clear();
+  buf.batches.clear();
+  for (size_t i = 0; i < jobs.size();) {
+    size_t e = i + 1;
+    while (e < jobs.size() && e - i < B && adjacent(jobs[e - 1], jobs[e], forwarding)) ++e;
+    const size_t whole = e - i == B ? B : 0;
+    if (whole > 0) {
+      buf.batches.push_back(Batch{uint32_t(buf.grouped.size()), uint32_t(whole), true});
+      buf.grouped.insert(buf.grouped.end(), jobs.begin() + std::ptrdiff_t(i), jobs.begin() + std::ptrdiff_t(i + whole));
+    }
+    buf.loose.insert(buf.loose.end(), jobs.begin() + std::ptrdiff_t(i + whole), jobs.begin() + std::ptrdiff_t(e));
+    i = e;
+  }
+  size_t first[ring + 1] = {};  // group c: loose jobs first[c] .. first[c + 1) in grouped order
+  for (const Job& j : buf.loose) ++first[j.skips + 1];
+  for (int c = 0; c < ring; ++c) first[c + 1] += first[c];
+  const size_t base = buf.grouped.size();
+  buf.grouped.resize(base + buf.loose.size());
+  size_t next[ring];
+  std::copy(first, first + ring, next);
+  for (const Job& j : buf.loose) buf.grouped[base + next[j.skips]++] = j;
+  for (int c = 0; c < ring; ++c)
+    for (size_t b = first[c]; b < first[c + 1]; b += B)
+      buf.batches.push_back(Batch{uint32_t(base + b), uint32_t(std::min<size_t>(B, first[c + 1] - b)), false});
+}
+
 // Every job through `pass`, handed to threads dynamically; `moves` (row moves in all) decides whether
-// threads are worth starting. Wide rows run in the order given (ascending rows keep neighbours on the
-// same pages: grouping them by skips would cost a TLB miss per row); narrow rows are grouped by skips
-// (a stable counting sort) and run in batches of batch_rows(width).
+// threads are worth starting. Wide rows run one by one in the order given (ascending rows keep neighbours
+// on the same pages: grouping them by skips would cost a TLB miss per row); narrow rows in the batches of
+// plan_batches. buf.jobs is left as it is: every tensor of a call runs the same list.
 void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, size_t moves) {
   const uint32_t B = batch_rows(t.width);
-  const std::vector<Job>* list = &buf.jobs;  // buf.jobs stays as it is: the next tensor of the call runs it too
-  size_t first[ring + 1] = {};  // group c (B > 1): grouped[first[c] .. first[c + 1])
-  if (B > 1) {
-    for (const Job& j : buf.jobs) ++first[j.skips + 1];
-    for (int c = 0; c < ring; ++c) first[c + 1] += first[c];
-    buf.grouped.resize(buf.jobs.size());
-    size_t next[ring];
-    std::copy(first, first + ring, next);
-    for (const Job& j : buf.jobs) buf.grouped[next[j.skips]++] = j;
-    list = &buf.grouped;
-  }
-  size_t batch_first[ring + 1];  // batches of group c: batch_first[c] .. batch_first[c + 1]
-  batch_first[0] = 0;
-  for (int c = 0; c < ring; ++c)
-    batch_first[c + 1] = batch_first[c] + (B > 1 ? (first[c + 1] - first[c] + B - 1) / B : 0);
-  const long long batches = B > 1 ? (long long)batch_first[ring] : (long long)list->size();
+  if (B > 1) plan_batches(t.width, t.out != nullptr, buf);
+  const std::vector<Job>& list = B > 1 ? buf.grouped : buf.jobs;
+  const long long batches = B > 1 ? (long long)buf.batches.size() : (long long)list.size();
   if (batches == 0) return;
   const size_t ahead = std::max<size_t>(8, B);  // jobs: eight wide rows, or the next batch of narrow ones
-  const Job* job = list->data();
-  const size_t n_jobs = list->size();
+  const Job* job = list.data();
+  const Batch* batch = buf.batches.data();
+  const size_t n_jobs = list.size();
   const int chunk = int(std::max<uint32_t>(1, 32 / B));
   const size_t row_bytes = size_t(t.width) * sizeof(float);
   const size_t moment_bytes = size_t(t.width) * host_precision_bytes(t.storage);
@@ -333,12 +392,7 @@ void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, 
     Scratch s(B * t.width);
 #pragma omp for schedule(dynamic, chunk)
     for (long long b = 0; b < batches; ++b) {
-      size_t start = size_t(b), n = 1;
-      if (B > 1) {
-        const int c = int(std::upper_bound(batch_first, batch_first + ring + 1, size_t(b)) - batch_first) - 1;
-        start = first[c] + (size_t(b) - batch_first[c]) * B;
-        n = std::min<size_t>(B, first[c + 1] - start);
-      }
+      const size_t start = B > 1 ? batch[b].first : size_t(b), n = B > 1 ? batch[b].n : 1;
       // Scattered rows defeat the hardware prefetcher: ask for the rows `ahead` jobs on. (Written here, not
       // in a function: GCC finds a function of prefetches free of side effects and drops its calls.)
       for (size_t i = start + ahead; i < std::min(n_jobs, start + ahead + n); ++i) {
@@ -349,7 +403,8 @@ void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, 
           __builtin_prefetch(v_bytes + r * moment_bytes + off, 1);
         }
       }
-      run_batch(pass, t, job + start, n, s);
+      if (B > 1 && batch[b].in_place) run_stretch(pass, t, job[start], n, s);
+      else run_batch(pass, t, job + start, n, s);
     }
   }
 }

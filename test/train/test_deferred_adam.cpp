@@ -34,21 +34,23 @@ struct State {
 // A reproducible sparse gradient sequence over `rows` rows. Each row has a touch pattern:
 //   0 never touched, 1 every step, 2..4 Bernoulli 1% / 5% / 30%, 5 bursts (touched for 20 steps,
 //   then silent for 400: long zero stretches), 6 touched only every 16th..40th step (saturation).
-// The gradients are normal with a per-row scale; `tiny` scales them to 1e-30 (denormal g^2).
+// The gradients are normal with a per-row scale; `tiny` scales them to 1e-30 (denormal g^2). With block
+// b > 1, runs of b consecutive rows share one pattern and one draw, as a view's rows in Morton order do.
 struct TouchPlan {
   size_t rows;
   uint32_t width;
+  size_t block;
   bool tiny = false;
   float tiny_scale = 1e-30f;
   std::vector<int> kind;
   std::vector<float> scale;
   std::mt19937 rng;
 
-  TouchPlan(size_t rows_, uint32_t width_, uint32_t seed, bool tiny_ = false)
-      : rows(rows_), width(width_), tiny(tiny_), kind(rows_), scale(rows_), rng(seed) {
+  TouchPlan(size_t rows_, uint32_t width_, uint32_t seed, bool tiny_ = false, size_t block_ = 1)
+      : rows(rows_), width(width_), block(block_), tiny(tiny_), kind(rows_), scale(rows_), rng(seed) {
     std::uniform_real_distribution<float> u(0.f, 1.f);
     for (size_t i = 0; i < rows; ++i) {
-      kind[i] = int(i % 7);
+      kind[i] = int((i / block) % 7);
       scale[i] = std::pow(10.f, -4.f + 4.f * u(rng));  // 1e-4 .. 1
     }
   }
@@ -59,17 +61,18 @@ struct TouchPlan {
     grads.clear();
     std::uniform_real_distribution<float> u(0.f, 1.f);
     std::normal_distribution<float> n01(0.f, 1.f);
+    bool on = false;
     for (size_t i = 0; i < rows; ++i) {
-      bool on = false;
-      switch (kind[i]) {
-        case 0: on = false; break;
-        case 1: on = true; break;
-        case 2: on = u(rng) < 0.01f; break;
-        case 3: on = u(rng) < 0.05f; break;
-        case 4: on = u(rng) < 0.30f; break;
-        case 5: on = ((t + int(i) * 37) % 420) < 20; break;
-        case 6: on = ((t + int(i)) % (16 + int(i % 25))) == 0; break;
-      }
+      const int key = int(i / block);  // the row, or its block
+      if (i % block == 0) switch (kind[i]) {
+          case 0: on = false; break;
+          case 1: on = true; break;
+          case 2: on = u(rng) < 0.01f; break;
+          case 3: on = u(rng) < 0.05f; break;
+          case 4: on = u(rng) < 0.30f; break;
+          case 5: on = ((t + key * 37) % 420) < 20; break;
+          case 6: on = ((t + key) % (16 + key % 25)) == 0; break;
+        }
       if (!on) continue;
       ids.push_back(uint32_t(i));
       for (uint32_t k = 0; k < width; ++k) grads.push_back((tiny ? tiny_scale : scale[i]) * n01(rng));
@@ -153,16 +156,18 @@ TEST_CASE("deferred exact equals dense bit for bit over 10k sparse steps", "[tra
 }
 
 // The case above runs 13-float rows, which go through the kernels three to a run. Opacity rows (1 float)
-// are gathered 32 to a run by skip count, SH rows (48) run alone and in place: both against dense, with
-// the ids in shuffled order every other step (any order is allowed), compared whole after a flush every
-// 97 steps (a wrong bit anywhere stays in the state until then).
+// are gathered 32 to a run by skip count, or run in place where 32 consecutive rows move alike (in the
+// runs of 40 rows), SH rows (48) run alone and in place: both against dense, with the ids in shuffled
+// order every other step (any order is allowed), compared whole after a flush every 97 steps (a wrong bit
+// anywhere stays in the state until then).
 TEST_CASE("deferred exact equals dense bit for bit on one-float and wide rows", "[train][optim][stability]") {
   const uint32_t width = GENERATE(1u, 48u);
+  const size_t block = GENERATE(1u, 40u);
   const size_t rows = width == 1 ? 1500 : 150;
   const int steps = 2000;
   State dense(rows, width, 7), exact(rows, width, 7);
   HostAdam ad(config(width, DeferredMode::dense), rows), ae(config(width, DeferredMode::exact), rows);
-  TouchPlan plan(rows, width, 11);
+  TouchPlan plan(rows, width, 11, false, block);
   std::mt19937 shuffle_rng(3);
   std::vector<uint32_t> ids, order;
   std::vector<float> grads, shuffled;
@@ -268,10 +273,11 @@ TEST_CASE("deferred approx drift against exact is bounded", "[train][optim][stab
 TEST_CASE("forward_rows gives what step then writes", "[train][optim]") {
   const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
   const uint32_t width = GENERATE(13u, 1u, 48u);  // batched three and 32 to a run, and alone
+  const size_t block = GENERATE(1u, 35u);         // runs of 35 rows: one-float rows also in place, 32 to a run
   const size_t rows = 140;
   State st(rows, width, 1), dense(rows, width, 1);
   HostAdam a(config(width, mode), rows), ad(config(width, DeferredMode::dense), rows);
-  TouchPlan plan(rows, width, 2);
+  TouchPlan plan(rows, width, 2, false, block);
   std::vector<uint32_t> ids, all(rows);
   std::vector<float> grads, fwd, fwd_all(rows * width);
   std::vector<int64_t> gidx(rows);
@@ -438,7 +444,7 @@ TEST_CASE("tensors sharing rows move as host Adams of their own, bit for bit", "
   REQUIRE(both.width(1) == 13);
   State sa(rows, 1, 3), sb(rows, 13, 4), ta = sa, tb = sb;
   std::vector<uint16_t> bm(rows * 13, 0), bv(rows * 13, 0), tbm = bm, tbv = bv;
-  TouchPlan plan(rows, 14, 5);  // a gradient row of 14 floats: the narrow tensor's one and the wide one's 13
+  TouchPlan plan(rows, 14, 5, false, 20);  // gradient rows of 14 floats: the narrow tensor's 1, the wide one's 13
   std::vector<uint32_t> ids, all(rows);
   std::vector<float> g14, ga, gb, fa, fb, fta(rows), ftb(rows * 13);
   for (size_t i = 0; i < rows; ++i) all[i] = uint32_t(i);
