@@ -333,38 +333,33 @@ void run_stretch(const Pass& pass, const Tensor& t, const Job& first, size_t n, 
   if (!t.out) store_moments(t, r, s.m.data(), s.v.data(), n);
 }
 
-// The batch order of narrow rows (batch_rows(width) > 1) into buf.grouped and buf.batches. A whole
-// batch of adjacent jobs runs in place as one stretch; the other jobs are grouped by skips (a stable
-// counting sort) and gathered batch_rows(width) at a time. (Shorter stretches in place were measured
-// slower: forward_rows, whose rows' skips change along a run, then ran many half-empty batches.)
+// The batches of narrow rows (batch_rows(width) > 1) into buf.batches. A whole batch of adjacent jobs
+// runs in place as one stretch (Batch::first indexes buf.jobs); the other jobs are grouped by skips (a
+// stable counting sort into buf.grouped, which Batch::first then indexes) and gathered batch_rows(width)
+// at a time. (Shorter stretches in place were measured slower: forward_rows, whose rows' skips change
+// along a run, then ran many half-empty batches.)
 void plan_batches(uint32_t width, bool forwarding, HostAdamScratch::Buffers& buf) {
   const std::vector<Job>& jobs = buf.jobs;
-  const uint32_t B = batch_rows(width);
-  buf.grouped.clear();
+  const size_t B = batch_rows(width), n = jobs.size();
   buf.loose.clear();
   buf.batches.clear();
-  for (size_t i = 0; i < jobs.size();) {
+  for (size_t i = 0; i < n;) {
     size_t e = i + 1;
-    while (e < jobs.size() && e - i < B && adjacent(jobs[e - 1], jobs[e], forwarding)) ++e;
-    const size_t whole = e - i == B ? B : 0;
-    if (whole > 0) {
-      buf.batches.push_back(Batch{uint32_t(buf.grouped.size()), uint32_t(whole), true});
-      buf.grouped.insert(buf.grouped.end(), jobs.begin() + std::ptrdiff_t(i), jobs.begin() + std::ptrdiff_t(i + whole));
-    }
-    buf.loose.insert(buf.loose.end(), jobs.begin() + std::ptrdiff_t(i + whole), jobs.begin() + std::ptrdiff_t(e));
+    while (e < n && e - i < B && adjacent(jobs[e - 1], jobs[e], forwarding)) ++e;
+    if (e - i == B) buf.batches.push_back(Batch{uint32_t(i), uint32_t(B), true});
+    else buf.loose.insert(buf.loose.end(), jobs.begin() + std::ptrdiff_t(i), jobs.begin() + std::ptrdiff_t(e));
     i = e;
   }
-  size_t first[ring + 1] = {};  // group c: loose jobs first[c] .. first[c + 1) in grouped order
+  size_t first[ring + 1] = {};  // group c: grouped[first[c] .. first[c + 1])
   for (const Job& j : buf.loose) ++first[j.skips + 1];
   for (int c = 0; c < ring; ++c) first[c + 1] += first[c];
-  const size_t base = buf.grouped.size();
-  buf.grouped.resize(base + buf.loose.size());
+  buf.grouped.resize(buf.loose.size());
   size_t next[ring];
   std::copy(first, first + ring, next);
-  for (const Job& j : buf.loose) buf.grouped[base + next[j.skips]++] = j;
+  for (const Job& j : buf.loose) buf.grouped[next[j.skips]++] = j;
   for (int c = 0; c < ring; ++c)
     for (size_t b = first[c]; b < first[c + 1]; b += B)
-      buf.batches.push_back(Batch{uint32_t(base + b), uint32_t(std::min<size_t>(B, first[c + 1] - b)), false});
+      buf.batches.push_back(Batch{uint32_t(b), uint32_t(std::min(B, first[c + 1] - b)), false});
 }
 
 // Every job through `pass`, handed to threads dynamically; `moves` (row moves in all) decides whether
@@ -374,13 +369,15 @@ void plan_batches(uint32_t width, bool forwarding, HostAdamScratch::Buffers& buf
 void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, size_t moves) {
   const uint32_t B = batch_rows(t.width);
   if (B > 1) plan_batches(t.width, t.out != nullptr, buf);
-  const std::vector<Job>& list = B > 1 ? buf.grouped : buf.jobs;
-  const long long batches = B > 1 ? (long long)buf.batches.size() : (long long)list.size();
+  const long long batches = B > 1 ? (long long)buf.batches.size() : (long long)buf.jobs.size();
   if (batches == 0) return;
-  const size_t ahead = std::max<size_t>(8, B);  // jobs: eight wide rows, or the next batch of narrow ones
-  const Job* job = list.data();
+  // Rows that are prefetched: the wide rows in the given order, or the gathered narrow ones.
+  const std::vector<Job>& scattered = B > 1 ? buf.grouped : buf.jobs;
+  const Job* job = scattered.data();
+  const size_t n_scattered = scattered.size();
+  const Job* in_order = buf.jobs.data();
   const Batch* batch = buf.batches.data();
-  const size_t n_jobs = list.size();
+  const size_t ahead = std::max<size_t>(8, B);  // jobs: eight wide rows, or the next batch of narrow ones
   const int chunk = int(std::max<uint32_t>(1, 32 / B));
   const size_t row_bytes = size_t(t.width) * sizeof(float);
   const size_t moment_bytes = size_t(t.width) * host_precision_bytes(t.storage);
@@ -392,10 +389,24 @@ void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, 
     Scratch s(B * t.width);
 #pragma omp for schedule(dynamic, chunk)
     for (long long b = 0; b < batches; ++b) {
+      if (B > 1 && batch[b].in_place) {
+        // The stretch a few batches on starts where the last one ended only within a view's run of rows:
+        // ask for its lines (a stretch of 32 one-float rows is two or three lines an array).
+        if (b + 4 < batches && batch[b + 4].in_place) {
+          const size_t r = in_order[batch[b + 4].first].row, n = batch[b + 4].n;
+          for (size_t off = 0; off < n * row_bytes + 63; off += 64) __builtin_prefetch(p_bytes + r * row_bytes + off, 1);
+          for (size_t off = 0; off < n * moment_bytes + 63; off += 64) {
+            __builtin_prefetch(m_bytes + r * moment_bytes + off, 1);
+            __builtin_prefetch(v_bytes + r * moment_bytes + off, 1);
+          }
+        }
+        run_stretch(pass, t, in_order[batch[b].first], batch[b].n, s);
+        continue;
+      }
       const size_t start = B > 1 ? batch[b].first : size_t(b), n = B > 1 ? batch[b].n : 1;
       // Scattered rows defeat the hardware prefetcher: ask for the rows `ahead` jobs on. (Written here, not
       // in a function: GCC finds a function of prefetches free of side effects and drops its calls.)
-      for (size_t i = start + ahead; i < std::min(n_jobs, start + ahead + n); ++i) {
+      for (size_t i = start + ahead; i < std::min(n_scattered, start + ahead + n); ++i) {
         const size_t r = job[i].row;
         for (size_t off = 0; off < row_bytes; off += 64) __builtin_prefetch(p_bytes + r * row_bytes + off, 1);
         for (size_t off = 0; off < moment_bytes; off += 64) {
@@ -403,8 +414,7 @@ void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, 
           __builtin_prefetch(v_bytes + r * moment_bytes + off, 1);
         }
       }
-      if (B > 1 && batch[b].in_place) run_stretch(pass, t, job[start], n, s);
-      else run_batch(pass, t, job + start, n, s);
+      run_batch(pass, t, job + start, n, s);
     }
   }
 }
