@@ -8,6 +8,10 @@
 
 #include <gsscale/errors.h>
 
+#if defined(__linux__)
+#include <unistd.h>
+#endif
+
 namespace gss::app {
 
 void add_device_option(CLI::App& app, std::string& device) {
@@ -58,7 +62,18 @@ void set_cpu_device_threads(int n) {
   if (n > 0) setenv("POCL_MAX_PTHREAD_COUNT", std::to_string(n).c_str(), 1);
 }
 
+void prefer_passive_openmp_wait(char** argv) {
+#if defined(__linux__)
+  if (std::getenv("OMP_WAIT_POLICY") || std::getenv("GOMP_SPINCOUNT")) return;  // the user's choice
+  setenv("OMP_WAIT_POLICY", "passive", 1);
+  execv("/proc/self/exe", argv);  // returns only on failure: then the run goes on with OpenMP's default
+#else
+  (void)argv;
+#endif
+}
+
 int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body) {
+  prefer_passive_openmp_wait(argv);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

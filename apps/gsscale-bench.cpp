@@ -236,6 +236,11 @@ struct OffloadOptions {
   std::string json;
 };
 
+std::string env_or_empty(const char* name) {
+  const char* value = std::getenv(name);
+  return value ? value : "";
+}
+
 std::string read_first_line(const char* path, const char* key = nullptr) {
   std::ifstream f(path);
   std::string line;
@@ -620,7 +625,8 @@ void run_offload(const std::string& device, const OffloadOptions& o) {
                   {"cpu", read_first_line("/proc/cpuinfo", "model name")},
                   {"hardware_threads", std::thread::hardware_concurrency()},
                   {"omp_max_threads", omp_get_max_threads()},
-                  {"pocl_max_pthread_count", std::getenv("POCL_MAX_PTHREAD_COUNT") ? std::getenv("POCL_MAX_PTHREAD_COUNT") : ""},
+                  {"omp_wait_policy", env_or_empty("OMP_WAIT_POLICY")},
+                  {"pocl_max_pthread_count", env_or_empty("POCL_MAX_PTHREAD_COUNT")},
                   {"loadavg_before", load_before},
                   {"loadavg_after", read_first_line("/proc/loadavg")}};
   j["host_adam_bytes"] =
@@ -727,6 +733,7 @@ int main(int argc, char** argv) {
       j["machine"] = {{"cpu", read_first_line("/proc/cpuinfo", "model name")},
                       {"hardware_threads", std::thread::hardware_concurrency()},
                       {"omp_max_threads", omp_get_max_threads()},
+                      {"omp_wait_policy", env_or_empty("OMP_WAIT_POLICY")},
                       {"loadavg_after", read_first_line("/proc/loadavg")}};
       write_json(host_adam_json, j);
     }

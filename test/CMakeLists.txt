@@ -105,6 +105,10 @@ if(GSS_BUILD_APPS)
   add_test(NAME e2e:bench_host_adam COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_bench_host_adam.sh
                                             $<TARGET_FILE_DIR:gsscale-bench>)
   set_tests_properties(e2e:bench_host_adam PROPERTIES LABELS e2e)
+  # The apps' OpenMP wait policy: passive unless the user chose one.
+  add_test(NAME e2e:openmp_wait COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_openmp_wait.sh
+                                        $<TARGET_FILE_DIR:gsscale-bench>)
+  set_tests_properties(e2e:openmp_wait PROPERTIES LABELS e2e)
   # Scale-out (--partition): cells in sequence and, when gsscale-train has MPI, under mpirun -np 2.
   add_test(NAME e2e:partition COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_partition.sh $<TARGET_FILE_DIR:gsscale-train>
                                       $<IF:$<BOOL:${GSS_HAVE_MPI}>,1,0>)
