@@ -547,20 +547,24 @@ void HostAdam::step(const TensorArgs* args, const uint32_t* ids, size_t n_ids, i
     }
     cnt[id] |= 0x80;
   }
-  Window w;
   HostAdamScratch::Buffers& buf = scratch_.get();
+  // Each tensor's moves of this step, with its lr (kept for later replays) and constants.
+  Window w;
+  auto each_tensor = [&](auto&& run) {
+    for (size_t k = 0; k < tensors_.size(); ++k) {
+      TensorState& ts = tensors_[k];
+      ts.lr_ring[unsigned(step) % ring] = args[k].lr;
+      make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
+      run(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, args[k]));
+    }
+  };
 
   if (mode() == DeferredMode::dense) {
     std::vector<std::pair<uint32_t, int64_t>>& touched = buf.touched;
     touched.resize(n_ids);
     for (size_t j = 0; j < n_ids; ++j) touched[j] = {ids[j], int64_t(j)};
     if (!std::is_sorted(touched.begin(), touched.end())) std::sort(touched.begin(), touched.end());
-    for (size_t k = 0; k < tensors_.size(); ++k) {
-      TensorState& ts = tensors_[k];
-      ts.lr_ring[unsigned(step) % ring] = args[k].lr;
-      make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
-      run_dense(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, args[k]), rows, touched);
-    }
+    each_tensor([&](const Pass& pass, const Tensor& t) { run_dense(pass, t, rows, touched); });
     for (size_t j = 0; j < n_ids; ++j) cnt[ids[j]] = 0;
     last_step_ = step;
     all_current_ = true;
@@ -587,12 +591,7 @@ void HostAdam::step(const TensorArgs* args, const uint32_t* ids, size_t n_ids, i
   // Counters: moved rows (touched: bit 7 set; forced: at 15) start again at 0, the others count one more
   // skip. (One unsigned compare covers both, so the loop vectorizes.)
   for (size_t i = 0; i < rows; ++i) cnt[i] = cnt[i] >= max_skips ? uint8_t(0) : uint8_t(cnt[i] + 1);
-  for (size_t k = 0; k < tensors_.size(); ++k) {
-    TensorState& ts = tensors_[k];
-    ts.lr_ring[unsigned(step) % ring] = args[k].lr;
-    make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
-    run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, args[k]), buf, moves);
-  }
+  each_tensor([&](const Pass& pass, const Tensor& t) { run_jobs(pass, t, buf, moves); });
   last_step_ = step;
   all_current_ = rows == 0;
 }
