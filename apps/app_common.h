@@ -29,8 +29,8 @@ void set_cpu_device_threads(int n);
 // start (execv of /proc/self/exe, Linux) with OMP_WAIT_POLICY=passive. Call before anything else happens.
 void prefer_passive_openmp_wait(char** argv);
 
-// Runs prefer_passive_openmp_wait, parses the command line and runs `body`; gss::Error and std::exception become "<app>: error: ..." on
-// stderr (in_flag_terms) and exit code 1 (2 for bad flags and gss::InputError).
+// Runs prefer_passive_openmp_wait, parses the command line and runs `body`; gss::Error and std::exception become
+// "<app>: error: ..." on stderr (in_flag_terms) and exit code 1 (2 for bad flags and gss::InputError).
 int run(CLI::App& app, int argc, char** argv, const std::function<void()>& body);
 
 }  // namespace gss::app

@@ -346,8 +346,10 @@ void plan_batches(uint32_t width, bool forwarding, HostAdamScratch::Buffers& buf
   for (size_t i = 0; i < n;) {
     size_t e = i + 1;
     while (e < n && e - i < B && adjacent(jobs[e - 1], jobs[e], forwarding)) ++e;
-    if (e - i == B) buf.batches.push_back(Batch{uint32_t(i), uint32_t(B), true});
-    else buf.loose.insert(buf.loose.end(), jobs.begin() + std::ptrdiff_t(i), jobs.begin() + std::ptrdiff_t(e));
+    if (e - i == B)
+      buf.batches.push_back(Batch{uint32_t(i), uint32_t(B), true});
+    else
+      buf.loose.insert(buf.loose.end(), jobs.begin() + std::ptrdiff_t(i), jobs.begin() + std::ptrdiff_t(e));
     i = e;
   }
   size_t first[ring + 1] = {};  // group c: grouped[first[c] .. first[c + 1])
@@ -394,7 +396,8 @@ void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, 
         // ask for its lines (a stretch of 32 one-float rows is two or three lines an array).
         if (b + 4 < batches && batch[b + 4].in_place) {
           const size_t r = in_order[batch[b + 4].first].row, n = batch[b + 4].n;
-          for (size_t off = 0; off < n * row_bytes + 63; off += 64) __builtin_prefetch(p_bytes + r * row_bytes + off, 1);
+          for (size_t off = 0; off < n * row_bytes + 63; off += 64)
+            __builtin_prefetch(p_bytes + r * row_bytes + off, 1);
           for (size_t off = 0; off < n * moment_bytes + 63; off += 64) {
             __builtin_prefetch(m_bytes + r * moment_bytes + off, 1);
             __builtin_prefetch(v_bytes + r * moment_bytes + off, 1);
@@ -489,8 +492,8 @@ void check_config(const HostAdamConfig& cfg, DeferredMode mode) {
     throw Error("HostAdam: eps must be finite and > 0 (a never-touched row has m = v = 0), got " +
                 std::to_string(cfg.eps));
   if (!cfg.column_lr_scale.empty() && cfg.column_lr_scale.size() != cfg.width)
-    throw Error("HostAdam: column_lr_scale has " + std::to_string(cfg.column_lr_scale.size()) +
-                " entries, width is " + std::to_string(cfg.width));
+    throw Error("HostAdam: column_lr_scale has " + std::to_string(cfg.column_lr_scale.size()) + " entries, width is " +
+                std::to_string(cfg.width));
   if (cfg.mode == DeferredMode::approx && cfg.beta2 == 0.f)
     throw Error("HostAdam: approx mode needs beta2 > 0 (w_scale divides by sqrt(beta2))");
   if (cfg.mode != mode) throw Error("HostAdam: tensors sharing rows must have the same mode");

@@ -119,8 +119,8 @@ class HostAdam {
   // the counters. Throws gss::Error (before touching anything) on an out-of-range or repeated id, or a
   // non-consecutive step.
   void step(const TensorArgs* tensors, const uint32_t* ids, size_t n_ids, int step);
-  void step(float* params, void* exp_avg, void* exp_avg_sq, const uint32_t* ids, const float* grads,
-            size_t n_ids, int step, float lr) {
+  void step(float* params, void* exp_avg, void* exp_avg_sq, const uint32_t* ids, const float* grads, size_t n_ids,
+            int step, float lr) {
     const TensorArgs t{params, exp_avg, exp_avg_sq, grads, lr, nullptr};
     this->step(&t, ids, n_ids, step);
   }
@@ -144,11 +144,10 @@ class HostAdam {
   // shorter window, so a later catch-up may differ from it by the approximation's rounding.
   void forward_rows(const TensorArgs* tensors, const uint32_t* ids, size_t n_ids, const int64_t* grad_index,
                     int step) const;
-  void forward_rows(const float* params, const void* exp_avg, const void* exp_avg_sq, const uint32_t* ids,
-                    size_t n_ids, const int64_t* grad_index, const float* grads, int step, float lr,
-                    float* out) const {
-    const TensorArgs t{const_cast<float*>(params), const_cast<void*>(exp_avg), const_cast<void*>(exp_avg_sq),
-                       grads, lr, out};
+  void forward_rows(const float* params, const void* exp_avg, const void* exp_avg_sq, const uint32_t* ids, size_t n_ids,
+                    const int64_t* grad_index, const float* grads, int step, float lr, float* out) const {
+    const TensorArgs t{
+        const_cast<float*>(params), const_cast<void*>(exp_avg), const_cast<void*>(exp_avg_sq), grads, lr, out};
     forward_rows(&t, ids, n_ids, grad_index, step);
   }
 

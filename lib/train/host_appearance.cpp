@@ -159,7 +159,8 @@ void HostAppearance::apply_pending() {
     traffic->last_end = t1;
     const uint64_t moved = dense ? rows : m + forced;
     const uint64_t element_bytes = 4 + 2 * host_precision_bytes(adam.moment_storage());
-    for (const uint64_t w : {uint64_t(1), uint64_t(3) * uint64_t(K)}) traffic->bytes += moved * w * element_bytes * 2 + m * w * 4;
+    for (const uint64_t w : {uint64_t(1), uint64_t(3) * uint64_t(K)})
+      traffic->bytes += moved * w * element_bytes * 2 + m * w * 4;
     traffic->bytes += m * 4 + uint64_t(rows) * 2;
     traffic->touched_rows += m;
     traffic->forced_rows += forced;
@@ -196,8 +197,8 @@ void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opaci
   // forward_rows only reads the arrays.
   auto args = [](const HostArray& p, const HostArray& m, const HostArray& v, const std::vector<float>& g, float lr,
                  float* out) {
-    return HostAdam::TensorArgs{const_cast<float*>(p.data()), const_cast<void*>(m.raw()), const_cast<void*>(v.raw()),
-                                g.data(), lr, out};
+    return HostAdam::TensorArgs{
+        const_cast<float*>(p.data()), const_cast<void*>(m.raw()), const_cast<void*>(v.raw()), g.data(), lr, out};
   };
   HostAdam::TensorArgs t[2];
   t[opacity_tensor] = args(opacity, opacity_m, opacity_v, pending.v_opacity, lrs.opacity, opacity_out);

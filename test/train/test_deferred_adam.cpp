@@ -63,8 +63,10 @@ struct TouchPlan {
     std::normal_distribution<float> n01(0.f, 1.f);
     bool on = false;
     for (size_t i = 0; i < rows; ++i) {
-      const int key = int(i / block);  // the row, or its block
-      if (i % block == 0) switch (kind[i]) {
+      // A draw per row, or per block at its first row.
+      const int key = int(i / block);
+      if (i % block == 0) {
+        switch (kind[i]) {
           case 0: on = false; break;
           case 1: on = true; break;
           case 2: on = u(rng) < 0.01f; break;
@@ -73,6 +75,7 @@ struct TouchPlan {
           case 5: on = ((t + key * 37) % 420) < 20; break;
           case 6: on = ((t + key) % (16 + key % 25)) == 0; break;
         }
+      }
       if (!on) continue;
       ids.push_back(uint32_t(i));
       for (uint32_t k = 0; k < width; ++k) grads.push_back((tiny ? tiny_scale : scale[i]) * n01(rng));
@@ -459,7 +462,8 @@ TEST_CASE("tensors sharing rows move as host Adams of their own, bit for bit", "
     gb.resize(ids.size() * 13);
     for (size_t j = 0; j < ids.size(); ++j) {
       ga[j] = g14[j * 14];
-      std::copy(g14.begin() + std::ptrdiff_t(j * 14 + 1), g14.begin() + std::ptrdiff_t(j * 14 + 14), gb.begin() + std::ptrdiff_t(j * 13));
+      std::copy(g14.begin() + std::ptrdiff_t(j * 14 + 1), g14.begin() + std::ptrdiff_t(j * 14 + 14),
+                gb.begin() + std::ptrdiff_t(j * 13));
     }
     const float lr_a = 5e-2f, lr_b = lr_of(t, true);
     std::fill(gidx.begin(), gidx.end(), -1);
@@ -469,7 +473,8 @@ TEST_CASE("tensors sharing rows move as host Adams of their own, bit for bit", "
     const HostAdam::TensorArgs fwd[2] = {args(sa, sa.m.data(), sa.v.data(), ga, lr_a, fa.data()),
                                          args(sb, bm.data(), bv.data(), gb, lr_b, fb.data())};
     both.forward_rows(fwd, all.data(), rows, gidx.data(), t);
-    a.forward_rows(ta.p.data(), ta.m.data(), ta.v.data(), all.data(), rows, gidx.data(), ga.data(), t, lr_a, fta.data());
+    a.forward_rows(ta.p.data(), ta.m.data(), ta.v.data(), all.data(), rows, gidx.data(), ga.data(), t, lr_a,
+                   fta.data());
     b.forward_rows(tb.p.data(), tbm.data(), tbv.data(), all.data(), rows, gidx.data(), gb.data(), t, lr_b, ftb.data());
     forward_mismatch += !same_bits(fa, fta) + !same_bits(fb, ftb);
     const HostAdam::TensorArgs st[2] = {args(sa, sa.m.data(), sa.v.data(), ga, lr_a, nullptr),
