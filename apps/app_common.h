@@ -27,6 +27,7 @@ void set_cpu_device_threads(int n);
 // Adam 4.6-5.4 -> 3.5-3.7 ms, the next cull 12.1 -> 5.8-6.1 ms). libgomp reads its settings once, before
 // main, so unless the user chose OMP_WAIT_POLICY or GOMP_SPINCOUNT this runs the program again from its
 // start (execv of /proc/self/exe, Linux) with OMP_WAIT_POLICY=passive. Call before anything else happens.
+// Not under valgrind, whose tools would lose the new image (callgrind profiles: set OMP_WAIT_POLICY).
 void prefer_passive_openmp_wait(char** argv);
 
 // Runs prefer_passive_openmp_wait, parses the command line and runs `body`; gss::Error and std::exception become
