@@ -432,7 +432,9 @@ TEST_CASE("host Adam gives the same bits for any thread count and instruction se
 TEST_CASE("tensors sharing rows move as host Adams of their own, bit for bit", "[train][optim]") {
   // Opacity-like (1 float, its own lr) and SH-like (13 floats, a column lr scale, other betas, 16-bit
   // moments) over the same rows: one HostAdam with both against one HostAdam each, through steps with
-  // forced rows, forwarding of every row, a flush, a permutation and a final flush.
+  // forced rows, forwarding of every row, a flush, a permutation and a final flush. The separate ones get
+  // every id list in descending order (any order is allowed), so none of their rows lie next to each other
+  // in a job list: they run the gathered and per-row paths, the shared one the in-place stretches.
   const DeferredMode mode = GENERATE(DeferredMode::dense, DeferredMode::exact, DeferredMode::approx);
   const size_t rows = 200;
   HostAdamConfig narrow = config(1, mode), wide = config(13, mode);
@@ -448,10 +450,10 @@ TEST_CASE("tensors sharing rows move as host Adams of their own, bit for bit", "
   State sa(rows, 1, 3), sb(rows, 13, 4), ta = sa, tb = sb;
   std::vector<uint16_t> bm(rows * 13, 0), bv(rows * 13, 0), tbm = bm, tbv = bv;
   TouchPlan plan(rows, 14, 5, false, 20);  // gradient rows of 14 floats: the narrow tensor's 1, the wide one's 13
-  std::vector<uint32_t> ids, all(rows);
-  std::vector<float> g14, ga, gb, fa, fb, fta(rows), ftb(rows * 13);
-  for (size_t i = 0; i < rows; ++i) all[i] = uint32_t(i);
-  std::vector<int64_t> gidx(rows);
+  std::vector<uint32_t> ids, rids, all(rows), rall(rows);
+  std::vector<float> g14, ga, gb, rga, rgb, fa, fb, fta(rows), ftb(rows * 13);
+  for (size_t i = 0; i < rows; ++i) all[i] = uint32_t(i), rall[i] = uint32_t(rows - 1 - i);
+  std::vector<int64_t> gidx(rows), rgidx(rows);
   auto args = [&](State& s, void* m, void* v, const std::vector<float>& g, float lr, float* out) {
     return HostAdam::TensorArgs{s.p.data(), m, v, g.data(), lr, out};
   };
@@ -465,23 +467,33 @@ TEST_CASE("tensors sharing rows move as host Adams of their own, bit for bit", "
       std::copy(g14.begin() + std::ptrdiff_t(j * 14 + 1), g14.begin() + std::ptrdiff_t(j * 14 + 14),
                 gb.begin() + std::ptrdiff_t(j * 13));
     }
+    // The separate objects' ids, gradients and forwarded rows in descending order.
+    const size_t n = ids.size();
+    rids.assign(ids.rbegin(), ids.rend());
+    rga.assign(ga.rbegin(), ga.rend());
+    rgb.resize(gb.size());
+    for (size_t j = 0; j < n; ++j) std::copy_n(&gb[(n - 1 - j) * 13], 13, &rgb[j * 13]);
     const float lr_a = 5e-2f, lr_b = lr_of(t, true);
     std::fill(gidx.begin(), gidx.end(), -1);
-    for (size_t j = 0; j < ids.size(); ++j) gidx[ids[j]] = int64_t(j);
+    for (size_t j = 0; j < n; ++j) gidx[ids[j]] = int64_t(j);
+    for (size_t i = 0; i < rows; ++i) rgidx[i] = gidx[rall[i]] < 0 ? -1 : int64_t(n - 1) - gidx[rall[i]];
     fa.assign(rows, 0.f);
     fb.assign(rows * 13, 0.f);
     const HostAdam::TensorArgs fwd[2] = {args(sa, sa.m.data(), sa.v.data(), ga, lr_a, fa.data()),
                                          args(sb, bm.data(), bv.data(), gb, lr_b, fb.data())};
     both.forward_rows(fwd, all.data(), rows, gidx.data(), t);
-    a.forward_rows(ta.p.data(), ta.m.data(), ta.v.data(), all.data(), rows, gidx.data(), ga.data(), t, lr_a,
+    a.forward_rows(ta.p.data(), ta.m.data(), ta.v.data(), rall.data(), rows, rgidx.data(), rga.data(), t, lr_a,
                    fta.data());
-    b.forward_rows(tb.p.data(), tbm.data(), tbv.data(), all.data(), rows, gidx.data(), gb.data(), t, lr_b, ftb.data());
-    forward_mismatch += !same_bits(fa, fta) + !same_bits(fb, ftb);
+    b.forward_rows(tb.p.data(), tbm.data(), tbv.data(), rall.data(), rows, rgidx.data(), rgb.data(), t, lr_b,
+                   ftb.data());
+    for (size_t i = 0; i < rows; ++i)
+      forward_mismatch += std::memcmp(&fa[rall[i]], &fta[i], 4) != 0 ||
+                          std::memcmp(&fb[rall[i] * 13], &ftb[i * 13], 13 * 4) != 0;
     const HostAdam::TensorArgs st[2] = {args(sa, sa.m.data(), sa.v.data(), ga, lr_a, nullptr),
                                         args(sb, bm.data(), bv.data(), gb, lr_b, nullptr)};
-    both.step(st, ids.data(), ids.size(), t);
-    a.step(ta.p.data(), ta.m.data(), ta.v.data(), ids.data(), ga.data(), ids.size(), t, lr_a);
-    b.step(tb.p.data(), tbm.data(), tbv.data(), ids.data(), gb.data(), ids.size(), t, lr_b);
+    both.step(st, ids.data(), n, t);
+    a.step(ta.p.data(), ta.m.data(), ta.v.data(), rids.data(), rga.data(), n, t, lr_a);
+    b.step(tb.p.data(), tbm.data(), tbv.data(), rids.data(), rgb.data(), n, t, lr_b);
     REQUIRE(std::equal(both.counters(), both.counters() + rows, a.counters()));
     if (t == 250) {  // a flush in the middle
       both.flush(st);
