@@ -22,7 +22,10 @@
 //  - A row narrower than a wide vector (opacity: 1 float) would run its replay one float at a time, a
 //    chain of dependent sqrt and divides per move. Rows of one group are gathered instead, 32 floats at
 //    a time, into one contiguous run the vector kernels sweep, with the column constants repeated per
-//    row. Every element still goes through its own moves in the same order: the same bits.
+//    row; 32 consecutive rows of one group that lie next to each other (with consecutive gradient rows)
+//    are such a run already and are swept in place (plan_batches). Every element still goes through its
+//    own moves in the same order: the same bits.
+//  - Tensors sharing rows (opacity and SH) run the same job list one after the other.
 //  - Dense mode streams over all rows in order (the hardware prefetcher sees sequential access); the
 //    deferred modes visit only the grouped rows and prefetch the rows a few jobs ahead.
 //  - Rows are handed to threads dynamically: on a shared machine a descheduled thread with a fixed share

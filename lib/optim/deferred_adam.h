@@ -41,9 +41,10 @@
 // (same bits: the counters of two such objects always agree).
 //
 // Scheduling (deferred_adam.cpp): the rows a call moves become a list of jobs (row, skipped steps,
-// gradient row). Rows of 16 floats or more run one by one in row order; narrower rows (opacity) are
-// grouped by skipped steps, which share every constant of their moves, and gathered about 32 floats to a
-// run so their replays vectorize across rows. Dense mode streams over all rows in order.
+// gradient row). Rows of 16 floats or more run one by one in row order; narrower rows (opacity) run in
+// batches of about 32 floats so their replays vectorize across rows: in place where a batch of
+// consecutive rows moves alike (a view's runs of rows), else grouped by skipped steps, which share every
+// constant of their moves, and gathered. Dense mode streams over all rows in order.
 //
 // Threading: OpenMP, one parallel region per call, jobs handed out dynamically (a descheduled thread on a
 // shared machine does not hold a fixed share); every row is read and written by exactly one thread and
