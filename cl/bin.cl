@@ -74,6 +74,10 @@ bool tile_reaches_alpha_min(float2 mean, float3 conic, float opacity, int tx, in
   return m <= sigma_max;
 }
 
+// With tight culling, a radius box of at most 32 tiles keeps its tile decisions as a mask, bit
+// (ty - lo.y) * width + (tx - lo.x), so bin_emit does not test its tiles again.
+#define GSS_MASKED_TILES 32
+
 // bin_count_tiles: one work-item per Gaussian.
 __kernel void bin_count_tiles(__global const float2* means2d,  // [N]
                               __global const int2* radii,      // [N]
@@ -83,7 +87,8 @@ __kernel void bin_count_tiles(__global const float2* means2d,  // [N]
                               const int tiles_x,
                               const int tiles_y,
                               const int cull_tiles,
-                              __global uint* tile_counts) {    // [N]
+                              __global uint* tile_counts,      // [N]
+                              __global uint* tile_masks) {     // [N] (written when cull_tiles, small boxes)
   const uint g = get_global_id(0);
   if (g >= n) return;
   int2 lo, hi;
@@ -93,9 +98,18 @@ __kernel void bin_count_tiles(__global const float2* means2d,  // [N]
   if (cull_tiles && count > 0) {
     const float3 conic = vload3(g, conics);
     const float o = opacities[g];
-    count = 0;
-    for (int ty = lo.y; ty < hi.y; ++ty)
-      for (int tx = lo.x; tx < hi.x; ++tx) count += tile_reaches_alpha_min(mean, conic, o, tx, ty);
+    if (count <= GSS_MASKED_TILES) {
+      uint mask = 0u, bit = 1u;
+      for (int ty = lo.y; ty < hi.y; ++ty)
+        for (int tx = lo.x; tx < hi.x; ++tx, bit <<= 1)
+          if (tile_reaches_alpha_min(mean, conic, o, tx, ty)) mask |= bit;
+      tile_masks[g] = mask;
+      count = popcount(mask);
+    } else {
+      count = 0;
+      for (int ty = lo.y; ty < hi.y; ++ty)
+        for (int tx = lo.x; tx < hi.x; ++tx) count += tile_reaches_alpha_min(mean, conic, o, tx, ty);
+    }
   }
   tile_counts[g] = count;
 }
@@ -107,6 +121,7 @@ __kernel void bin_emit(__global const float2* means2d,  // [N]
                        __global const float* depths,    // [N]
                        __global const float* conics,    // [N, 3] (read when cull_tiles)
                        __global const float* opacities, // [N] (read when cull_tiles)
+                       __global const uint* tile_masks, // [N] bin_count_tiles
                        const uint n,
                        const int tiles_x,
                        const int tiles_y,
@@ -121,9 +136,21 @@ __kernel void bin_emit(__global const float2* means2d,  // [N]
   const float2 mean = means2d[g];
   tile_rect(mean, radii[g], tiles_x, tiles_y, &lo, &hi);
   const ulong depth_bits = (ulong)as_uint(depths[g]);
+  uint j = offsets[g];
+  const int w = hi.x - lo.x, area = max(w, 0) * max(hi.y - lo.y, 0);
+  if (cull_tiles && area <= GSS_MASKED_TILES) {
+    for (uint mask = area > 0 ? tile_masks[g] : 0u; mask != 0u; mask &= mask - 1u) {
+      const int b = 31 - (int)clz(mask & (0u - mask));  // the lowest kept tile
+      const int tx = lo.x + b % w, ty = lo.y + b / w;
+      keys[j] = ((ulong)(uint)(ty * tiles_x + tx) << 32) | depth_bits;
+      slots[j] = j;
+      slot_gauss[j] = g;
+      ++j;
+    }
+    return;
+  }
   const float3 conic = cull_tiles ? vload3(g, conics) : (float3)(0.f);
   const float o = cull_tiles ? opacities[g] : 0.f;
-  uint j = offsets[g];
   for (int ty = lo.y; ty < hi.y; ++ty) {
     for (int tx = lo.x; tx < hi.x; ++tx) {
       if (cull_tiles && !tile_reaches_alpha_min(mean, conic, o, tx, ty)) continue;

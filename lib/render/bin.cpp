@@ -48,9 +48,11 @@ TileBins bin_gaussians(Context& ctx, const BinInputs& in, int width, int height,
   const int32_t tx = bins.tiles_x, ty = bins.tiles_y;
 
   Buffer tile_counts(ctx, "bin", size_t(n) * sizeof(cl_uint));
+  Buffer tile_masks(ctx, "bin", std::max<size_t>(cull ? n : 0, 1) * sizeof(cl_uint));  // small boxes' kept tiles
   bins.offsets = Buffer(ctx, "bin", (size_t(n) + 1) * sizeof(cl_uint));
   cl_kernel count = ctx.impl().kernel("bin.cl", "bin_count_tiles");
-  set_kernel_args(count, means2d.mem(), radii.mem(), conics, opacities, n, tx, ty, cull, tile_counts.mem());
+  set_kernel_args(count, means2d.mem(), radii.mem(), conics, opacities, n, tx, ty, cull, tile_counts.mem(),
+                  tile_masks.mem());
   launch(ctx, count, "bin_count_tiles", n);
   exclusive_scan(ctx, tile_counts, bins.offsets, n);
   bins.offsets.read(&bins.n_isects, sizeof(uint32_t), size_t(n) * sizeof(uint32_t));  // the one host wait
@@ -67,7 +69,8 @@ TileBins bin_gaussians(Context& ctx, const BinInputs& in, int width, int height,
   }
 
   cl_kernel emit = ctx.impl().kernel("bin.cl", "bin_emit");
-  set_kernel_args(emit, means2d.mem(), radii.mem(), depths.mem(), conics, opacities, n, tx, ty, cull, bins.offsets.mem(),
+  set_kernel_args(emit, means2d.mem(), radii.mem(), depths.mem(), conics, opacities, tile_masks.mem(), n, tx, ty, cull,
+                  bins.offsets.mem(),
                   bins.sorted_keys.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem());
   launch(ctx, emit, "bin_emit", n);
   stage_stop(timer, ctx, "binning");
