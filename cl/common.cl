@@ -97,7 +97,7 @@ typedef double2 real2;
 typedef double4 real4;
 typedef double8 real8;
 typedef double16 real16;
-#define convert_real16 convert_double16
+#define convert_real8 convert_double8
 #define REXP exp  // native_ functions are float only
 #define R_ALPHA_MAX 0.999
 #define R_ALPHA_MIN (1.0 / 255.0)
@@ -108,7 +108,7 @@ typedef float2 real2;
 typedef float4 real4;
 typedef float8 real8;
 typedef float16 real16;
-#define convert_real16 convert_float16
+#define convert_real8 convert_float8
 #define REXP GSS_EXP
 #define R_ALPHA_MAX GSS_ALPHA_MAX
 #define R_ALPHA_MIN GSS_ALPHA_MIN
@@ -122,6 +122,20 @@ inline real hsum_r4(real4 v) {
 }
 inline real hsum_r8(real8 v) { return hsum_r4(v.lo + v.hi); }
 inline real hsum_r16(real16 v) { return hsum_r8(v.lo + v.hi); }
+
+// OR trees over mask lanes (ANY below), for int lanes (float arithmetic) and long lanes (double).
+inline int any_lanes4(int4 m) {
+  const int2 a = m.lo | m.hi;
+  return (a.x | a.y) != 0;
+}
+inline int any_lanes8(int8 m) { return any_lanes4(m.lo | m.hi); }
+inline int any_lanes16(int16 m) { return any_lanes8(m.lo | m.hi); }
+inline int any_lanesl4(long4 m) {
+  const long2 a = m.lo | m.hi;
+  return (a.x | a.y) != 0;
+}
+inline int any_lanesl8(long8 m) { return any_lanesl4(m.lo | m.hi); }
+inline int any_lanesl16(long16 m) { return any_lanesl8(m.lo | m.hi); }
 
 // realv: GSS_PIX pixels of a row in the arithmetic type; intv: as many ints; maskv: the masks comparisons
 // of realv give (long lanes for double). Masks are only combined with &, |, select() and ANY, which work
@@ -179,7 +193,13 @@ typedef GSS_VEC(int) maskv;
 #define convert_maskv GSS_VEC(convert_int)
 #define convert_realv GSS_VEC(convert_float)
 #endif
-#define ANY(m) any(m)
+// Any lane set, for masks whose lanes are 0 or -1: an OR tree. PoCL's any() tests the lanes one by one
+// with a branch each, which cost more than the arithmetic of a row that skips a Gaussian.
+#ifdef GSS_FP64
+#define ANY(m) GSS_VEC(any_lanesl)(m)
+#else
+#define ANY(m) GSS_VEC(any_lanes)(m)
+#endif
 #define convert_floatv GSS_VEC(convert_float)
 #define convert_intv GSS_VEC(convert_int)
 #endif
@@ -188,5 +208,23 @@ typedef GSS_VEC(int) maskv;
 inline float sigma_cut(float opacity) {
   const float cut = GSS_LOG(opacity * 255.f) + 1e-3f;
   return isnan(cut) ? INFINITY : cut;
+}
+
+// Half-height of the band of rows a Gaussian can reach in a tile whose pixel centres start at x0 + 0.5: on
+// a row with |mean.y - (y + 0.5)| > the returned value, every pixel's float sigma is above `cut`, so the
+// row skips the Gaussian without its vector math (the same decisions as evaluating it). Along a row the
+// exact sigma is at least 0.5 k dy^2, k = c - b^2 / a (the conic is positive definite); the float sigma of
+// a pixel is within eps (0.5 |a| dx^2 + 0.5 c dy^2 + |b dx dy|) of it (a few roundings, eps is 20x that),
+// |dx| <= X over the tile's columns. The band is the larger root of 0.5 (k - eps c) y^2 - eps |b| X y -
+// (cut + 0.5 eps |a| X^2), grown for its own rounding; INFINITY (never skip) where that bound does not
+// hold, NaN (never skip either: comparisons with it are false) for a NaN mean.
+inline float row_reach(float2 mean, float3 conic, float cut, float x0) {
+  const float eps = 1e-5f;
+  const float a = conic.x, b = conic.y, c = conic.z;
+  const float X = fmax(fabs(mean.x - (x0 + 0.5f)), fabs(mean.x - (x0 + (GSS_TILE - 0.5f))));
+  const float k = c - b * b / a - eps * c;
+  const float A = 0.5f * (k - eps * c), B = eps * fabs(b) * X, C = cut + 0.5f * eps * fabs(a) * X * X;
+  if (!(a > 0.f && A > 0.f && C >= 0.f)) return INFINITY;
+  return (B + sqrt(B * B + 4.f * A * C)) / (2.f * A) * (1.f + 1e-4f) + 1e-3f;
 }
 #endif  // GSS_PIX

@@ -18,6 +18,77 @@
 // (GSS_PIX section). With GSS_FP64 the work-item partials in local memory stay float (the host sizes
 // BWD_BATCH for float); the tile and per-Gaussian sums run in double.
 
+// Stores a row's nine lane sums (the per-item partials of one Gaussian) at out[0..8]. With 16 lanes
+// the nine hsum_r16 trees run transposed: each step adds the halves of two or four components at once,
+// about 32 vector operations instead of 72, in the same order, so the same bits.
+#if GSS_PIX == 16
+inline void store_row_sums(__local float* out, realv a0, realv a1, realv a2, realv a3, realv a4, realv a5,
+                           realv a6, realv a7, realv a8) {
+  // lanes i + i+8: eight lanes per component, two components per vector
+  const real16 b01 = (real16)(a0.lo, a1.lo) + (real16)(a0.hi, a1.hi);
+  const real16 b23 = (real16)(a2.lo, a3.lo) + (real16)(a2.hi, a3.hi);
+  const real16 b45 = (real16)(a4.lo, a5.lo) + (real16)(a4.hi, a5.hi);
+  const real16 b67 = (real16)(a6.lo, a7.lo) + (real16)(a6.hi, a7.hi);
+  const real8 b8 = a8.lo + a8.hi;
+  // i + i+4: four lanes per component
+  const real16 c03 = (real16)(b01.s0123, b01.s89ab, b23.s0123, b23.s89ab) +
+                     (real16)(b01.s4567, b01.scdef, b23.s4567, b23.scdef);
+  const real16 c47 = (real16)(b45.s0123, b45.s89ab, b67.s0123, b67.s89ab) +
+                     (real16)(b45.s4567, b45.scdef, b67.s4567, b67.scdef);
+  const real4 c8 = b8.lo + b8.hi;
+  // i + i+2: two lanes per component; then the last pair
+  const real16 d07 = (real16)(c03.s01, c03.s45, c03.s89, c03.scd, c47.s01, c47.s45, c47.s89, c47.scd) +
+                     (real16)(c03.s23, c03.s67, c03.sab, c03.sef, c47.s23, c47.s67, c47.sab, c47.sef);
+  const real2 d8 = c8.lo + c8.hi;
+  vstore8(convert_float8(d07.even + d07.odd), 0, out);
+  out[8] = (float)(d8.x + d8.y);
+}
+#else
+inline void store_row_sums(__local float* out, realv a0, realv a1, realv a2, realv a3, realv a4, realv a5,
+                           realv a6, realv a7, realv a8) {
+  out[0] = HSUM(a0);
+  out[1] = HSUM(a1);
+  out[2] = HSUM(a2);
+  out[3] = HSUM(a3);
+  out[4] = HSUM(a4);
+  out[5] = HSUM(a5);
+  out[6] = HSUM(a6);
+  out[7] = HSUM(a7);
+  out[8] = HSUM(a8);
+}
+#endif
+
+// Sums one Gaussian's NGRAD partials over the tile's work-items (rows[item * NGRAD + k]): 16 interleaved
+// running sums, then a fixed pairwise tree (hsum_r16's order): the same bits every run.
+inline void sum_items(const __local float* rows, real8* head, real* tail) {
+  real8 h[16];
+  real t[16];
+#pragma unroll
+  for (int i = 0; i < 16; ++i) {
+    h[i] = convert_real8(vload8(0, rows + i * NGRAD));
+    t[i] = rows[i * NGRAD + 8];
+  }
+  for (int p = 1; p < NITEMS / 16; ++p)
+#pragma unroll
+    for (int i = 0; i < 16; ++i) {
+      h[i] += convert_real8(vload8(0, rows + (16 * p + i) * NGRAD));
+      t[i] += rows[(16 * p + i) * NGRAD + 8];
+    }
+  // Fully unrolled, so the tree stays in registers.
+#pragma unroll
+  for (int i = 0; i < 8; ++i) {
+    h[i] += h[i + 8];
+    t[i] += t[i + 8];
+  }
+#pragma unroll
+  for (int i = 0; i < 4; ++i) {
+    h[i] += h[i + 4];
+    t[i] += t[i + 4];
+  }
+  *head = (h[0] + h[2]) + (h[1] + h[3]);
+  *tail = (t[0] + t[2]) + (t[1] + t[3]);
+}
+
 __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
     const __global uint* tile_ranges,   // [tiles, 2]
     const __global uint* sorted_slots,  // [M]
@@ -36,13 +107,14 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
   __local float4 s_xyo[BWD_BATCH];  // mean2d x, y, opacity, sigma cut
   __local float4 s_conic[BWD_BATCH], s_color[BWD_BATCH];
   __local uint s_slot[BWD_BATCH];
-  __local float s_contrib[BWD_BATCH * NGRAD * NITEMS];  // [j][k][work-item]
+  __local float s_contrib[BWD_BATCH * NITEMS * NGRAD];  // [j][work-item][k]
   __local int tile_last;            // furthest sorted position any pixel of the tile composited
   __local int s_taken[BWD_BATCH];   // did any pixel composite batch Gaussian j
 
   const int lx = get_local_id(0), ly = get_local_id(1), lid = ly * NX + lx;
   const int px0 = get_group_id(0) * GSS_TILE + lx * GSS_PIX, py = get_group_id(1) * GSS_TILE + ly;
   const int tile = get_group_id(1) * tiles_x + get_group_id(0);
+  const float tile_x0 = (float)(get_group_id(0) * GSS_TILE);
   const uint start = tile_ranges[2 * tile], end = tile_ranges[2 * tile + 1];
 
   float a_T[GSS_PIX], a_r[GSS_PIX], a_g[GSS_PIX], a_b[GSS_PIX], a_va[GSS_PIX];
@@ -92,19 +164,20 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
       s_taken[j] = 0;
       s_slot[j] = slot;
       s_xyo[j] = (float4)(vload2(g, means2d), o, sigma_cut(o));
-      s_conic[j] = (float4)(vload3(g, conics), 0.f);
+      const float3 conic = vload3(g, conics);
+      s_conic[j] = (float4)(conic, row_reach(s_xyo[j].xy, conic, s_xyo[j].w, tile_x0));
       s_color[j] = (float4)(vload3(g, colors), 0.f);
     }
     barrier(CLK_LOCAL_MEM_FENCE);
     for (int j = 0; j < count; ++j) {
       const int pos = (int)(batch_end - 1) - j;
-      __local float* out = s_contrib + j * NGRAD * NITEMS + lid;
+      __local float* out = s_contrib + (j * NITEMS + lid) * NGRAD;
       bool wrote = false;
       const maskv active = convert_maskv((intv)(pos) <= last);  // not behind this pixel's last contributor
-      if (ANY(active)) {
-        const float4 xyo = s_xyo[j], q = s_conic[j];
+      const float4 xyo = s_xyo[j], q = s_conic[j];
+      const real dy = xyo.y - fy;
+      if (ANY(active) && !(fabs(dy) > q.w)) {  // and some pixel of the row may reach it (row_reach)
         const realv dx = xyo.x - fx;
-        const real dy = xyo.y - fy;
         const realv sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
         const maskv maybe = active & (sigma >= 0.f) & (sigma <= xyo.w);
         if (ANY(maybe)) {
@@ -126,36 +199,31 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
             const maskv pass = take & (raw <= R_ALPHA_MAX);
             const realv v_sigma = select((realv)(0.f), -raw * v_a, pass);
             const realv v_x = v_sigma * (q.x * dx + q.y * dy), v_y = v_sigma * (q.y * dx + q.z * dy);
-            out[0 * NITEMS] = HSUM(v_x);
-            out[1 * NITEMS] = HSUM(v_y);
-            out[2 * NITEMS] = HSUM(0.5f * v_sigma * dx * dx);
-            out[3 * NITEMS] = HSUM(v_sigma * dx * dy);
-            out[4 * NITEMS] = HSUM(0.5f * v_sigma * dy * dy);
-            out[5 * NITEMS] = HSUM(fac * vr);
-            out[6 * NITEMS] = HSUM(fac * vg);
-            out[7 * NITEMS] = HSUM(fac * vb);
-            out[8 * NITEMS] = HSUM(select((realv)(0.f), vis * v_a, pass));
+            store_row_sums(out, v_x, v_y, 0.5f * v_sigma * dx * dx, v_sigma * dx * dy, 0.5f * v_sigma * dy * dy,
+                           fac * vr, fac * vg, fac * vb, select((realv)(0.f), vis * v_a, pass));
             s_taken[j] = 1;  // every writer stores the same value
             wrote = true;
           }
         }
       }
       if (!wrote)
-        for (int k = 0; k < NGRAD; ++k) out[k * NITEMS] = 0.f;
+        for (int k = 0; k < NGRAD; ++k) out[k] = 0.f;
     }
     barrier(CLK_LOCAL_MEM_FENCE);
     // Sum each (Gaussian, component) over the tile's work-items in a fixed order: deterministic. A
     // Gaussian no pixel composited sums to exactly +0, so it is skipped.
-    for (int idx = lid; idx < count * NGRAD; idx += NITEMS) {
-      real sum = 0.f;
-      if (s_taken[idx / NGRAD]) {
-        // 16 interleaved partial sums, then a fixed pairwise tree: the same order every run, and SIMD.
-        const __local float* row = s_contrib + idx * NITEMS;
-        real16 acc = convert_real16(vload16(0, row));
-        for (int p = 1; p < NITEMS / 16; ++p) acc += convert_real16(vload16(p, row));
-        sum = hsum_r16(acc);
+    for (int j = lid; j < count; j += NITEMS) {
+      __global float* p = partials + (size_t)s_slot[j] * NGRAD;
+      if (s_taken[j]) {
+        real8 head;
+        real last;
+        sum_items(s_contrib + j * NITEMS * NGRAD, &head, &last);
+        vstore8(convert_float8(head), 0, p);
+        p[8] = (float)last;
+      } else {
+        vstore8((float8)(0.f), 0, p);
+        p[8] = 0.f;
       }
-      partials[(size_t)s_slot[idx / NGRAD] * NGRAD + idx % NGRAD] = (float)sum;
     }
     barrier(CLK_LOCAL_MEM_FENCE);
     batch_end = batch_start;

@@ -27,13 +27,14 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
     __global int* last_pos)     // [H, W] sorted position of the last contributor, -1 if none
 {
   __local float4 s_xyo[BATCH];    // mean2d x, y, opacity, sigma cut
-  __local float4 s_conic[BATCH];  // a, b, c, unused
+  __local float4 s_conic[BATCH];  // a, b, c, row_reach
   __local float4 s_color[BATCH];
   __local int n_done;
 
   const int lx = get_local_id(0), ly = get_local_id(1), lid = ly * NX + lx;
   const int px0 = get_group_id(0) * GSS_TILE + lx * GSS_PIX, py = get_group_id(1) * GSS_TILE + ly;
   const int tile = get_group_id(1) * tiles_x + get_group_id(0);
+  const float tile_x0 = (float)(get_group_id(0) * GSS_TILE);
   const intv pxv = px0 + LANES;
   const realv fx = convert_realv(pxv) + 0.5f;
   const real fy = py + 0.5f;
@@ -54,14 +55,16 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
       const uint g = slot_gauss[sorted_slots[batch + j]];
       const float o = opacities[g];
       s_xyo[j] = (float4)(vload2(g, means2d), o, sigma_cut(o));
-      s_conic[j] = (float4)(vload3(g, conics), 0.f);
+      const float3 conic = vload3(g, conics);
+      s_conic[j] = (float4)(conic, row_reach(s_xyo[j].xy, conic, s_xyo[j].w, tile_x0));
       s_color[j] = (float4)(vload3(g, colors), 0.f);
     }
     barrier(CLK_LOCAL_MEM_FENCE);
     for (int j = 0; j < count && ANY(done == 0); ++j) {
       const float4 xyo = s_xyo[j], q = s_conic[j];
-      const realv dx = xyo.x - fx;
       const real dy = xyo.y - fy;
+      if (fabs(dy) > q.w) continue;  // no pixel of this row reaches the Gaussian's cut (row_reach)
+      const realv dx = xyo.x - fx;
       const realv sigma = 0.5f * (q.x * dx * dx + q.z * dy * dy) + q.y * dx * dy;
       const maskv maybe = (done == 0) & (sigma >= 0.f) & (sigma <= xyo.w);
       if (!ANY(maybe)) continue;
