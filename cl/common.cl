@@ -219,6 +219,9 @@ inline float sigma_cut(float opacity) {
 // (cut + 0.5 eps |a| X^2), grown for its own rounding; INFINITY (never skip) where that bound does not
 // hold, NaN (never skip either: comparisons with it are false) for a NaN mean.
 inline float row_reach(float2 mean, float3 conic, float cut, float x0) {
+#ifdef GSS_NO_ROW_REACH
+  return INFINITY;  // every row evaluates every Gaussian (lib/render/raster.cpp, GSS_RASTER_ROW_REACH=0)
+#endif
   const float eps = 1e-5f;
   const float a = conic.x, b = conic.y, c = conic.z;
   const float X = fmax(fabs(mean.x - (x0 + 0.5f)), fabs(mean.x - (x0 + (GSS_TILE - 0.5f))));

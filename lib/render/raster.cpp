@@ -47,7 +47,11 @@ int backward_batch(const Context& ctx, int pix) {
   return batch;
 }
 
-std::string raster_options(int pix) { return "-DGSS_PIX=" + std::to_string(pix); }
+// GSS_RASTER_ROW_REACH=0 turns off the rows' skip of the Gaussians they cannot reach (row_reach in
+// cl/common.cl), which changes no bit: for A/B runs and the test that checks it.
+std::string raster_options(int pix) {
+  return "-DGSS_PIX=" + std::to_string(pix) + (env_flag("GSS_RASTER_ROW_REACH", true) ? "" : " -DGSS_NO_ROW_REACH");
+}
 
 cl_float4 background_arg(const std::array<float, 3>& bg) { return cl_float4{{bg[0], bg[1], bg[2], 0.f}}; }
 

@@ -7,6 +7,7 @@
 #include "render/renderer.h"
 #include "support/device.h"
 #include "support/scenes.h"
+#include "support/scoped_env.h"
 
 using namespace gss;
 
@@ -99,4 +100,23 @@ TEST_CASE("culling tiles no pixel can reach alpha 1/255 changes no bit, only the
   INFO("intersections: radius box " << box << ", alpha reach " << tight);
   CHECK(tight < box * 0.8);
   check_same_bits(a, b);
+}
+
+TEST_CASE("rows skipping the Gaussians they cannot reach (row_reach) change no bit", "[kernel]") {
+  const Camera cam = test::make_camera(160, 96);
+  // Log-scales drawn per axis from a wide range: round and needle-like splats, tilted by random rotations,
+  // so the band of rows is often tight; every fourth needle is extreme (one axis 1e-3 of the others), whose
+  // conic is nearly singular, and every fifth Gaussian nearly opaque.
+  GaussianSet gs = test::random_scene(2500, 1, 91, cam, -5.0f, -1.5f);
+  for (size_t i = 0; i < gs.size(); i += 4) gs.log_scales[3 * i + i % 3] -= 7.f;
+  for (size_t i = 0; i < gs.size(); i += 5) gs.opacity_logits[i] = 6.f;
+  const size_t pixels = size_t(cam.width) * cam.height;
+  const std::vector<float> v_render = test::random_normal(3 * pixels, 12), v_alpha = test::random_normal(pixels, 13);
+  const Run skipping = run_device(gs, cam, v_render, v_alpha);
+  Run every_row;
+  {
+    const test::ScopedEnv off("GSS_RASTER_ROW_REACH", "0");
+    every_row = run_device(gs, cam, v_render, v_alpha);
+  }
+  check_same_bits(skipping, every_row);
 }
