@@ -59,8 +59,11 @@ float edge_min_sigma(float3 q, float d_fixed, float lo, float hi, int fixed_is_x
   return 0.5f * (a * d_fixed * d_fixed + c * t * t) + q.y * d_fixed * t;
 }
 
-bool tile_reaches_alpha_min(float2 mean, float3 conic, float opacity, int tx, int ty) {
-  const float sigma_max = log(255.f * opacity) + GSS_CULL_SIGMA_MARGIN;
+// The largest sigma at which a Gaussian of this opacity still reaches 1/255, with the margin: computed once
+// per Gaussian (a log), not per tile.
+float alpha_min_sigma(float opacity) { return log(255.f * opacity) + GSS_CULL_SIGMA_MARGIN; }
+
+bool tile_reaches_alpha_min(float2 mean, float3 conic, float sigma_max, int tx, int ty) {
   if (!(sigma_max >= 0.f)) return false;  // o < 1/255 (or NaN): no pixel anywhere
   // d = mean - pixel centre over the centres x0 + 0.5 .. x0 + 15.5
   const float x0 = tx * GSS_TILE + 0.5f, x1 = x0 + (GSS_TILE - 1);
@@ -97,18 +100,18 @@ __kernel void bin_count_tiles(__global const float2* means2d,  // [N]
   uint count = (uint)(max(hi.x - lo.x, 0) * max(hi.y - lo.y, 0));
   if (cull_tiles && count > 0) {
     const float3 conic = vload3(g, conics);
-    const float o = opacities[g];
+    const float sigma_max = alpha_min_sigma(opacities[g]);
     if (count <= GSS_MASKED_TILES) {
       uint mask = 0u, bit = 1u;
       for (int ty = lo.y; ty < hi.y; ++ty)
         for (int tx = lo.x; tx < hi.x; ++tx, bit <<= 1)
-          if (tile_reaches_alpha_min(mean, conic, o, tx, ty)) mask |= bit;
+          if (tile_reaches_alpha_min(mean, conic, sigma_max, tx, ty)) mask |= bit;
       tile_masks[g] = mask;
       count = popcount(mask);
     } else {
       count = 0;
       for (int ty = lo.y; ty < hi.y; ++ty)
-        for (int tx = lo.x; tx < hi.x; ++tx) count += tile_reaches_alpha_min(mean, conic, o, tx, ty);
+        for (int tx = lo.x; tx < hi.x; ++tx) count += tile_reaches_alpha_min(mean, conic, sigma_max, tx, ty);
     }
   }
   tile_counts[g] = count;
@@ -150,10 +153,10 @@ __kernel void bin_emit(__global const float2* means2d,  // [N]
     return;
   }
   const float3 conic = cull_tiles ? vload3(g, conics) : (float3)(0.f);
-  const float o = cull_tiles ? opacities[g] : 0.f;
+  const float sigma_max = cull_tiles ? alpha_min_sigma(opacities[g]) : 0.f;
   for (int ty = lo.y; ty < hi.y; ++ty) {
     for (int tx = lo.x; tx < hi.x; ++tx) {
-      if (cull_tiles && !tile_reaches_alpha_min(mean, conic, o, tx, ty)) continue;
+      if (cull_tiles && !tile_reaches_alpha_min(mean, conic, sigma_max, tx, ty)) continue;
       keys[j] = ((ulong)(uint)(ty * tiles_x + tx) << 32) | depth_bits;
       slots[j] = j;
       slot_gauss[j] = g;
