@@ -57,6 +57,13 @@ VisibleSet cull_part(Context& ctx, const ViewInputs& in, const GaussianBuffers& 
   return in.cull ? in.cull->cull(ctx, geometry, cam, params, window) : cull_visible(ctx, geometry, cam, params, window);
 }
 
+// The SH gradients' host vector, [count]: the caller's storage when given (its capacity kept).
+std::vector<float> sh_grad_storage(const ViewInputs& in, size_t count) {
+  std::vector<float> v = in.v_sh_storage ? std::move(*in.v_sh_storage) : std::vector<float>();
+  v.resize(count);
+  return v;
+}
+
 }  // namespace
 
 PixelRect with_halo(const PixelRect& r, const Camera& cam) {
@@ -191,7 +198,8 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
       out.v_log_scales = std::move(grads.geometry.v_log_scales);
       out.v_means2d = std::move(grads.raster.v_means2d);
       out.v_opacity = grads.geometry.v_opacity_logits.download<float>(m);
-      out.v_sh = grads.v_sh_coeffs.download<float>(m * K3);
+      out.v_sh = sh_grad_storage(in, m * K3);
+      grads.v_sh_coeffs.read(out.v_sh.data(), out.v_sh.size() * sizeof(float));
       out.render = download_render(frame);
       out.radii = std::move(frame.projection.radii);
       stage_stop(timer, ctx, "download");
@@ -211,7 +219,8 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
   for (Buffer* b : {&out.v_means, &out.v_quats, &out.v_log_scales, &out.v_means2d}) b->fill_zero();
   out.radii = make_buffer(ctx, "split gradients", std::vector<int32_t>(size_t(m) * 2, 1));  // all rows seen
   out.v_opacity.assign(m, 0.f);
-  out.v_sh.assign(m * K3, 0.f);
+  out.v_sh = sh_grad_storage(in, m * K3);
+  std::fill(out.v_sh.begin(), out.v_sh.end(), 0.f);
   out.render.assign(size_t(cam.width) * cam.height * 3, 0.f);
   const double view_pixels = double(cam.width) * cam.height;
 

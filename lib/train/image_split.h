@@ -53,6 +53,10 @@ struct ViewInputs {
   Buffer* device_sh = nullptr;       // [M, 3K]
   // Optional: the parts of a split view are culled from this index (else by cull_visible): the same sets.
   CullIndex* cull = nullptr;
+  // Optional: host storage the SH gradients are downloaded into (moved into ViewGrads::v_sh), so a
+  // training loop that hands the last step's vector back reuses its capacity instead of a fresh
+  // allocation, zero fill and page faults for some 10 MB every step.
+  std::vector<float>* v_sh_storage = nullptr;
 };
 
 // The device scene a render of `set` (the view's visible set or a part's, whose rows in the view's set

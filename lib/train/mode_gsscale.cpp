@@ -79,8 +79,9 @@ class GsscaleMode final : public OffloadMode {
 
     regions_ = split_regions(v, m);
     whole_ = regions_.size() == 1 && regions_[0].empty();
-    opacity_.assign(m, 0.f);
-    sh_.assign(size_t(m) * K3, 0.f);
+    // forward_rows writes every row; the vectors keep their capacity from step to step.
+    opacity_.resize(m);
+    sh_.resize(size_t(m) * K3);
     {
       HostSpan span(Lane::host, "forward rows");
       if (whole_) {
@@ -134,6 +135,7 @@ class GsscaleMode final : public OffloadMode {
     ViewInputs inputs{&s_.scene.params, &visible_, &opacity_, &sh_, s_.scene.params.sh_degree,
                       whole_ ? &uploaded_opacity_ : nullptr, whole_ ? &uploaded_sh_ : nullptr};
     inputs.cull = &cull_index_;
+    inputs.v_sh_storage = &spare_v_sh_;
     try {
       grads_ = view_gradients(s_.ctx, inputs, v.camera, v.settings, *v.target, s_.config.ssim_lambda, regions_,
                               s_.timer);
@@ -200,7 +202,7 @@ class GsscaleMode final : public OffloadMode {
       host_->pending.step = v.t;
       host_->pending.ids = visible_.host;
       host_->pending.v_opacity = std::move(grads_->v_opacity);
-      host_->pending.v_sh = std::move(grads_->v_sh);
+      host_->pending.v_sh.swap(grads_->v_sh);  // the applied step's vector becomes the next download's
     }
     stage_stop(s_.timer, s_.ctx, "host");
   }
@@ -225,15 +227,15 @@ class GsscaleMode final : public OffloadMode {
   }
 
   // The host Adam thread is joined first (an exception from the device work, e.g. an out-of-memory refusal,
-  // must not leave it running: std::terminate), then the staged rows outlive their uploads.
+  // must not leave it running: std::terminate), then the uploads finish, so the next step may restage the
+  // rows in the same vectors.
   void end_step() noexcept override {
     if (host_adam_.joinable()) host_adam_.join();
     clFinish(s_.ctx.transfer_queue());
+    if (grads_) spare_v_sh_ = std::move(grads_->v_sh);
     grads_.reset();
     uploaded_opacity_ = Buffer();
     uploaded_sh_ = Buffer();
-    opacity_ = {};
-    sh_ = {};
     cull_index_.recycle(std::move(visible_));  // every reader of its slot map is enqueued; the next cull reuses it
   }
 
@@ -343,7 +345,7 @@ class GsscaleMode final : public OffloadMode {
   VisibleSet visible_;
   std::vector<PixelRect> regions_;
   bool whole_ = true;
-  std::vector<float> opacity_, sh_;  // [M], [M, 3K]
+  std::vector<float> opacity_, sh_;  // [M], [M, 3K], kept (with their capacity) from step to step
   Buffer uploaded_opacity_, uploaded_sh_;
   std::thread host_adam_;
   std::exception_ptr host_error_;
@@ -351,6 +353,7 @@ class GsscaleMode final : public OffloadMode {
   HostThreadSplit split_;
   int traffic_calls_ = 0;
   std::optional<ViewGrads> grads_;
+  std::vector<float> spare_v_sh_;  // storage for the next step's SH gradients (ViewInputs::v_sh_storage)
 };
 
 }  // namespace
