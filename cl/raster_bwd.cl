@@ -5,11 +5,12 @@
 // the work-group is (16 / GSS_PIX) x 16 work-items.
 // PoCL has no float atomics, and atomics would make the sums order-dependent, so gradients are reduced
 // deterministically in three fixed-order steps: (1) per Gaussian, each work-item sums its GSS_PIX pixels'
-// contributions in registers (fixed pairwise tree) and writes one partial per gradient component to local
-// memory; (2) per batch of BWD_BATCH Gaussians the work-group sums those partials over its work-items in
-// a fixed order, giving one partial per intersection, stored at its emission slot; (3) raster_reduce sums
-// each Gaussian's partials, which are contiguous because slots are emitted Gaussian by Gaussian.
-// BWD_BATCH comes from the host (device local memory size).
+// contributions in registers (fixed pairwise tree, store_row_sums) and writes one partial per gradient
+// component to local memory; (2) per batch of BWD_BATCH Gaussians the work-group sums those partials over
+// its work-items in a fixed order (sum_items), giving one partial per intersection, stored at its
+// emission slot; (3) raster_reduce sums each Gaussian's partials, which are contiguous because slots are
+// emitted Gaussian by Gaussian. BWD_BATCH comes from the host (device local memory size). Rows outside
+// a Gaussian's band of reachable rows (row_reach, cl/common.cl) skip it, as in the forward.
 
 #define NPIX (GSS_TILE * GSS_TILE)
 #define NGRAD 9  // v_mean2d x, y; v_conic a, b, c; v_color r, g, b; v_opacity

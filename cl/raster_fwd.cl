@@ -5,7 +5,9 @@
 // batches of 256; each pixel composites front to back, sigma = 0.5 (a dx^2 + c dy^2) + b dx dy,
 // alpha = min(0.999, o e^-sigma), skipping sigma < 0 or alpha < 1/255, and stops before the Gaussian
 // that would bring T to 1e-4 or below. A row segment skips a Gaussian without computing exp when no
-// pixel of it can reach alpha 1/255 (sigma above a per-Gaussian cut with margin: the same decisions).
+// pixel of it can reach alpha 1/255 (sigma above a per-Gaussian cut with margin: the same decisions),
+// and without any vector math when the row lies outside the band of rows the Gaussian can reach in the
+// tile (row_reach in cl/common.cl, staged with the Gaussian).
 // Stores T_final and the sorted position of the last contributor.
 
 #define BATCH (GSS_TILE * GSS_TILE)

@@ -70,8 +70,7 @@ TileBins bin_gaussians(Context& ctx, const BinInputs& in, int width, int height,
 
   cl_kernel emit = ctx.impl().kernel("bin.cl", "bin_emit");
   set_kernel_args(emit, means2d.mem(), radii.mem(), depths.mem(), conics, opacities, tile_masks.mem(), n, tx, ty, cull,
-                  bins.offsets.mem(),
-                  bins.sorted_keys.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem());
+                  bins.offsets.mem(), bins.sorted_keys.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem());
   launch(ctx, emit, "bin_emit", n);
   stage_stop(timer, ctx, "binning");
   radix_sort(ctx, bins.sorted_keys, bins.sorted_slots, m, 32 + bits_needed(n_tiles));
