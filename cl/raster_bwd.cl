@@ -211,8 +211,8 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
         for (int k = 0; k < NGRAD; ++k) out[k] = 0.f;
     }
     barrier(CLK_LOCAL_MEM_FENCE);
-    // Sum each (Gaussian, component) over the tile's work-items in a fixed order: deterministic. A
-    // Gaussian no pixel composited sums to exactly +0, so it is skipped.
+    // Sum each Gaussian's partials over the tile's work-items in a fixed order (sum_items): deterministic.
+    // A Gaussian no pixel composited sums to exactly +0, so it is skipped.
     for (int j = lid; j < count; j += NITEMS) {
       __global float* p = partials + (size_t)s_slot[j] * NGRAD;
       if (s_taken[j]) {
