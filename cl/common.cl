@@ -216,18 +216,20 @@ inline float sigma_cut(float opacity) {
 // exact sigma is at least 0.5 k dy^2, k = c - b^2 / a (the conic is positive definite); the float sigma of
 // a pixel is within eps (0.5 |a| dx^2 + 0.5 c dy^2 + |b dx dy|) of it (a few roundings, eps is 20x that),
 // |dx| <= X over the tile's columns. The band is the larger root of 0.5 (k - eps c) y^2 - eps |b| X y -
-// (cut + 0.5 eps |a| X^2), grown for its own rounding; INFINITY (never skip) where that bound does not
-// hold, NaN (never skip either: comparisons with it are false) for a NaN mean.
+// (cut + 0.5 eps |a| X^2), grown for its own rounding. Where that bound does not hold, or a value is
+// NaN, infinite or too large for a finite root: FLT_MAX, never skip (finite, so that fast-math builds,
+// which may assume no infinities, keep the comparison).
 inline float row_reach(float2 mean, float3 conic, float cut, float x0) {
 #ifdef GSS_NO_ROW_REACH
-  return INFINITY;  // every row evaluates every Gaussian (lib/render/raster.cpp, GSS_RASTER_ROW_REACH=0)
+  return FLT_MAX;  // every row evaluates every Gaussian (lib/render/raster.cpp, GSS_RASTER_ROW_REACH=0)
 #endif
   const float eps = 1e-5f;
   const float a = conic.x, b = conic.y, c = conic.z;
   const float X = fmax(fabs(mean.x - (x0 + 0.5f)), fabs(mean.x - (x0 + (GSS_TILE - 0.5f))));
   const float k = c - b * b / a - eps * c;
   const float A = 0.5f * (k - eps * c), B = eps * fabs(b) * X, C = cut + 0.5f * eps * fabs(a) * X * X;
-  if (!(a > 0.f && A > 0.f && C >= 0.f)) return INFINITY;
+  // The bounds on A, B and C keep the root finite.
+  if (!(a > 0.f && A > 1e-20f && C >= 0.f && B < 1e15f && C < 1e15f)) return FLT_MAX;
   return (B + sqrt(B * B + 4.f * A * C)) / (2.f * A) * (1.f + 1e-4f) + 1e-3f;
 }
 #endif  // GSS_PIX
