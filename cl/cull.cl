@@ -179,7 +179,8 @@ __kernel void cull_exact(const __global float* means,       // [N, 3]
                          const __global float4* bounds,  // [cells, 2] cl/cull.cl cull_refit
                          const float4 centre, const float16 sides_a, const float16 sides_b,
                          const float16 sides_c,       // the view's sides (cull_cells)
-                         __global uint* bits)         // [ceil(N / 32)] in/out, zero before
+                         __global uint* bits,         // [ceil(N / 32)] in/out, zero before
+                         __global float* projections) // [candidates * cell_size, 8] store_projection, visible only
 {
   const uint i = get_global_id(0);
   if (i >= candidates * cell_size) return;
@@ -202,5 +203,25 @@ __kernel void cull_exact(const __global float* means,       // [N, 3]
   const Projected o = project_one(mean, vload4(g, quats), vload3(g, log_scales), viewmat, intrin, width, height,
                                   eps2d);
   const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
-  if (box_meets_window(projected_mean(o, intrin), r, window)) atomic_or(&bits[g >> 5], 1u << (g & 31u));
+  if (!box_meets_window(projected_mean(o, intrin), r, window)) return;
+  atomic_or(&bits[g >> 5], 1u << (g & 31u));
+  store_projection(o, intrin, r, i, projections);
+}
+
+// cull_projection: one work-item per candidate slot, as cull_exact: a visible Gaussian's projection record
+// moves to its place in the visible set, j = the word's scanned offset plus the set bits below its own.
+__kernel void cull_projection(const __global uint* perm, const __global uint* cells, const uint candidates,
+                              const uint cell_size, const uint n,
+                              const __global uint* bits,         // [ceil(N / 32)] cull_exact
+                              const __global uint* offsets,      // [words + 1] exclusive scan of their counts
+                              const __global float* projections, // [candidates * cell_size, 8] cull_exact
+                              __global float* visible)           // [M, 8]
+{
+  const uint i = get_global_id(0);
+  if (i >= candidates * cell_size) return;
+  const uint slot = cells[i / cell_size] * cell_size + i % cell_size;
+  if (slot >= n) return;
+  const uint g = perm[slot], word = bits[g >> 5], below = (1u << (g & 31u)) - 1u;
+  if (!((word >> (g & 31u)) & 1u)) return;
+  vstore8(vload8(i, projections), offsets[g >> 5] + popcount(word & below), visible);
 }

@@ -21,12 +21,31 @@ __kernel void project_fwd(const __global float* means,           // [N, 3]
   if (g >= n) return;
   const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
                                   width, height, eps2d);
-  const float inv_det = 1.f / o.det;
-  const float3 conic = (float3)(o.cov2d.z * inv_det, -o.cov2d.y * inv_det, o.cov2d.x * inv_det);
   vstore2(projected_mean(o, intrin), g, means2d);
   depths[g] = o.p.z;
-  vstore3(conic, g, conics);
+  vstore3(projected_conic(o), g, conics);
   vstore2(visible_radii(o, intrin, width, height, near_plane, far_plane), g, radii);
+  opacities[g] = 1.f / (1.f + GSS_EXP(-opacity_logits[g]));
+}
+
+// project_fwd's outputs from projections the cull already computed (store_projection records, one per
+// Gaussian, in the same order): the same bits without computing them again. One work-item per Gaussian.
+__kernel void project_unpack(const __global float* packed,          // [N, 8] store_projection
+                             const __global float* opacity_logits,  // [N]
+                             const uint n,
+                             __global float* means2d,    // [N, 2]
+                             __global float* depths,     // [N]
+                             __global float* conics,     // [N, 3]
+                             __global int* radii,        // [N, 2]
+                             __global float* opacities)  // [N] sigmoid(logit)
+{
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  const float8 r = vload8(g, packed);
+  vstore2(r.s01, g, means2d);
+  depths[g] = r.s2;
+  vstore3(r.s345, g, conics);
+  vstore2((int2)(as_int(r.s6), as_int(r.s7)), g, radii);
   opacities[g] = 1.f / (1.f + GSS_EXP(-opacity_logits[g]));
 }
 

@@ -128,6 +128,20 @@ inline int2 visible_radii(Projected o, float4 intrin, int width, int height, flo
   return visible ? (int2)((int)rx, (int)ry) : (int2)(0, 0);
 }
 
+// The conic (inverse of the dilated 2D covariance) as project_fwd stores it.
+inline float3 projected_conic(Projected o) {
+  const float inv_det = 1.f / o.det;
+  return (float3)(o.cov2d.z * inv_det, -o.cov2d.y * inv_det, o.cov2d.x * inv_det);
+}
+
+// A Gaussian's projection packed in 8 floats (cull_exact keeps it for project_unpack): mean2d x, y, depth,
+// conic a, b, c, radii x, y (int bits).
+inline void store_projection(Projected o, float4 intrin, int2 radii, size_t i, __global float* out) {
+  const float2 m = projected_mean(o, intrin);
+  const float3 q = projected_conic(o);
+  vstore8((float8)(m.x, m.y, o.p.z, q.x, q.y, q.z, as_float(radii.x), as_float(radii.y)), i, out);
+}
+
 // The culling rule of a window = (x0, y0, x1, y1): non-zero radii and a radius box that meets it, strict
 // inequalities as in visible_radii (window_clip in window.cl applies the same rule).
 inline bool box_meets_window(float2 m, int2 r, int4 window) {

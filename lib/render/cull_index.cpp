@@ -290,6 +290,8 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
   const uint32_t words = (g.n + 31) / 32;
   Buffer& bits = sized(scratch_.bits, ctx, "culling", size_t(words) * sizeof(uint32_t));
   bits.fill_zero();
+  // The visible candidates' projections, kept for the render (VisibleSet::projected).
+  Buffer projections(ctx, "culling", std::max<size_t>(size_t(candidates) * kCullCellSize, 1) * 8 * sizeof(float));
   if (candidates > 0) {
     const Buffer& cells = sized(scratch_.cells, ctx, "culling", size_t(cells_) * sizeof(uint32_t));  // room for every cell
     cl_kernel kl = ctx.impl().kernel("gather.cl", "compact_ids");
@@ -299,7 +301,8 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
     set_kernel_args(ke, g.means->mem(), g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), viewmat_arg(cam),
                     intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d, params.near_plane,
                     params.far_plane, rect_arg(w), perm_.mem(), cells.mem(), cl_uint(candidates),
-                    cl_uint(kCullCellSize), bounds_.mem(), sides.centre, sides.a, sides.b, sides.c, bits.mem());
+                    cl_uint(kCullCellSize), bounds_.mem(), sides.centre, sides.a, sides.b, sides.c, bits.mem(),
+                    projections.mem());
     const size_t exact_global = size_t(candidates) * kCullCellSize;
     enqueue_kernel(ctx.compute_queue(), ke, "cull_exact", 1, &exact_global, nullptr);
   }
@@ -315,6 +318,14 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
   VisibleSet set;
   offsets.read(&set.count, sizeof(uint32_t), size_t(words) * sizeof(uint32_t));
   set.ids = Buffer(ctx, "visible ids", size_t(set.count) * sizeof(uint32_t));
+  set.projected = Buffer(ctx, "visible projection", size_t(set.count) * 8 * sizeof(float));
+  if (set.count > 0) {
+    cl_kernel kp = ctx.impl().kernel("cull.cl", "cull_projection");
+    set_kernel_args(kp, perm_.mem(), scratch_.cells.mem(), cl_uint(candidates), cl_uint(kCullCellSize), cl_uint(g.n),
+                    bits.mem(), offsets.mem(), projections.mem(), set.projected.mem());
+    const size_t projection_global = size_t(candidates) * kCullCellSize;
+    enqueue_kernel(ctx.compute_queue(), kp, "cull_projection", 1, &projection_global, nullptr);
+  }
   // The slot map holds -1 but at the visible ids: a recycled one has its previous set's slots reset, a
   // fresh one is filled; cull_emit then writes only the slots of this view's visible Gaussians.
   if (spare_slots_.bytes() == size_t(g.n) * sizeof(int32_t)) {

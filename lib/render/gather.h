@@ -17,6 +17,10 @@ struct VisibleSet {
   Buffer ids;                  // [M] uint on the device, ascending
   std::vector<uint32_t> host;  // the same ids on the host
   Buffer slots;                // [N] int on the device: slots[ids[j]] = j, -1 for the others
+  // [M, 8] float, optional (the cull index fills it, cull_visible does not): each visible Gaussian's
+  // projection under the cull's camera and ProjectParams, as project_fwd would compute it (the same bits;
+  // cl/projection_math.cl store_projection), so a render of these rows need not project them again.
+  Buffer projected;
 };
 
 // The Gaussians with non-zero radii in `cam` (exactly those project_fwd would keep), from geometry only;

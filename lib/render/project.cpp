@@ -1,6 +1,7 @@
 #include "render/project.h"
 
 #include <cmath>
+#include <string>
 
 namespace gss {
 
@@ -31,14 +32,37 @@ cl_float4 camera_center_arg(const Camera& cam) {
   return c;
 }
 
-Projection project_fwd(Context& ctx, const GaussianBuffers& g, const Camera& cam, const ProjectParams& params) {
+namespace {
+
+Projection projection_buffers(Context& ctx, uint32_t n) {
   Projection p;
-  p.n = g.n;
-  p.means2d = Buffer(ctx, "projection", g.n * 2 * sizeof(float));
-  p.depths = Buffer(ctx, "projection", g.n * sizeof(float));
-  p.conics = Buffer(ctx, "projection", g.n * 3 * sizeof(float));
-  p.radii = Buffer(ctx, "projection", g.n * 2 * sizeof(int));
-  p.opacities = Buffer(ctx, "projection", g.n * sizeof(float));
+  p.n = n;
+  p.means2d = Buffer(ctx, "projection", n * 2 * sizeof(float));
+  p.depths = Buffer(ctx, "projection", n * sizeof(float));
+  p.conics = Buffer(ctx, "projection", n * 3 * sizeof(float));
+  p.radii = Buffer(ctx, "projection", n * 2 * sizeof(int));
+  p.opacities = Buffer(ctx, "projection", n * sizeof(float));
+  return p;
+}
+
+}  // namespace
+
+Projection project_unpack(Context& ctx, const Buffer& packed, const Buffer& opacity_logits, uint32_t n) {
+  if (packed.bytes() != size_t(n) * 8 * sizeof(float))
+    throw Error("project_unpack: " + std::to_string(packed.bytes()) + " bytes of projections for " +
+                std::to_string(n) + " Gaussians");
+  Projection p = projection_buffers(ctx, n);
+  if (n == 0) return p;
+  cl_kernel k = ctx.impl().kernel("project.cl", "project_unpack");
+  set_kernel_args(k, packed.mem(), opacity_logits.mem(), cl_uint(n), p.means2d.mem(), p.depths.mem(), p.conics.mem(),
+                  p.radii.mem(), p.opacities.mem());
+  const size_t global = n;
+  enqueue_kernel(ctx.compute_queue(), k, "project_unpack", 1, &global, nullptr);
+  return p;
+}
+
+Projection project_fwd(Context& ctx, const GaussianBuffers& g, const Camera& cam, const ProjectParams& params) {
+  Projection p = projection_buffers(ctx, g.n);
   if (g.n == 0) return p;
   cl_kernel k = ctx.impl().kernel("project.cl", "project_fwd");
   set_kernel_args(k, g.means->mem(), g.quats->mem(), g.log_scales->mem(), g.opacity_logits->mem(), cl_uint(g.n),

@@ -28,6 +28,10 @@ struct GaussianBuffers {  // the free parameters on the device
 
 Projection project_fwd(Context& ctx, const GaussianBuffers& g, const Camera& cam, const ProjectParams& params = {});
 
+// project_fwd's result from projections already computed ([n, 8] records, VisibleSet::projected) and the
+// opacity logits.
+Projection project_unpack(Context& ctx, const Buffer& packed, const Buffer& opacity_logits, uint32_t n);
+
 struct ProjectGrads {
   Buffer v_means;           // [N, 3]
   Buffer v_quats;           // [N, 4]

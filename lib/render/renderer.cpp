@@ -51,7 +51,8 @@ Frame render_forward(Context& ctx, const SceneBuffers& scene, const Camera& cam,
   const PixelRect window = settings.window.empty() ? whole_view(cam) : settings.window;
   check_window(window, cam);
   stage_start(timer);
-  f.projection = project_fwd(ctx, scene.geometry(), cam, settings.projection);
+  f.projection = scene.projected ? project_unpack(ctx, *scene.projected, scene.opacity_logits, scene.n)
+                                 : project_fwd(ctx, scene.geometry(), cam, settings.projection);
   if (!settings.window.empty()) clip_to_window(ctx, f.projection, window);
   f.colors = sh_fwd(ctx, scene.means, scene.sh_coeffs, scene.n, scene.K(), degree, cam);
   stage_stop(timer, ctx, "projection");

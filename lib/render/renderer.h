@@ -26,6 +26,9 @@ struct SceneBuffers {  // the free parameters, device-resident (what a public gs
   Buffer log_scales;      // [N, 3]
   Buffer opacity_logits;  // [N]
   Buffer sh_coeffs;       // [N, K, 3]
+  // Optional, not owned: these Gaussians' projections for the camera and ProjectParams they are rendered
+  // with ([N, 8], VisibleSet::projected); render_forward then unpacks them instead of projecting.
+  const Buffer* projected = nullptr;
 
   int K() const { return sh_coeff_count(sh_degree); }
   GaussianBuffers geometry() const { return {n, &means, &quats, &log_scales, &opacity_logits}; }

@@ -122,6 +122,7 @@ SceneBuffers visible_subset(Context& ctx, const ViewInputs& in, const VisibleSet
   s.means = gather_rows(ctx, in.geometry->means, set, 3, "visible geometry");
   s.quats = gather_rows(ctx, in.geometry->quats, set, 4, "visible geometry");
   s.log_scales = gather_rows(ctx, in.geometry->log_scales, set, 3, "visible geometry");
+  if (set.count > 0 && set.projected.bytes() == size_t(set.count) * 8 * sizeof(float)) s.projected = &set.projected;
   if (!rows && in.device_opacity && in.device_sh) {
     s.opacity_logits = std::move(*in.device_opacity);
     s.sh_coeffs = std::move(*in.device_sh);

@@ -11,6 +11,8 @@
 
 #include "gsscale/ledger.h"
 #include "render/cull_index.h"
+#include "render/gather.h"
+#include "render/project.h"
 #include "render/renderer.h"
 #include "support/device.h"
 
@@ -115,8 +117,29 @@ std::vector<View> random_views(const GaussianSet& g, int count, uint32_t seed) {
   return views;
 }
 
-// Every view: the index's set equals the brute force's (ids and slots), with the slot map fresh or
-// recycled from the view before; returns the visible and candidate totals.
+// The projections the indexed cull keeps for its set (VisibleSet::projected) are project_fwd's of the
+// gathered rows, bit for bit.
+void check_projected(const SceneBuffers& scene, const VisibleSet& set, const View& view) {
+  Context& ctx = test::context();
+  REQUIRE(set.projected.bytes() == size_t(set.count) * 8 * sizeof(float));
+  if (set.count == 0) return;
+  const Buffer means = gather_rows(ctx, scene.means, set, 3, "test"), quats = gather_rows(ctx, scene.quats, set, 4, "test");
+  const Buffer log_scales = gather_rows(ctx, scene.log_scales, set, 3, "test");
+  const Buffer logits = gather_rows(ctx, scene.opacity_logits, set, 1, "test");
+  const Projection want =
+      project_fwd(ctx, {set.count, &means, &quats, &log_scales, &logits}, view.cam, view.params);
+  const Projection got = project_unpack(ctx, set.projected, logits, set.count);
+  const size_t m = set.count;
+  CHECK(got.means2d.download<uint32_t>(2 * m) == want.means2d.download<uint32_t>(2 * m));
+  CHECK(got.depths.download<uint32_t>(m) == want.depths.download<uint32_t>(m));
+  CHECK(got.conics.download<uint32_t>(3 * m) == want.conics.download<uint32_t>(3 * m));
+  CHECK(got.radii.download<int32_t>(2 * m) == want.radii.download<int32_t>(2 * m));
+  CHECK(got.opacities.download<uint32_t>(m) == want.opacities.download<uint32_t>(m));
+}
+
+// Every view: the index's set equals the brute force's (ids and slots, and its projections are
+// project_fwd's), with the slot map fresh or recycled from the view before; returns the visible and
+// candidate totals.
 std::pair<uint64_t, uint64_t> check_views(CullIndex& index, const SceneBuffers& scene, const std::vector<View>& views) {
   Context& ctx = test::context();
   const GaussianBuffers geometry = scene.geometry();
@@ -131,6 +154,7 @@ std::pair<uint64_t, uint64_t> check_views(CullIndex& index, const SceneBuffers& 
     CHECK(indexed.host == brute.host);
     CHECK(indexed.ids.download<uint32_t>(indexed.count) == brute.host);
     CHECK(indexed.slots.download<int32_t>(geometry.n) == brute.slots.download<int32_t>(geometry.n));
+    check_projected(scene, indexed, view);
     visible += brute.count;
     candidates += uint64_t(index.stats().candidate_cells) * kCullCellSize;
     // Every other view hands its set back, so the next cull writes over this view's slot map (the
