@@ -101,18 +101,16 @@ __kernel void bin_count_tiles(__global const float2* means2d,  // [N]
   if (cull_tiles && count > 0) {
     const float3 conic = vload3(g, conics);
     const float sigma_max = alpha_min_sigma(opacities[g]);
-    if (count <= GSS_MASKED_TILES) {
-      uint mask = 0u, bit = 1u;
-      for (int ty = lo.y; ty < hi.y; ++ty)
-        for (int tx = lo.x; tx < hi.x; ++tx, bit <<= 1)
-          if (tile_reaches_alpha_min(mean, conic, sigma_max, tx, ty)) mask |= bit;
-      tile_masks[g] = mask;
-      count = popcount(mask);
-    } else {
-      count = 0;
-      for (int ty = lo.y; ty < hi.y; ++ty)
-        for (int tx = lo.x; tx < hi.x; ++tx) count += tile_reaches_alpha_min(mean, conic, sigma_max, tx, ty);
-    }
+    const bool masked = count <= GSS_MASKED_TILES;
+    uint mask = 0u, bit = 1u;
+    count = 0;
+    for (int ty = lo.y; ty < hi.y; ++ty)
+      for (int tx = lo.x; tx < hi.x; ++tx, bit <<= 1)
+        if (tile_reaches_alpha_min(mean, conic, sigma_max, tx, ty)) {
+          ++count;
+          mask |= bit;  // only read back for a masked box
+        }
+    if (masked) tile_masks[g] = mask;
   }
   tile_counts[g] = count;
 }

@@ -162,6 +162,12 @@ __kernel void cull_unslot(const __global uint* ids, const uint count, __global i
   if (j < count) slots[ids[j]] = -1;
 }
 
+// The index entry (a slot of the Morton permutation) that work-item i of cull_exact and cull_projection
+// takes: slot i % cell_size of candidate cell cells[i / cell_size].
+inline uint candidate_slot(const __global uint* cells, uint i, uint cell_size) {
+  return cells[i / cell_size] * cell_size + i % cell_size;
+}
+
 // The exact test of the indexed cull (lib/render/cull_index.cpp): project_visible's rule, run only on the
 // Gaussians of the cells whose conservative bounds meet the view (cl/cull.cl cull_cells). Work-item
 // i * cell_size + k tests slot k of candidate cell cells[i], i.e. Gaussian perm[cells[i] * cell_size + k];
@@ -185,7 +191,7 @@ __kernel void cull_exact(const __global float* means,       // [N, 3]
   const uint i = get_global_id(0);
   if (i >= candidates * cell_size) return;
   const uint cell = cells[i / cell_size];
-  const uint slot = cell * cell_size + i % cell_size;
+  const uint slot = candidate_slot(cells, i, cell_size);
   if (slot >= n) return;
   const uint g = perm[slot];
   // First the cell test with this Gaussian's mean as the box (S bounds its scale too): cheaper than the
@@ -219,7 +225,7 @@ __kernel void cull_projection(const __global uint* perm, const __global uint* ce
 {
   const uint i = get_global_id(0);
   if (i >= candidates * cell_size) return;
-  const uint slot = cells[i / cell_size] * cell_size + i % cell_size;
+  const uint slot = candidate_slot(cells, i, cell_size);
   if (slot >= n) return;
   const uint g = perm[slot], word = bits[g >> 5], below = (1u << (g & 31u)) - 1u;
   if (!((word >> (g & 31u)) & 1u)) return;
