@@ -18,7 +18,7 @@ if(GSS_HAVE_MPI)
 endif()
 target_link_libraries(gsscale-golden PRIVATE gsscale_devtools)
 target_link_libraries(gsscale-bench PRIVATE gsscale_devtools)
-target_sources(gsscale-bench PRIVATE bench_offload_scene.cpp bench_host_adam.cpp bench_device_adam.cpp bench_rows.cpp bench_stream.cpp)
+target_sources(gsscale-bench PRIVATE bench_offload.cpp bench_offload_scene.cpp bench_machine.cpp bench_host_adam.cpp bench_device_adam.cpp bench_rows.cpp bench_stream.cpp)
 
 # The synthetic capture generator: the gsscale::synth component (Embree).
 add_executable(gsscale-synth gsscale-synth.cpp app_common.cpp)

@@ -28,6 +28,8 @@
 #include "app_common.h"
 #include "bench_device_adam.h"
 #include "bench_host_adam.h"
+#include "bench_machine.h"
+#include "bench_offload.h"
 #include "bench_offload_scene.h"
 #include "bench_stream.h"
 #include "devtools/kernels.h"
@@ -208,436 +210,6 @@ void run_limit_command(const std::string& device, int k, int repeats, const std:
   write_json(json, j);
 }
 
-// ---- offload: the residency modes of issue 4 on a generated aerial-city capture ----
-
-struct OffloadOptions {
-  size_t gaussians = 1000000;
-  int steps = 20, warmup = 5, stage_steps = 5;
-  int width = 320, height = 240;
-  int grid = 8;
-  double extent = 400, altitude = 90, tilt = 30;
-  int sh_degree = 3;
-  std::string modes =
-      "none,baseline,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-no-split,gsscale-approx,gsscale-split";
-  std::string device_budget;  // e.g. "2G": the trainer's device budget (TrainConfig::device_budget)
-  std::string scene_dir;      // default: a fresh temp folder, removed at the end
-  bool keep_scene = false;
-  bool prime = true;  // run gsscale once untimed first, so PoCL's per-size kernel builds are cached
-  // The thread schedule (docs/offload.md, "Thread schedule"): TrainConfig::host_threads and
-  // host_idle_priority of every gsscale row (a mode's "+hN" / "+idle" suffix overrides them for its row),
-  // PoCL's worker threads (POCL_MAX_PTHREAD_COUNT, for the whole process).
-  int host_threads = 0;
-  bool host_idle_priority = false;
-  int device_threads = 0;
-  // The "gsscale-schedules" row: one trainer, these schedules in turn step by step (each gets --steps
-  // measured steps), so the machine's drift hits them alike. fwd / nofwd, hN (overlapped host Adam team),
-  // sN (team of the host Adam applied in the step; default every core), idle (SCHED_IDLE).
-  std::string schedules = "fwd:h2,nofwd,fwd,fwd:idle,nofwd:s1";
-  std::string json;
-};
-
-std::string env_or_empty(const char* name) {
-  const char* value = std::getenv(name);
-  return value ? value : "";
-}
-
-std::string read_first_line(const char* path, const char* key = nullptr) {
-  std::ifstream f(path);
-  std::string line;
-  while (std::getline(f, line))
-    if (!key || line.rfind(key, 0) == 0) return key ? line.substr(line.find(':') + 2) : line;
-  return "";
-}
-
-nlohmann::json run_offload_mode(const std::string& device, const std::string& scene, const OffloadOptions& o,
-                                const std::string& mode_name) {
-  // "gsscale+h1+idle": the mode, then the row's thread schedule (host Adam team 1, SCHED_IDLE); "+unordered"
-  // keeps the points' order for the Gaussians' ids (TrainConfig::spatial_order false); "+nofwd" runs the host Adam
-  // in the step (TrainConfig::forwarding false) in any gsscale mode.
-  const std::string mode = mode_name.substr(0, mode_name.find('+'));
-  gss::TrainConfig cfg;
-  cfg.host_threads = o.host_threads;
-  cfg.host_idle_priority = o.host_idle_priority;
-  for (size_t at = mode_name.find('+'); at != std::string::npos;) {
-    const size_t next = mode_name.find('+', at + 1);
-    const std::string opt = mode_name.substr(at + 1, next == std::string::npos ? std::string::npos : next - at - 1);
-    if (opt == "idle")
-      cfg.host_idle_priority = true;
-    else if (opt == "normal")
-      cfg.host_idle_priority = false;
-    else if (opt == "unordered")
-      cfg.spatial_order = false;
-    else if (opt == "nofwd")
-      cfg.forwarding = false;
-    else if (opt.size() > 1 && opt[0] == 'h' && opt.find_first_not_of("0123456789", 1) == std::string::npos)
-      cfg.host_threads = std::stoi(opt.substr(1));
-    else
-      throw gss::InputError("mode '" + mode_name + "': unknown suffix '+" + opt + "' (+hN, +idle, +normal, +unordered, +nofwd)");
-    at = next;
-  }
-  cfg.data_dir = scene;
-  cfg.out_dir = scene + "/out-" + mode;
-  cfg.iterations = o.warmup + o.steps + o.stage_steps;
-  cfg.test_every = 0;
-  cfg.sh_degree = o.sh_degree;
-  cfg.sh_degree_interval = 1;  // full SH degree from step 3 on: the steady state of a long run
-  cfg.densify.refine_start = 1 << 30;
-  cfg.densify.refine_stop = 0;  // densification and opacity resets off
-  cfg.densify.reset_every = 1 << 30;
-  cfg.offload = mode == "none"       ? gss::TrainConfig::Offload::none
-                : mode == "baseline" ? gss::TrainConfig::Offload::baseline
-                                     : gss::TrainConfig::Offload::gsscale;
-  // The scene's views see ~7% of the Gaussians, under the default 0.3: "gsscale-split" lowers the threshold
-  // so every view is rendered in two parts (the cost of splitting); "gsscale-no-split" turns it off.
-  if (mode == "gsscale-split") cfg.split_threshold = 0.05f;
-  if (mode == "gsscale-no-split") cfg.split_threshold = 0.f;
-  if (!o.device_budget.empty()) cfg.device_budget = gss::parse_bytes(o.device_budget);
-  if (mode == "gsscale-no-forwarding") cfg.forwarding = false;
-  struct Schedule {
-    std::string name;
-    bool forwarding = true, idle = false;
-    int host_threads = 0, serial_threads = 0;
-    std::vector<double> ms;
-    std::vector<uint32_t> visible;
-    double host_s = 0, hidden_s = 0;
-    int calls = 0;
-  };
-  std::vector<Schedule> schedules;
-  if (mode == "gsscale-schedules") {
-    std::stringstream ss(o.schedules);
-    std::string item;
-    while (std::getline(ss, item, ',')) {
-      Schedule sc;
-      sc.name = item;
-      std::stringstream parts(item);
-      std::string p;
-      while (std::getline(parts, p, ':')) {
-        if (p == "fwd")
-          sc.forwarding = true;
-        else if (p == "nofwd")
-          sc.forwarding = false;
-        else if (p == "idle")
-          sc.idle = true;
-        else if (p.size() > 1 && (p[0] == 'h' || p[0] == 's') && p.find_first_not_of("0123456789", 1) == std::string::npos)
-          (p[0] == 'h' ? sc.host_threads : sc.serial_threads) = std::stoi(p.substr(1));
-        else
-          throw gss::InputError("--schedules: unknown part '" + p + "' in '" + item + "'");
-      }
-      schedules.push_back(sc);
-    }
-    if (schedules.empty()) throw gss::InputError("--schedules: none given");
-  }
-  cfg.deferred = mode == "gsscale-no-deferred" ? gss::DeferredMode::dense
-                 : mode == "gsscale-approx"    ? gss::DeferredMode::approx
-                                               : gss::DeferredMode::exact;
-
-  nlohmann::json row;
-  row["mode"] = mode_name;
-  row["triad_gbps"] = gss::bench::triad_gbps();
-  // "gsscale-brute-cull": gsscale with the brute-force cull (every Gaussian projected each step) instead of
-  // the spatial index; the trainer reads GSS_CULL_INDEX when it is built.
-  struct CullEnv {
-    bool set = false, had = false;
-    std::string before;
-    ~CullEnv() {
-      if (!set) return;
-      if (had)
-        setenv("GSS_CULL_INDEX", before.c_str(), 1);
-      else
-        unsetenv("GSS_CULL_INDEX");
-    }
-  } cull_env;
-  if (mode == "gsscale-brute-cull") {
-    const char* v = std::getenv("GSS_CULL_INDEX");
-    cull_env.had = v != nullptr;
-    if (v) cull_env.before = v;
-    cull_env.set = true;
-    setenv("GSS_CULL_INDEX", "0", 1);
-  }
-  const bool gsscale_row = mode.rfind("gsscale", 0) == 0;
-  if (gsscale_row) {
-    const char* v = std::getenv("GSS_CULL_INDEX");
-    row["cull_index"] = !(v && std::string(v) == "0");
-  }
-
-  gss::Context ctx(device);
-  const auto t_init = Clock::now();
-  gss::HostAdamTraffic traffic;  // before the trainer, which may still count into it as it is destroyed
-  std::unique_ptr<gss::Trainer> owned;
-  try {
-    owned = std::make_unique<gss::Trainer>(ctx, cfg);
-  } catch (const gss::OutOfDeviceMemory& e) {  // the resident part alone does not fit the budget
-    row["error"] = e.what();
-    std::printf("  %-22s FAILED: %s\n", mode.c_str(), e.what());
-    return row;
-  }
-  gss::Trainer& trainer = *owned;
-  trainer.impl().set_host_adam_traffic(&traffic);
-  row["init_s"] = ms_since(t_init) * 1e-3;
-  if (gsscale_row) {
-    const gss::HostThreadSplit split = trainer.impl().host_thread_split();
-    row["thread_split"] = {{"cores", split.cores},
-                           {"device_threads", split.device_threads},
-                           {"host_adam_threads_overlapped", split.overlap},
-                           {"host_adam_threads_serial", split.serial},
-                           {"host_idle_priority", split.idle_priority}};
-  }
-  row["num_gaussians"] = trainer.gaussian_count();
-  row["peak_device_bytes_init"] = ctx.ledger().peak(gss::Residency::device);
-  if (cfg.device_budget > 0) row["device_budget_bytes"] = cfg.device_budget;
-  try {
-    for (int i = 0; i < o.warmup; ++i) trainer.step();
-    ctx.ledger().reset_peaks();
-    traffic.clear();
-    std::vector<double> step_ms;
-    double visible = 0, parts = 0, loss_first = 0, loss_last = 0;
-    // gsscale-schedules: blocks of 3 steps per schedule, the first of each block not counted (a forwarding
-    // step leaves its host Adam to the next step, so the step after a change runs the other schedule's).
-    const int per_block = 3;
-    const int blocks = (o.steps + per_block - 2) / (per_block - 1);
-    const int measured_steps = schedules.empty() ? o.steps : blocks * per_block * int(schedules.size());
-    for (int i = 0; i < measured_steps; ++i) {
-      Schedule* sc = schedules.empty() ? nullptr : &schedules[size_t(i / per_block) % schedules.size()];
-      const gss::HostAdamTraffic before = traffic;
-      if (sc) trainer.impl().set_host_schedule(sc->forwarding, sc->host_threads, sc->idle, sc->serial_threads);
-      const gss::StepStats s = trainer.step();
-      if (sc && i % per_block > 0) {
-        sc->ms.push_back(s.seconds * 1e3);
-        sc->visible.push_back(s.visible);
-        sc->calls += traffic.calls - before.calls;
-        sc->host_s += traffic.seconds - before.seconds;
-        sc->hidden_s += traffic.hidden_seconds - before.hidden_seconds;
-      }
-      step_ms.push_back(s.seconds * 1e3);
-      visible += double(s.visible) / double(std::max<uint32_t>(s.gaussians, 1));
-      parts += s.parts;
-      (i == 0 ? loss_first : loss_last) = s.loss;
-    }
-    const gss::HostAdamTraffic measured = traffic;
-    if (!schedules.empty()) {
-      nlohmann::json list = nlohmann::json::array();
-      std::printf("  %s, step by step in turn:\n", mode.c_str());
-      for (const Schedule& sc : schedules) {
-        trainer.impl().set_host_schedule(sc.forwarding, sc.host_threads, sc.idle, sc.serial_threads);
-        const gss::HostThreadSplit split = trainer.impl().host_thread_split();
-        const double host_ms = sc.calls > 0 ? sc.host_s * 1e3 / sc.calls : 0.0;
-        const double overlap = sc.host_s > 0 ? sc.hidden_s / sc.host_s : 0.0;
-        list.push_back({{"schedule", sc.name},
-                        {"forwarding", sc.forwarding},
-                        {"thread_split",
-                         {{"cores", split.cores},
-                          {"device_threads", split.device_threads},
-                          {"host_adam_threads_overlapped", split.overlap},
-                          {"host_adam_threads_serial", split.serial},
-                          {"host_idle_priority", split.idle_priority}}},
-                        {"ms_per_step", median(sc.ms)},
-                        {"ms_per_step_all", sc.ms},
-                        {"visible_all", sc.visible},
-                        {"host_adam_ms", host_ms},
-                        {"overlap_fraction", overlap}});
-        std::printf("    %-16s %8.1f ms/step  host Adam %.1f ms (%.0f%% hidden)  [device %d + host Adam %d%s / %d in the "
-                    "step, of %d cores]\n",
-                    sc.name.c_str(), median(sc.ms), host_ms, 100 * overlap, split.device_threads, split.overlap,
-                    split.idle_priority ? " idle" : "", split.serial, split.cores);
-      }
-      row["schedules"] = list;
-      trainer.impl().set_host_schedule(cfg.forwarding, cfg.host_threads, cfg.host_idle_priority, 0);
-    }
-    row["peak_device_bytes"] = ctx.ledger().peak(gss::Residency::device);
-    row["peak_mapped_host_bytes"] = ctx.ledger().peak(gss::Residency::mapped_host);
-    nlohmann::json holders = nlohmann::json::array();
-    for (const auto& h : ctx.ledger().peak_holders(gss::Residency::device)) {
-      if (holders.size() >= 8) break;
-      holders.push_back({{"owner", h.owner}, {"bytes", h.bytes}});
-    }
-    row["peak_device_holders"] = holders;
-    row["ms_per_step"] = median(step_ms);
-    row["ms_per_step_all"] = step_ms;
-    row["visible_fraction"] = visible / measured_steps;
-    row["parts_per_step"] = parts / measured_steps;
-    row["loss_first"] = loss_first;
-    row["loss_last"] = loss_last;
-    if (measured.calls > 0) {
-      row["host_adam_gbps"] = double(measured.bytes) / measured.seconds * 1e-9;
-      row["host_adam_ms_per_step"] = measured.seconds * 1e3 / measured.calls;
-      row["host_adam_ms"] = measured.seconds * 1e3 / measured.calls;
-      // The share of the host Adam that ran while the step's main thread drove the device (forwarding).
-      row["overlap_fraction"] = measured.seconds > 0 ? measured.hidden_seconds / measured.seconds : 0.0;
-      row["host_adam_bytes_per_step"] = measured.bytes / uint64_t(measured.calls);
-      row["host_adam_rows_per_step"] = {{"touched", measured.touched_rows / uint64_t(measured.calls)},
-                                        {"forced", measured.forced_rows / uint64_t(measured.calls)},
-                                        {"moved", measured.moved_rows / uint64_t(measured.calls)}};
-      row["host_adam_row_moves_per_step"] = measured.row_moves / uint64_t(measured.calls);
-    } else {
-      row["host_adam_gbps"] = nullptr;  // no host Adam in this mode
-    }
-
-    // Per-stage times in separate steps: every stage waits for the device, so these steps are slower.
-    gss::StageTimer timer;
-    std::map<std::string, std::vector<double>> stage_ms;
-    std::vector<double> timed_ms;
-    traffic.clear();
-    for (int i = 0; i < o.stage_steps; ++i) {
-      timer.clear();
-      trainer.impl().set_stage_timer(&timer);
-      const gss::StepStats s = trainer.step();
-      trainer.impl().set_stage_timer(nullptr);
-      timed_ms.push_back(s.seconds * 1e3);
-      for (const auto& [name, ms] : timer.ms()) stage_ms[name].push_back(ms);
-    }
-    nlohmann::json stages = nlohmann::json::object();
-    for (const char* name : {"cull", "gather", "render", "loss", "backward", "adam", "host"}) stages[name] = 0.0;
-    for (const auto& [name, v] : stage_ms) stages[name] = median(v);
-    if (traffic.calls > 0) stages["host_adam"] = traffic.seconds * 1e3 / traffic.calls;
-    row["stages"] = stages;
-    row["ms_per_step_stage_timed"] = median(timed_ms);
-    if (gsscale_row) {
-      // The view's cull (stage "cull") and the index's refit after the geometry Adam ("cull_refit", 0 with
-      // the brute force), from the stage-timed steps; shares of those steps' median.
-      const double step = row["ms_per_step_stage_timed"].get<double>();
-      const double cull = stages["cull"].get<double>();
-      const double refit = stages.contains("cull_refit") ? stages["cull_refit"].get<double>() : 0.0;
-      row["cull_ms"] = cull;
-      row["cull_refit_ms"] = refit;
-      row["cull_share"] = step > 0 ? cull / step : 0.0;
-      row["cull_and_refit_share"] = step > 0 ? (cull + refit) / step : 0.0;
-    }
-  } catch (const gss::OutOfDeviceMemory& e) {
-    row["error"] = e.what();
-    row["peak_device_bytes"] = ctx.ledger().peak(gss::Residency::device);
-  }
-  std::printf("  %-22s", mode_name.c_str());
-  if (row.contains("thread_split"))
-    std::printf(" [device %d + host Adam %d%s of %d cores]", row["thread_split"]["device_threads"].get<int>(),
-                row["thread_split"]["host_adam_threads_overlapped"].get<int>(),
-                row["thread_split"]["host_idle_priority"].get<bool>() ? " idle" : "", row["thread_split"]["cores"].get<int>());
-  if (row.contains("error")) {
-    std::printf(" FAILED: %s\n", row["error"].get<std::string>().c_str());
-  } else {
-    std::printf(" %8.1f ms/step  peak device %s  visible %.3f", row["ms_per_step"].get<double>(),
-                gss::format_bytes(row["peak_device_bytes"].get<uint64_t>()).c_str(),
-                row["visible_fraction"].get<double>());
-    if (!row["host_adam_gbps"].is_null())
-      std::printf("  host Adam %.2f GB/s (%.1f ms, %.0f%% hidden)", row["host_adam_gbps"].get<double>(),
-                  row["host_adam_ms_per_step"].get<double>(), 100.0 * row["overlap_fraction"].get<double>());
-    if (row.contains("cull_ms"))
-      std::printf("  cull %.1f ms + refit %.1f ms (%.1f%% of the step)", row["cull_ms"].get<double>(),
-                  row["cull_refit_ms"].get<double>(), 100.0 * row["cull_and_refit_share"].get<double>());
-    std::printf("  triad %.2f GB/s\n", row["triad_gbps"].get<double>());
-    std::printf("    stages:");
-    for (const auto& [name, ms] : row["stages"].items()) std::printf(" %s %.1f", name.c_str(), ms.get<double>());
-    std::printf("\n");
-  }
-  std::fflush(stdout);
-  return row;
-}
-
-void run_offload(const std::string& device, const OffloadOptions& o) {
-  namespace fs = std::filesystem;
-  // As gsscale-train does for the offload modes: one generic PoCL build per kernel instead of one per
-  // launch size (set before the first OpenCL call; every row runs with the same setting).
-  setenv("POCL_WORK_GROUP_SPECIALIZATION", "0", 0);
-  gss::app::set_cpu_device_threads(o.device_threads);
-  if (o.steps < 1 || o.warmup < 0 || o.stage_steps < 0) throw gss::InputError("bad --steps/--warmup/--stage-steps");
-  std::vector<std::string> modes;
-  {
-    std::stringstream ss(o.modes);
-    std::string m;
-    const std::vector<std::string> known = {"none",
-                                            "baseline",
-                                            "gsscale",
-                                            "gsscale-no-forwarding",
-                                            "gsscale-no-deferred",
-                                            "gsscale-no-split",
-                                            "gsscale-split",
-                                            "gsscale-approx",
-                                            "gsscale-brute-cull",
-                                            "gsscale-schedules"};
-    while (std::getline(ss, m, ',')) {
-      if (std::find(known.begin(), known.end(), m.substr(0, m.find('+'))) == known.end()) throw gss::InputError("unknown mode '" + m + "'");
-      modes.push_back(m);
-    }
-  }
-  std::string scene = o.scene_dir;
-  bool remove = false;
-  if (scene.empty()) {
-    std::string tmpl = (fs::temp_directory_path() / "gss-offload-XXXXXX").string();
-    if (!mkdtemp(tmpl.data())) throw gss::Error("cannot create a temp folder for the scene");
-    scene = tmpl;
-    remove = !o.keep_scene;
-  }
-  nlohmann::json j;
-  gss::bench::CitySceneInfo info;
-  if (!fs::exists(fs::path(scene) / "sparse" / "0")) {
-    gss::bench::CitySceneOptions so;
-    so.points = o.gaussians;
-    so.width = o.width, so.height = o.height;
-    so.grid = o.grid;
-    so.extent = o.extent;
-    so.altitude = o.altitude;
-    so.tilt_deg = o.tilt;
-    info = gss::bench::write_city_scene(scene, so);
-    std::printf("scene: %zu points, %d views %dx%d, written in %.1f s to %s; points projecting into a view: "
-                "%.3f (min %.3f, max %.3f)\n",
-                info.points, info.views, o.width, o.height, info.seconds, scene.c_str(),
-                info.mean_projected_fraction, info.min_projected_fraction, info.max_projected_fraction);
-    j["scene"] = {{"kind", "aerial city: ground + box buildings, oblique camera grid"},
-                  {"points", info.points},
-                  {"views", info.views},
-                  {"width", o.width},
-                  {"height", o.height},
-                  {"extent", o.extent},
-                  {"altitude", o.altitude},
-                  {"tilt_deg", o.tilt},
-                  {"generate_s", info.seconds},
-                  {"projected_fraction_mean", info.mean_projected_fraction},
-                  {"projected_fraction_min", info.min_projected_fraction},
-                  {"projected_fraction_max", info.max_projected_fraction}};
-  }
-  std::fflush(stdout);
-  const std::string load_before = read_first_line("/proc/loadavg");
-  nlohmann::json runs = nlohmann::json::array();
-  std::string label;
-  if (o.prime && std::any_of(modes.begin(), modes.end(), [](const std::string& m) { return m != "none"; })) {
-    // PoCL specializes each kernel on its launch size; in gsscale the visible count changes every view, so
-    // a first run builds kernels in most steps. The same views come back in the same order in every run,
-    // so one untimed pass primes PoCL's kernel cache for all the gsscale rows.
-    std::printf("priming pass (gsscale, cold PoCL kernel cache for the visible-subset sizes):\n");
-    nlohmann::json prime = run_offload_mode(device, scene, o, "gsscale");
-    prime["mode"] = "gsscale (priming pass)";
-    j["prime"] = prime;
-    // The parts of split views are other launch sizes again.
-    if (std::find(modes.begin(), modes.end(), "gsscale-split") != modes.end()) {
-      nlohmann::json prime_split = run_offload_mode(device, scene, o, "gsscale-split");
-      prime_split["mode"] = "gsscale-split (priming pass)";
-      j["prime_split"] = prime_split;
-    }
-  }
-  for (const std::string& mode : modes) runs.push_back(run_offload_mode(device, scene, o, mode));
-  {
-    gss::Context ctx(device);
-    label = ctx.device().label;
-  }
-  j["runs"] = runs;
-  j["steps"] = {{"warmup", o.warmup}, {"measured", o.steps}, {"stage_timed", o.stage_steps}};
-  j["sh_degree"] = o.sh_degree;
-  j["machine"] = {{"device", label},
-                  {"cpu", read_first_line("/proc/cpuinfo", "model name")},
-                  {"hardware_threads", std::thread::hardware_concurrency()},
-                  {"omp_max_threads", omp_get_max_threads()},
-                  {"omp_wait_policy", env_or_empty("OMP_WAIT_POLICY")},
-                  {"pocl_max_pthread_count", env_or_empty("POCL_MAX_PTHREAD_COUNT")},
-                  {"loadavg_before", load_before},
-                  {"loadavg_after", read_first_line("/proc/loadavg")}};
-  j["host_adam_bytes"] =
-      "per tensor (opacity w=1, SH w=3K): moved rows * w * 4 B * 3 arrays * 2 (read+write) + touched rows * w * 4 "
-      "(gradients); once for both: touched * 4 (ids) + rows * 2 (their shared skip counters); moved = touched + "
-      "forced (deferred) or all rows (dense); seconds inside HostAdam::step only; overlap_fraction = the part of "
-      "those seconds before the step waited for the host Adam thread / seconds";
-  write_json(o.json, j);
-  if (remove) fs::remove_all(scene);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -664,11 +236,17 @@ int main(int argc, char** argv) {
   limit->add_option("--repeats", limit_repeats, "timed repeats after one warm-up")->capture_default_str();
   limit->add_option("--json", limit_json, "write the figures here");
 
-  OffloadOptions oo;
+  gss::bench::OffloadOptions oo;
+  std::string oo_json;
   CLI::App* offload = app.add_subcommand("offload", "train a generated aerial-city capture in each residency mode");
   offload->add_option("--gaussians", oo.gaussians, "SfM points = Gaussians")->capture_default_str();
   offload->add_option("--steps", oo.steps, "measured steps per mode (median reported)")->capture_default_str();
   offload->add_option("--warmup", oo.warmup, "warm-up steps per mode")->capture_default_str();
+  offload
+      ->add_option("--interleave", oo.interleave,
+                   "measured steps per turn, the modes taking turns (0: each mode's steps in one go, one mode "
+                   "after the other)")
+      ->capture_default_str();
   offload->add_option("--stage-steps", oo.stage_steps, "extra steps with per-stage device waits")
       ->capture_default_str();
   offload->add_option("--width", oo.width, "image width")->capture_default_str();
@@ -687,7 +265,7 @@ int main(int argc, char** argv) {
   offload->add_option("--scene", oo.scene_dir, "scene folder: reused if it holds sparse/0, else written there");
   offload->add_flag("--keep-scene", oo.keep_scene, "keep the temp scene folder");
   offload->add_flag("!--no-prime", oo.prime, "skip the untimed gsscale pass that warms PoCL's kernel cache");
-  offload->add_option("--json", oo.json, "write the figures here");
+  offload->add_option("--json", oo_json, "write the figures here");
   offload->add_option("--host-threads", oo.host_threads,
                       "host Adam threads while overlapped (TrainConfig::host_threads; 0 = from the cores)")
       ->capture_default_str();
@@ -730,14 +308,10 @@ int main(int argc, char** argv) {
     if (device_adam->parsed()) write_json(device_adam_json, gss::bench::run_device_adam_bench(device, dao));
     if (host_adam->parsed()) {
       nlohmann::json j = gss::bench::run_host_adam_bench(device, ho);
-      j["machine"] = {{"cpu", read_first_line("/proc/cpuinfo", "model name")},
-                      {"hardware_threads", std::thread::hardware_concurrency()},
-                      {"omp_max_threads", omp_get_max_threads()},
-                      {"omp_wait_policy", env_or_empty("OMP_WAIT_POLICY")},
-                      {"loadavg_after", read_first_line("/proc/loadavg")}};
+      j["machine"] = gss::bench::machine_json();
       write_json(host_adam_json, j);
     }
-    if (offload->parsed()) run_offload(device, oo);
+    if (offload->parsed()) write_json(oo_json, gss::bench::run_offload_bench(device, oo));
     if (raster->parsed()) run_raster(device, ro);
     if (limit->parsed()) run_limit_command(device, k, limit_repeats, limit_json);
   });

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # gsscale-bench's Adam figures exist and are consistent (their values are not judged here): offload on a
 # tiny city, where every gsscale row must report its host Adam (issue 14: the counter was once left
-# unconnected and every row said null), host-adam on a few thousand rows, with exact mode's arithmetic
-# ceiling, and device-adam's two groups of kernels.
+# unconnected and every row said null) and its ratio to the triad measured after each of its turns, with
+# the modes taking turns (--interleave) and one after the other; host-adam on a few thousand rows, with
+# exact mode's arithmetic ceiling, and device-adam's two groups of kernels.
 # Usage: test_bench_host_adam.sh APPS_DIR
 set -uo pipefail
 apps="$1"
@@ -11,23 +12,34 @@ trap 'rm -rf "$tmp"' EXIT
 
 if ! "$apps/gsscale-bench" offload --gaussians 3000 --width 64 --height 48 --grid 3 --warmup 1 --steps 2 \
     --stage-steps 1 --no-prime --modes none,gsscale,gsscale-no-forwarding,gsscale-no-deferred,gsscale-approx \
-    --json "$tmp/offload.json" >"$tmp/out" 2>&1; then
+    --interleave 1 --json "$tmp/offload.json" >"$tmp/out" 2>&1; then
+  echo "FAIL: gsscale-bench offload --interleave 1 exited non-zero"; sed 's/^/    /' "$tmp/out"; exit 1
+fi
+if ! "$apps/gsscale-bench" offload --scene "$tmp/city" --gaussians 3000 --width 64 --height 48 --grid 3 --warmup 1 \
+    --steps 2 --stage-steps 1 --no-prime --modes gsscale --json "$tmp/offload-one.json" >"$tmp/out" 2>&1; then
   echo "FAIL: gsscale-bench offload exited non-zero"; sed 's/^/    /' "$tmp/out"; exit 1
 fi
-python3 - "$tmp/offload.json" <<'PY'
+python3 - "$tmp/offload.json" "$tmp/offload-one.json" <<'PY'
 import json, sys
 runs = json.load(open(sys.argv[1]))["runs"]
+one = json.load(open(sys.argv[2]))["runs"]
 bad = []
-for r in runs:
+# Two turns of one step each, a triad after each; alone, one turn of both steps and one triad.
+for r, turns in [(r, 2) for r in runs] + [(r, 1) for r in one]:
     mode = r["mode"]
     if "error" in r:
         bad.append(f"{mode}: {r['error']}")
         continue
+    if len(r.get("ms_per_step_all", [])) != 2:
+        bad.append(f"{mode}: {len(r.get('ms_per_step_all', []))} measured steps, expected 2")
+    triads = r.get("triad_gbps_all", [])
+    if len(triads) != turns or not all(t > 0 for t in triads):
+        bad.append(f"{mode}: triad_gbps_all = {triads!r}, expected {turns} positive figures")
     if not mode.startswith("gsscale"):
         if r.get("host_adam_gbps") is not None:
             bad.append(f"{mode}: a host Adam figure in a mode without one")
         continue
-    for key in ("host_adam_gbps", "host_adam_ms_per_step", "host_adam_ms", "host_adam_bytes_per_step"):
+    for key in ("host_adam_gbps", "host_adam_vs_triad", "host_adam_ms_per_step", "host_adam_ms", "host_adam_bytes_per_step"):
         if not isinstance(r.get(key), (int, float)) or not r[key] > 0:
             bad.append(f"{mode}: {key} = {r.get(key)!r}, expected a positive number")
     rows = r.get("host_adam_rows_per_step") or {}
