@@ -1,6 +1,7 @@
 # The OpenCL C sources are embedded into the library as byte arrays, so programs run from any folder.
 set(GSS_CL_SOURCES
   common.cl
+  lanes.cl
   projection_math.cl
   project.cl
   sh.cl

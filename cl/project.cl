@@ -50,7 +50,8 @@ __kernel void project_unpack(const __global float* packed,          // [N, 8] st
 }
 
 // VJP of project_fwd. Cotangents come per Gaussian (culled Gaussians get zero gradients); results are
-// written (not accumulated) to v_means, v_quats, v_log_scales, v_opacity_logits.
+// written (not accumulated) to v_means, v_quats, v_log_scales, v_opacity_logits. One work-item per
+// GSS_LANES consecutive Gaussians (cl/lanes.cl).
 __kernel void project_bwd(const __global float* means,  // [N, 3]
                           const __global float* quats,  // [N, 4]
                           const __global float* log_scales,  // [N, 3]
@@ -67,88 +68,119 @@ __kernel void project_bwd(const __global float* means,  // [N, 3]
                           __global float* v_log_scales,       // [N, 3]
                           __global float* v_opacity_logits)   // [N]
 {
-  const uint g = get_global_id(0);
+  const uint g = get_global_id(0) * GSS_LANES;
   if (g >= n) return;
-  if (radii[2 * g] == 0 && radii[2 * g + 1] == 0) {
-    vstore3((float3)(0.f), g, v_means);
-    vstore4((float4)(0.f), g, v_quats);
-    vstore3((float3)(0.f), g, v_log_scales);
-    v_opacity_logits[g] = 0.f;
+  lanef rx, ry;
+  load_rows2((const __global float*)radii, g, n, &rx, &ry);
+  const lanei culled = as_lanei(rx) == 0 && as_lanei(ry) == 0;
+  if (LANE_ALL(culled)) {
+    store_rows3(LANE_ZERO, LANE_ZERO, LANE_ZERO, g, n, v_means);
+    store_rows4(LANE_ZERO, LANE_ZERO, LANE_ZERO, LANE_ZERO, g, n, v_quats);
+    store_rows3(LANE_ZERO, LANE_ZERO, LANE_ZERO, g, n, v_log_scales);
+    store_rows1(LANE_ZERO, g, n, v_opacity_logits);
     return;
   }
-  const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
-                                  width, height, eps2d);
+  lanef mx, my, mz, lsx, lsy, lsz;
+  lquat quat;
+  load_rows3(means, g, n, &mx, &my, &mz);
+  load_rows4(quats, g, n, &quat.w, &quat.x, &quat.y, &quat.z);
+  load_rows3(log_scales, g, n, &lsx, &lsy, &lsz);
+  const ProjectedLanes o = project_lanes(mx, my, mz, quat, lsx, lsy, lsz, viewmat, intrin, width, height, eps2d);
   const float fx = intrin.x, fy = intrin.y;
-  const float z = o.p.z, rz = 1.f / z, rz2 = rz * rz;
+  const lanef z = o.pz, rz = 1.f / z, rz2 = rz * rz;
 
   // conic = (c, -b, a) / det  ->  gradient on the dilated covariance entries (b counted once)
-  const float3 vc = vload3(g, v_conics);
-  const float A = o.cov2d.x, B = o.cov2d.y, Cc = o.cov2d.z, d = o.det, id2 = 1.f / (d * d);
-  const float ddet_scale = (A * Cc - B * B) > 1e-10f ? 1.f : 0.f;  // det clamp passes no gradient
-  const float v_det = -(vc.x * Cc - vc.y * B + vc.z * A) * id2 * ddet_scale;
-  const float v_a = vc.z / d + v_det * Cc;
-  const float v_b = -vc.y / d + v_det * (-2.f * B);
-  const float v_c = vc.x / d + v_det * A;
+  lanef vcx, vcy, vcz;
+  load_rows3(v_conics, g, n, &vcx, &vcy, &vcz);
+  const lanef A = o.a, B = o.b, Cc = o.c, d = o.det, id2 = 1.f / (d * d);
+  const lanef ddet_scale = select((lanef)(0.f), (lanef)(1.f), (A * Cc - B * B) > 1e-10f);  // det clamp: no gradient
+  const lanef v_det = -(vcx * Cc - vcy * B + vcz * A) * id2 * ddet_scale;
+  const lanef v_a = vcz / d + v_det * Cc;
+  const lanef v_b = -vcy / d + v_det * (-2.f * B);
+  const lanef v_c = vcx / d + v_det * A;
   // Symmetric gradient G on cov2d = J C J^T: G = [[v_a, v_b/2], [v_b/2, v_c]]
-  const float G00 = v_a, G01 = 0.5f * v_b, G11 = v_c;
-  const float* C = o.cov_cam.m;
+  const lanef G00 = v_a, G01 = 0.5f * v_b, G11 = v_c;
+  const lanef* C = o.cov_cam.m;
   // v_C = J^T G J (3x3, symmetric)
-  const float Jr0[3] = {o.J00, 0.f, o.J02}, Jr1[3] = {0.f, o.J11, o.J12};
-  mat3 v_C;
+  const lanef Jr0[3] = {o.J00, LANE_ZERO, o.J02}, Jr1[3] = {LANE_ZERO, o.J11, o.J12};
+  lmat3 v_C;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
       v_C.m[3 * i + j] = Jr0[i] * (G00 * Jr0[j] + G01 * Jr1[j]) + Jr1[i] * (G01 * Jr0[j] + G11 * Jr1[j]);
   // v_J = 2 G J C (2x3); only the 4 non-zero entries of J matter
-  float JC0[3], JC1[3];
+  lanef JC0[3], JC1[3];
   for (int j = 0; j < 3; ++j) {
     JC0[j] = o.J00 * C[j] + o.J02 * C[6 + j];
     JC1[j] = o.J11 * C[3 + j] + o.J12 * C[6 + j];
   }
-  const float vJ00 = 2.f * (G00 * JC0[0] + G01 * JC1[0]);
-  const float vJ02 = 2.f * (G00 * JC0[2] + G01 * JC1[2]);
-  const float vJ11 = 2.f * (G01 * JC0[1] + G11 * JC1[1]);
-  const float vJ12 = 2.f * (G01 * JC0[2] + G11 * JC1[2]);
+  const lanef vJ00 = 2.f * (G00 * JC0[0] + G01 * JC1[0]);
+  const lanef vJ02 = 2.f * (G00 * JC0[2] + G01 * JC1[2]);
+  const lanef vJ11 = 2.f * (G01 * JC0[1] + G11 * JC1[1]);
+  const lanef vJ12 = 2.f * (G01 * JC0[2] + G11 * JC1[2]);
 
-  float3 v_p = (float3)(0.f);
+  lanef v_px = LANE_ZERO, v_py = LANE_ZERO, v_pz = LANE_ZERO;
   // J00 = fx/z, J11 = fy/z, J02 = -fx tx/z^2, J12 = -fy ty/z^2
-  v_p.z += -fx * rz2 * vJ00 - fy * rz2 * vJ11 + 2.f * fx * o.tx * rz2 * rz * vJ02 + 2.f * fy * o.ty * rz2 * rz * vJ12;
-  const float v_tx = -fx * rz2 * vJ02, v_ty = -fy * rz2 * vJ12;
-  if (o.clamped_x) v_p.z += v_tx * o.lim_x; else v_p.x += v_tx;
-  if (o.clamped_y) v_p.z += v_ty * o.lim_y; else v_p.y += v_ty;
+  v_pz += -fx * rz2 * vJ00 - fy * rz2 * vJ11 + 2.f * fx * o.tx * rz2 * rz * vJ02 + 2.f * fy * o.ty * rz2 * rz * vJ12;
+  const lanef v_tx = -fx * rz2 * vJ02, v_ty = -fy * rz2 * vJ12;
+  v_pz = select(v_pz, v_pz + v_tx * o.lim_x, o.clamped_x);
+  v_px = select(v_px + v_tx, v_px, o.clamped_x);
+  v_pz = select(v_pz, v_pz + v_ty * o.lim_y, o.clamped_y);
+  v_py = select(v_py + v_ty, v_py, o.clamped_y);
   // means2d = (fx x/z + cx, fy y/z + cy), depth = z
-  const float2 vm = vload2(g, v_means2d);
-  v_p.x += fx * rz * vm.x;
-  v_p.y += fy * rz * vm.y;
-  v_p.z += -fx * o.p.x * rz2 * vm.x - fy * o.p.y * rz2 * vm.y;
-  if (v_depths) v_p.z += v_depths[g];
+  lanef vmx, vmy;
+  load_rows2(v_means2d, g, n, &vmx, &vmy);
+  v_px += fx * rz * vmx;
+  v_py += fy * rz * vmy;
+  v_pz += -fx * o.px * rz2 * vmx - fy * o.py * rz2 * vmy;
+  if (v_depths) v_pz += load_rows1(v_depths, g, n);
 
+  // v_means = Rv^T v_p
   const mat3 Rv = view_rotation(viewmat);
-  vstore3(mat3_apply_transposed(Rv, v_p), g, v_means);
+  const float* R = Rv.m;
+  const lanef vmean_x = R[0] * v_px + R[3] * v_py + R[6] * v_pz;
+  const lanef vmean_y = R[1] * v_px + R[4] * v_py + R[7] * v_pz;
+  const lanef vmean_z = R[2] * v_px + R[5] * v_py + R[8] * v_pz;
+  store_rows3(select(vmean_x, LANE_ZERO, culled), select(vmean_y, LANE_ZERO, culled), select(vmean_z, LANE_ZERO, culled), g, n,
+              v_means);
 
   // C = Rv Sigma Rv^T  ->  v_Sigma = Rv^T v_C Rv;  Sigma = M M^T, M = R S  ->  v_M = 2 v_Sigma M
-  const mat3 v_Sigma = mat3_mul(mat3_mul(mat3_transpose(Rv), v_C), Rv);
-  mat3 M = o.R;
+  const lmat3 Rl = lmat3_broadcast(Rv);
+  const lmat3 v_Sigma = lmat3_mul(lmat3_mul(lmat3_transpose(Rl), v_C), Rl);
+  lmat3 M = o.R;
   for (int i = 0; i < 3; ++i) {
-    M.m[3 * i] *= o.s.x;
-    M.m[3 * i + 1] *= o.s.y;
-    M.m[3 * i + 2] *= o.s.z;
+    M.m[3 * i] *= o.sx;
+    M.m[3 * i + 1] *= o.sy;
+    M.m[3 * i + 2] *= o.sz;
   }
-  mat3 v_M = mat3_mul(v_Sigma, M);
+  lmat3 v_M = lmat3_mul(v_Sigma, M);
   for (int i = 0; i < 9; ++i) v_M.m[i] *= 2.f;
   // M[i][j] = R[i][j] s_j
-  mat3 v_R;
-  float3 v_s = (float3)(0.f);
+  lmat3 v_R;
+  lanef v_sx = LANE_ZERO, v_sy = LANE_ZERO, v_sz = LANE_ZERO;
   for (int i = 0; i < 3; ++i) {
-    v_R.m[3 * i] = v_M.m[3 * i] * o.s.x;
-    v_R.m[3 * i + 1] = v_M.m[3 * i + 1] * o.s.y;
-    v_R.m[3 * i + 2] = v_M.m[3 * i + 2] * o.s.z;
-    v_s.x += o.R.m[3 * i] * v_M.m[3 * i];
-    v_s.y += o.R.m[3 * i + 1] * v_M.m[3 * i + 1];
-    v_s.z += o.R.m[3 * i + 2] * v_M.m[3 * i + 2];
+    v_R.m[3 * i] = v_M.m[3 * i] * o.sx;
+    v_R.m[3 * i + 1] = v_M.m[3 * i + 1] * o.sy;
+    v_R.m[3 * i + 2] = v_M.m[3 * i + 2] * o.sz;
+    v_sx += o.R.m[3 * i] * v_M.m[3 * i];
+    v_sy += o.R.m[3 * i + 1] * v_M.m[3 * i + 1];
+    v_sz += o.R.m[3 * i + 2] * v_M.m[3 * i + 2];
   }
-  vstore3(v_s * o.s, g, v_log_scales);
-  const float4 v_qn = quat_to_rotmat_vjp(o.qn, v_R);
-  vstore4(normalize_quat_vjp(o.qn, o.inv_qnorm, o.qclamped, v_qn), g, v_quats);
-  const float op = opacities[g];
-  v_opacity_logits[g] = v_opacities ? v_opacities[g] * op * (1.f - op) : 0.f;
+  store_rows3(select(v_sx * o.sx, LANE_ZERO, culled), select(v_sy * o.sy, LANE_ZERO, culled), select(v_sz * o.sz, LANE_ZERO, culled),
+              g, n, v_log_scales);
+  // Gradient on the raw quaternion: where the norm was clamped the map is q * const, else the tangent projection.
+  const lquat v_qn = lquat_to_rotmat_vjp(o.qn, v_R);
+  const lanef t = lquat_dot(v_qn, o.qn);
+  const lanei clamped = o.qclamped > 0.f;
+  const lanef vqw = select((v_qn.w - t * o.qn.w) * o.inv_qnorm, v_qn.w * o.inv_qnorm, clamped);
+  const lanef vqx = select((v_qn.x - t * o.qn.x) * o.inv_qnorm, v_qn.x * o.inv_qnorm, clamped);
+  const lanef vqy = select((v_qn.y - t * o.qn.y) * o.inv_qnorm, v_qn.y * o.inv_qnorm, clamped);
+  const lanef vqz = select((v_qn.z - t * o.qn.z) * o.inv_qnorm, v_qn.z * o.inv_qnorm, clamped);
+  store_rows4(select(vqw, LANE_ZERO, culled), select(vqx, LANE_ZERO, culled), select(vqy, LANE_ZERO, culled), select(vqz, LANE_ZERO, culled),
+              g, n, v_quats);
+  lanef v_logit = LANE_ZERO;
+  if (v_opacities) {
+    const lanef op = load_rows1(opacities, g, n);
+    v_logit = load_rows1(v_opacities, g, n) * op * (1.f - op);
+  }
+  store_rows1(select(v_logit, LANE_ZERO, culled), g, n, v_opacity_logits);
 }

@@ -147,3 +147,166 @@ inline void store_projection(Projected o, float4 intrin, int2 radii, size_t i, _
 inline bool box_meets_window(float2 m, int2 r, int4 window) {
   return r.x > 0 && m.x + r.x > window.x && m.x - r.x < window.z && m.y + r.y > window.y && m.y - r.y < window.w;
 }
+
+// ---- The same math on lanes (cl/lanes.cl): one Gaussian per lane, the same operations in the same order.
+
+#include "lanes.cl"
+
+typedef struct {
+  lanef m[9];
+} lmat3;
+
+LANES_INLINE lmat3 lmat3_broadcast(mat3 a) {
+  lmat3 r;
+  for (int i = 0; i < 9; ++i) r.m[i] = (lanef)(a.m[i]);
+  return r;
+}
+
+LANES_INLINE lmat3 lmat3_mul(lmat3 a, lmat3 b) {
+  lmat3 r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      r.m[3 * i + j] = a.m[3 * i] * b.m[j] + a.m[3 * i + 1] * b.m[3 + j] + a.m[3 * i + 2] * b.m[6 + j];
+  return r;
+}
+
+LANES_INLINE lmat3 lmat3_transpose(lmat3 a) {
+  lmat3 r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r.m[3 * i + j] = a.m[3 * j + i];
+  return r;
+}
+
+// A quaternion (w, x, y, z) per lane.
+typedef struct {
+  lanef w, x, y, z;
+} lquat;
+
+// dot() of the float4s (w, x, y, z) as PoCL computes it: rounded products, summed in pairs.
+LANES_INLINE lanef lquat_dot(lquat a, lquat b) {
+  const lanef pw = a.w * b.w, px = a.x * b.x, py = a.y * b.y, pz = a.z * b.z;  // separate: not fused
+  return (pw + px) + (py + pz);
+}
+
+LANES_INLINE lmat3 lquat_to_rotmat(lquat q) {
+  const lanef w = q.w, x = q.x, y = q.y, z = q.z;
+  lmat3 r;
+  r.m[0] = 1.f - 2.f * (y * y + z * z);
+  r.m[1] = 2.f * (x * y - w * z);
+  r.m[2] = 2.f * (x * z + w * y);
+  r.m[3] = 2.f * (x * y + w * z);
+  r.m[4] = 1.f - 2.f * (x * x + z * z);
+  r.m[5] = 2.f * (y * z - w * x);
+  r.m[6] = 2.f * (x * z - w * y);
+  r.m[7] = 2.f * (y * z + w * x);
+  r.m[8] = 1.f - 2.f * (x * x + y * y);
+  return r;
+}
+
+LANES_INLINE lquat lquat_to_rotmat_vjp(lquat q, lmat3 v_r) {
+  const lanef w = q.w, x = q.x, y = q.y, z = q.z;
+  const lanef* g = v_r.m;
+  lquat v;
+  v.w = 2.f * (x * (g[7] - g[5]) + y * (g[2] - g[6]) + z * (g[3] - g[1]));
+  v.x = 2.f * (-2.f * x * (g[4] + g[8]) + y * (g[3] + g[1]) + z * (g[6] + g[2]) + w * (g[7] - g[5]));
+  v.y = 2.f * (x * (g[3] + g[1]) - 2.f * y * (g[0] + g[8]) + z * (g[7] + g[5]) + w * (g[2] - g[6]));
+  v.z = 2.f * (x * (g[6] + g[2]) + y * (g[7] + g[5]) - 2.f * z * (g[0] + g[4]) + w * (g[3] - g[1]));
+  return v;
+}
+
+LANES_INLINE lanef two_prod_l(lanef a, lanef b, lanef* e) {
+  const lanef p = a * b;
+  *e = fma(a, b, -p);
+  return p;
+}
+LANES_INLINE lanef two_sum_l(lanef a, lanef b, lanef* e) {
+  const lanef s = a + b, bb = s - a;
+  *e = (a - (s - bb)) + (b - bb);
+  return s;
+}
+
+// dot3_plus on lanes: r . m + t with r, t the view's (the same for every lane).
+LANES_INLINE lanef dot3_plus_l(float3 r, lanef mx, lanef my, lanef mz, float t) {
+  lanef pe, qe;
+  lanef p = two_prod_l((lanef)(r.x), mx, &pe);
+  lanef s = p, c = pe;
+  p = two_prod_l((lanef)(r.y), my, &pe);
+  lanef q = two_sum_l(s, p, &qe);
+  s = q;
+  c += qe + pe;
+  p = two_prod_l((lanef)(r.z), mz, &pe);
+  q = two_sum_l(s, p, &qe);
+  s = q;
+  c += qe + pe;
+  q = two_sum_l(s, (lanef)(t), &qe);
+  return q + (c + qe);
+}
+
+typedef struct {
+  lanef px, py, pz;  // camera-space mean
+  lquat qn;          // normalized quaternion
+  lanef inv_qnorm, qclamped;
+  lanef sx, sy, sz;  // exp(log-scale)
+  lmat3 R, cov_cam;
+  lanef tx, ty;
+  lanei clamped_x, clamped_y;
+  lanef lim_x, lim_y;
+  lanef J00, J02, J11, J12;
+  lanef a, b, c;  // dilated 2D covariance
+  lanef det;
+} ProjectedLanes;
+
+LANES_INLINE ProjectedLanes project_lanes(lanef mx, lanef my, lanef mz, lquat quat, lanef lsx, lanef lsy, lanef lsz,
+                                    float16 viewmat, float4 intrin, int width, int height, float eps2d) {
+  ProjectedLanes o;
+  const lmat3 Rv = lmat3_broadcast(view_rotation(viewmat));
+  o.px = dot3_plus_l(viewmat.s012, mx, my, mz, viewmat.s3);
+  o.py = dot3_plus_l(viewmat.s456, mx, my, mz, viewmat.s7);
+  o.pz = dot3_plus_l(viewmat.s89a, mx, my, mz, viewmat.sb);
+  const lanef qnorm = sqrt(lquat_dot(quat, quat));
+  o.inv_qnorm = 1.f / fmax(qnorm, 1e-12f);
+  o.qn.w = quat.w * o.inv_qnorm;
+  o.qn.x = quat.x * o.inv_qnorm;
+  o.qn.y = quat.y * o.inv_qnorm;
+  o.qn.z = quat.z * o.inv_qnorm;
+  o.qclamped = select((lanef)(0.f), (lanef)(1.f), qnorm < 1e-12f);
+  o.sx = lsx;
+  o.sy = lsy;
+  o.sz = lsz;
+  exp3_lanes(&o.sx, &o.sy, &o.sz);
+  o.R = lquat_to_rotmat(o.qn);
+  lmat3 M = o.R;  // M = R S
+  for (int i = 0; i < 3; ++i) {
+    M.m[3 * i] *= o.sx;
+    M.m[3 * i + 1] *= o.sy;
+    M.m[3 * i + 2] *= o.sz;
+  }
+  const lmat3 cov = lmat3_mul(M, lmat3_transpose(M));
+  o.cov_cam = lmat3_mul(lmat3_mul(Rv, cov), lmat3_transpose(Rv));
+
+  const float fx = intrin.x, fy = intrin.y, cx = intrin.z, cy = intrin.w;
+  const lanef z = o.pz, rz = 1.f / z;
+  const float tan_fovx = 0.5f * width / fx, tan_fovy = 0.5f * height / fy;
+  const float lim_x_pos = (width - cx) / fx + 0.3f * tan_fovx, lim_x_neg = cx / fx + 0.3f * tan_fovx;
+  const float lim_y_pos = (height - cy) / fy + 0.3f * tan_fovy, lim_y_neg = cy / fy + 0.3f * tan_fovy;
+  const lanef xz = o.px * rz, yz = o.py * rz;
+  o.clamped_x = xz < -lim_x_neg || xz > lim_x_pos;
+  o.clamped_y = yz < -lim_y_neg || yz > lim_y_pos;
+  o.lim_x = select((lanef)(lim_x_pos), (lanef)(-lim_x_neg), xz < -lim_x_neg);
+  o.lim_y = select((lanef)(lim_y_pos), (lanef)(-lim_y_neg), yz < -lim_y_neg);
+  o.tx = select(o.px, z * o.lim_x, o.clamped_x);
+  o.ty = select(o.py, z * o.lim_y, o.clamped_y);
+  o.J00 = fx * rz;
+  o.J02 = -fx * o.tx * rz * rz;
+  o.J11 = fy * rz;
+  o.J12 = -fy * o.ty * rz * rz;
+  const lanef* C = o.cov_cam.m;
+  const lanef a = o.J00 * (o.J00 * C[0] + o.J02 * C[2]) + o.J02 * (o.J00 * C[6] + o.J02 * C[8]);
+  const lanef b = o.J00 * (o.J11 * C[1] + o.J12 * C[2]) + o.J02 * (o.J11 * C[7] + o.J12 * C[8]);
+  const lanef c = o.J11 * (o.J11 * C[4] + o.J12 * C[5]) + o.J12 * (o.J11 * C[7] + o.J12 * C[8]);
+  o.a = a + eps2d;
+  o.b = b;
+  o.c = c + eps2d;
+  o.det = fmax(o.a * o.c - o.b * o.b, 1e-10f);
+  return o;
+}

@@ -70,6 +70,7 @@ add_library(gss_objects OBJECT
   runtime/program_cache.cpp
   runtime/context.cpp
   runtime/timeline.cpp
+  render/lanes.cpp
   render/project.cpp
   render/sh.cpp
   render/scan.cpp

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <string>
 
+#include "render/lanes.h"
+
 namespace gss {
 
 cl_float16 viewmat_arg(const Camera& cam) {
@@ -83,15 +85,15 @@ ProjectGrads project_bwd(Context& ctx, const GaussianBuffers& g, const Projectio
   r.v_log_scales = Buffer(ctx, "gradients", g.n * 3 * sizeof(float));
   r.v_opacity_logits = Buffer(ctx, "gradients", g.n * sizeof(float));
   if (g.n == 0) return r;
-  cl_kernel k = ctx.impl().kernel("project.cl", "project_bwd");
+  const int lanes = gaussian_lanes(ctx);
+  cl_kernel k = ctx.impl().kernel("project.cl", "project_bwd", lanes_option(lanes));
   const cl_mem no_buffer = nullptr;
   set_kernel_args(k, g.means->mem(), g.quats->mem(), g.log_scales->mem(), proj.opacities.mem(), proj.radii.mem(),
                   cl_uint(g.n), viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height),
                   params.eps2d, v_means2d.mem(), v_conics.mem(), v_depths ? v_depths->mem() : no_buffer,
                   v_opacities ? v_opacities->mem() : no_buffer, r.v_means.mem(), r.v_quats.mem(),
                   r.v_log_scales.mem(), r.v_opacity_logits.mem());
-  const size_t global = g.n;
-  enqueue_kernel(ctx.compute_queue(), k, "project_bwd", 1, &global, nullptr);
+  enqueue_lanes(ctx, k, "project_bwd", g.n, lanes);
   return r;
 }
 

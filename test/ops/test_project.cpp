@@ -1,10 +1,10 @@
 // Projection kernels (cl/project.cl) against the float64 reference.
 // The float64 reference is checked first (closed forms, central differences), then the device
 // against the reference.
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <random>
 #include <vector>
@@ -14,6 +14,7 @@
 #include "support/device.h"
 #include "support/finite_diff.h"
 #include "support/scenes.h"
+#include "support/scoped_env.h"
 
 // The reference itself: closed forms and central differences.
 namespace {
@@ -239,6 +240,53 @@ DeviceProjection download(const Projection& p) {
           p.opacities.download<float>(p.n), p.radii.download<int>(2 * p.n)};
 }
 
+// A scene for the lane kernels (cl/lanes.cl): 2007 Gaussians (not a multiple of 16, so the last work-item
+// has 7 lanes) with every hard case mixed in: zero and tiny quaternions, scales from 1e-8 to 1e4, means at
+// and behind the near plane, beyond the Jacobian's clamp on each side, far off screen, and a run of 40
+// culled ones in a row (whole work-items of culled lanes).
+GaussianSet lane_scene(const gss::Camera& cam) {
+  GaussianSet gs = test::random_scene(2007, 0, 21, cam, -5.f, -1.5f);
+  for (size_t i = 0; i < gs.size(); ++i) {
+    float* m = &gs.means[3 * i];
+    float* q = &gs.quats[4 * i];
+    float* s = &gs.log_scales[3 * i];
+    switch (i % 11) {
+      case 1:
+        q[0] = q[1] = q[2] = q[3] = 0.f;
+        break;
+      case 2:
+        q[0] = 1e-20f, q[1] = q[2] = q[3] = 0.f;
+        break;
+      case 3:
+        s[0] = std::log(1e-8f);
+        break;
+      case 4:
+        s[1] = std::log(1e4f);
+        break;
+      case 5:
+        m[2] = i % 2 ? 0.f : -1.f;
+        break;  // at the camera, behind it
+      case 6:
+        m[0] = (i % 2 ? 1.f : -1.f) * 1.2f * m[2], s[0] = s[1] = std::log(0.5f);
+        break;  // x clamped
+      case 7:
+        m[1] = (i % 2 ? 1.f : -1.f) * 1.2f * m[2], s[0] = s[1] = std::log(0.5f);
+        break;  // y clamped
+      default:
+        break;
+    }
+  }
+  for (size_t i = 500; i < 540; ++i) gs.means[3 * i] = 1e3f;  // far off screen
+  return gs;
+}
+
+template <class T>
+size_t bit_mismatches(const std::vector<T>& a, const std::vector<T>& b) {
+  size_t bad = a.size() == b.size() ? 0 : 1;
+  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) bad += std::memcmp(&a[i], &b[i], sizeof(T)) != 0;
+  return bad;
+}
+
 }  // namespace
 
 TEST_CASE("project_fwd matches the float64 reference", "[kernel]") {
@@ -324,5 +372,35 @@ TEST_CASE("project_bwd matches the float64 reference VJP", "[kernel]") {
     }
     const double o = 1 / (1 + std::exp(-double(gs.opacity_logits[i])));
     CHECK(std::abs(vl[i] - v_opac[i] * o * (1 - o)) < 1e-6);
+  }
+}
+
+TEST_CASE("project_bwd on 16 lanes per work-item gives the one-lane bits, hard cases and a partial last item",
+          "[kernel]") {
+  Context& ctx = test::context();
+  const gss::Camera cam = test::make_camera(320, 200);
+  const GaussianSet gs = lane_scene(cam);
+  const SceneBuffers scene = upload_scene_buffers(ctx, gs);
+  const Projection proj = project_fwd(ctx, scene.geometry(), cam);
+  const size_t n = gs.size();
+  const std::vector<int> radii = proj.radii.download<int>(2 * n);
+  size_t culled = 0;
+  for (size_t i = 0; i < n; ++i) culled += radii[2 * i] == 0 && radii[2 * i + 1] == 0;
+  REQUIRE(culled > 100);  // the culled lanes and work-items are exercised
+  REQUIRE(culled < n / 2);
+  const Buffer bm = make_buffer(ctx, "test", test::random_normal(2 * n, 1)),
+               bc = make_buffer(ctx, "test", test::random_normal(3 * n, 2)),
+               bd = make_buffer(ctx, "test", test::random_normal(n, 3)),
+               bo = make_buffer(ctx, "test", test::random_normal(n, 4));
+  std::vector<std::vector<float>> out[2];
+  for (int l = 0; l < 2; ++l) {
+    test::ScopedEnv lanes("GSS_KERNEL_LANES", l == 0 ? "1" : "16");
+    const ProjectGrads g = project_bwd(ctx, scene.geometry(), proj, cam, {}, bm, bc, &bd, &bo);
+    out[l] = {g.v_means.download<float>(3 * n), g.v_quats.download<float>(4 * n), g.v_log_scales.download<float>(3 * n),
+              g.v_opacity_logits.download<float>(n)};
+  }
+  for (int k = 0; k < 4; ++k) {
+    INFO("output " << k << " (v_means, v_quats, v_log_scales, v_opacity_logits)");
+    CHECK(bit_mismatches(out[0][k], out[1][k]) == 0);
   }
 }
