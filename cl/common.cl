@@ -1,5 +1,5 @@
 // Shared prelude of every gsscale program (the program cache prepends it to each stage's source).
-// Small math helpers as f / f_vjp pairs; 3x3 matrices are row-major float arrays.
+// Small math helpers as f / f_vjp pairs, on lanes (cl/lanes.cl; one float each unless a program sets GSS_LANES).
 #define GSS_TILE 16
 #define GSS_ALPHA_MIN (1.0f / 255.0f)
 #define GSS_ALPHA_MAX 0.999f
@@ -18,11 +18,14 @@
 #define GSS_SQRT sqrt
 #endif
 
+#include "lanes.cl"
+
+// A 3x3 matrix per lane (cl/lanes.cl), row-major.
 typedef struct {
-  float m[9];
+  lanef m[9];
 } mat3;
 
-inline mat3 mat3_mul(mat3 a, mat3 b) {
+LANES_INLINE mat3 mat3_mul(mat3 a, mat3 b) {
   mat3 r;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
@@ -30,16 +33,28 @@ inline mat3 mat3_mul(mat3 a, mat3 b) {
   return r;
 }
 
-inline mat3 mat3_transpose(mat3 a) {
+LANES_INLINE mat3 mat3_transpose(mat3 a) {
   mat3 r;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) r.m[3 * i + j] = a.m[3 * j + i];
   return r;
 }
 
-// Rotation matrix of a unit quaternion (w, x, y, z).
-inline mat3 quat_to_rotmat(float4 q) {
-  const float w = q.x, x = q.y, y = q.z, z = q.w;
+// A quaternion (w, x, y, z) per lane.
+typedef struct {
+  lanef w, x, y, z;
+} quat;
+
+// dot() of the float4s (w, x, y, z) as PoCL computes it (rounded products, summed in pairs), so the
+// one-lane and the 16-lane builds agree with the float4 arithmetic this replaced.
+LANES_INLINE lanef quat_dot(quat a, quat b) {
+  const lanef pw = a.w * b.w, px = a.x * b.x, py = a.y * b.y, pz = a.z * b.z;  // separate: not fused
+  return (pw + px) + (py + pz);
+}
+
+// Rotation matrix of a unit quaternion.
+LANES_INLINE mat3 quat_to_rotmat(quat q) {
+  const lanef w = q.w, x = q.x, y = q.y, z = q.z;
   mat3 r;
   r.m[0] = 1.f - 2.f * (y * y + z * z);
   r.m[1] = 2.f * (x * y - w * z);
@@ -54,29 +69,35 @@ inline mat3 quat_to_rotmat(float4 q) {
 }
 
 // Gradient on the unit quaternion from the gradient v_r on its rotation matrix.
-inline float4 quat_to_rotmat_vjp(float4 q, mat3 v_r) {
-  const float w = q.x, x = q.y, y = q.z, z = q.w;
-  const float* g = v_r.m;
-  float4 v;
-  v.x = 2.f * (x * (g[7] - g[5]) + y * (g[2] - g[6]) + z * (g[3] - g[1]));
-  v.y = 2.f * (-2.f * x * (g[4] + g[8]) + y * (g[3] + g[1]) + z * (g[6] + g[2]) + w * (g[7] - g[5]));
-  v.z = 2.f * (x * (g[3] + g[1]) - 2.f * y * (g[0] + g[8]) + z * (g[7] + g[5]) + w * (g[2] - g[6]));
-  v.w = 2.f * (x * (g[6] + g[2]) + y * (g[7] + g[5]) - 2.f * z * (g[0] + g[4]) + w * (g[3] - g[1]));
+LANES_INLINE quat quat_to_rotmat_vjp(quat q, mat3 v_r) {
+  const lanef w = q.w, x = q.x, y = q.y, z = q.z;
+  const lanef* g = v_r.m;
+  quat v;
+  v.w = 2.f * (x * (g[7] - g[5]) + y * (g[2] - g[6]) + z * (g[3] - g[1]));
+  v.x = 2.f * (-2.f * x * (g[4] + g[8]) + y * (g[3] + g[1]) + z * (g[6] + g[2]) + w * (g[7] - g[5]));
+  v.y = 2.f * (x * (g[3] + g[1]) - 2.f * y * (g[0] + g[8]) + z * (g[7] + g[5]) + w * (g[2] - g[6]));
+  v.z = 2.f * (x * (g[6] + g[2]) + y * (g[7] + g[5]) - 2.f * z * (g[0] + g[4]) + w * (g[3] - g[1]));
   return v;
 }
 
-// q / max(|q|, 1e-12), as torch's F.normalize: a zero quaternion stays zero (identity rotation below).
-inline float4 normalize_quat(float4 q, float* inv_norm) {
-  const float n = sqrt(dot(q, q));
-  *inv_norm = 1.f / fmax(n, 1e-12f);
-  return q * (*inv_norm);
+// q / max(|q|, 1e-12), as torch's F.normalize: a zero quaternion stays zero (identity rotation above).
+LANES_INLINE quat normalize_quat(quat q, lanef* inv_norm, lanef* norm) {
+  *norm = sqrt(quat_dot(q, q));
+  *inv_norm = 1.f / fmax(*norm, 1e-12f);
+  quat r = {q.w * *inv_norm, q.x * *inv_norm, q.y * *inv_norm, q.z * *inv_norm};
+  return r;
 }
 
-// Gradient on the raw quaternion from the gradient on the normalized one.
-inline float4 normalize_quat_vjp(float4 qn, float inv_norm, float norm_clamped, float4 v_qn) {
-  // Where the norm was clamped the map is q * const; otherwise the tangent projection.
-  if (norm_clamped > 0.f) return v_qn * inv_norm;
-  return (v_qn - dot(v_qn, qn) * qn) * inv_norm;
+// Gradient on the raw quaternion from the gradient on the normalized one: where the norm was clamped the
+// map is q * const, otherwise the tangent projection.
+LANES_INLINE quat normalize_quat_vjp(quat qn, lanef inv_norm, lanei norm_clamped, quat v_qn) {
+  const lanef t = quat_dot(v_qn, qn);
+  quat r;
+  r.w = select((v_qn.w - t * qn.w) * inv_norm, v_qn.w * inv_norm, norm_clamped);
+  r.x = select((v_qn.x - t * qn.x) * inv_norm, v_qn.x * inv_norm, norm_clamped);
+  r.y = select((v_qn.y - t * qn.y) * inv_norm, v_qn.y * inv_norm, norm_clamped);
+  r.z = select((v_qn.z - t * qn.z) * inv_norm, v_qn.z * inv_norm, norm_clamped);
+  return r;
 }
 
 // The rasterizer's pixel rows (raster_fwd.cl, raster_bwd.cl), for programs built with -DGSS_PIX=P: each

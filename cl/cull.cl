@@ -28,7 +28,7 @@ inline bool nan_bits(float x) { return (as_uint(x) & 0x7fffffffu) > 0x7f800000u;
 #define GSS_CULL_HUGE 1e30f
 
 // cull_refit: one work-item per cell, for the cells marked in `dirty` (cleared here). From the Gaussians
-// with finite means (project_one gives a non-finite depth for the others, which visible_radii rejects): the
+// with finite means (project_lanes gives a non-finite depth for the others, which visible_radii rejects): the
 // box of their means grown by a tolerance, and the largest log-scale they may reach, limit = their largest
 // log-scale + log(1.25); lo.w = S = GSS_EXP(limit) * 1.001, at least GSS_EXP of any log-scale <= limit.
 // A Gaussian that later leaves its cell's box or passes its limit marks the cell dirty (cull_check), so
@@ -169,10 +169,11 @@ inline uint candidate_slot(const __global uint* cells, uint i, uint cell_size) {
 }
 
 // The exact test of the indexed cull (lib/render/cull_index.cpp): project_visible's rule, run only on the
-// Gaussians of the cells whose conservative bounds meet the view (cl/cull.cl cull_cells). Work-item
-// i * cell_size + k tests slot k of candidate cell cells[i], i.e. Gaussian perm[cells[i] * cell_size + k];
-// a visible one sets its bit in `bits` (bit g % 32 of word g / 32), so the ids come out ascending later
-// whatever order the cells are tested in.
+// Gaussians of the cells whose conservative bounds meet the view (cl/cull.cl cull_cells). Candidate slot
+// i * cell_size + k is slot k of candidate cell cells[i], i.e. Gaussian perm[cells[i] * cell_size + k]; a
+// visible one sets its bit in `bits` (bit g % 32 of word g / 32), so the ids come out ascending later
+// whatever order the cells are tested in. One work-item per GSS_LANES consecutive candidate slots
+// (cl/lanes.cl): the cell test per lane, then the projection on the lanes.
 __kernel void cull_exact(const __global float* means,       // [N, 3]
                          const __global float* quats,       // [N, 4]
                          const __global float* log_scales,  // [N, 3]
@@ -186,32 +187,58 @@ __kernel void cull_exact(const __global float* means,       // [N, 3]
                          const float4 centre, const float16 sides_a, const float16 sides_b,
                          const float16 sides_c,       // the view's sides (cull_cells)
                          __global uint* bits,         // [ceil(N / 32)] in/out, zero before
-                         __global float* projections) // [candidates * cell_size, 8] store_projection, visible only
+                         __global float* projections) // [candidates * cell_size, 8] store_projections, visible only
 {
-  const uint i = get_global_id(0);
-  if (i >= candidates * cell_size) return;
-  const uint cell = cells[i / cell_size];
-  const uint slot = candidate_slot(cells, i, cell_size);
-  if (slot >= n) return;
-  const uint g = perm[slot];
-  // First the cell test with this Gaussian's mean as the box (S bounds its scale too): cheaper than the
+  const uint i0 = get_global_id(0) * GSS_LANES, slots = candidates * cell_size;
+  if (i0 >= slots) return;
+  // First the cell test with each Gaussian's mean as the box (S bounds its scale too): cheaper than the
   // projection and, by the same argument, never false for a Gaussian the projection keeps. Not in a cell
   // that passes every view (its S need not bound its scales, its means may be huge).
-  const float3 mean = vload3(g, means);
-  const float S = cull_scale(bounds[2 * cell].w);
-  const float3 dc = mean - centre.xyz, h = (float3)(0.f);
-  const float3 am = fabs(mean) + fabs(centre.xyz) + fabs(dc);
-  const float mag = am.x + am.y + am.z;
-  if (!(bounds[2 * cell + 1].w > 0.5f) && !(side_meets(sides_a.lo, dc, h, mag, S) && side_meets(sides_a.hi, dc, h, mag, S) &&
-        side_meets(sides_b.lo, dc, h, mag, S) && side_meets(sides_b.hi, dc, h, mag, S) &&
-        side_meets(sides_c.lo, dc, h, mag, S) && side_meets(sides_c.hi, dc, h, mag, S)))
-    return;
-  const Projected o = project_one(mean, vload4(g, quats), vload3(g, log_scales), viewmat, intrin, width, height,
-                                  eps2d);
-  const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
-  if (!box_meets_window(projected_mean(o, intrin), r, window)) return;
-  atomic_or(&bits[g >> 5], 1u << (g & 31u));
-  store_projection(o, intrin, r, i, projections);
+  uint ids[GSS_LANES];
+  int keep[GSS_LANES];
+  float rows[10][GSS_LANES];  // mean, quaternion, log-scale of each lane's Gaussian
+  int any_kept = 0;
+  for (int k = 0; k < GSS_LANES; ++k) {
+    const uint i = i0 + k;
+    const uint slot = i < slots ? candidate_slot(cells, i, cell_size) : n;
+    keep[k] = slot < n;
+    ids[k] = keep[k] ? perm[slot] : 0u;
+    const uint g = ids[k], cell = keep[k] ? cells[i / cell_size] : 0u;
+    const float3 mean = vload3(g, means);
+    const float4 q = vload4(g, quats);
+    const float3 ls = vload3(g, log_scales);
+    rows[0][k] = mean.x, rows[1][k] = mean.y, rows[2][k] = mean.z;
+    rows[3][k] = q.x, rows[4][k] = q.y, rows[5][k] = q.z, rows[6][k] = q.w;
+    rows[7][k] = ls.x, rows[8][k] = ls.y, rows[9][k] = ls.z;
+    if (!keep[k]) continue;
+    const float S = cull_scale(bounds[2 * cell].w);
+    const float3 dc = mean - centre.xyz, h = (float3)(0.f);
+    const float3 am = fabs(mean) + fabs(centre.xyz) + fabs(dc);
+    const float mag = am.x + am.y + am.z;
+    keep[k] = bounds[2 * cell + 1].w > 0.5f ||
+              (side_meets(sides_a.lo, dc, h, mag, S) && side_meets(sides_a.hi, dc, h, mag, S) &&
+               side_meets(sides_b.lo, dc, h, mag, S) && side_meets(sides_b.hi, dc, h, mag, S) &&
+               side_meets(sides_c.lo, dc, h, mag, S) && side_meets(sides_c.hi, dc, h, mag, S));
+    any_kept |= keep[k];
+  }
+  if (!any_kept) return;
+  GaussianLanes gs;
+  gs.mx = LANES_FROM(rows[0]), gs.my = LANES_FROM(rows[1]), gs.mz = LANES_FROM(rows[2]);
+  gs.q.w = LANES_FROM(rows[3]), gs.q.x = LANES_FROM(rows[4]);
+  gs.q.y = LANES_FROM(rows[5]), gs.q.z = LANES_FROM(rows[6]);
+  gs.lsx = LANES_FROM(rows[7]), gs.lsy = LANES_FROM(rows[8]), gs.lsz = LANES_FROM(rows[9]);
+  const Projected o = project_lanes(gs, viewmat, intrin, width, height, eps2d);
+  lanei rx, ry;
+  visible_radii(&o, intrin, width, height, near_plane, far_plane, &rx, &ry);
+  lanef mx, my;
+  projected_mean(&o, intrin, &mx, &my);
+  float meets[GSS_LANES];
+  LANES_TO(as_lanef(box_meets_window(mx, my, rx, ry, window)), meets);
+  for (int k = 0; k < GSS_LANES; ++k) {
+    keep[k] = keep[k] && as_int(meets[k]) != 0;
+    if (keep[k]) atomic_or(&bits[ids[k] >> 5], 1u << (ids[k] & 31u));
+  }
+  store_projections(&o, intrin, rx, ry, keep, i0, projections);
 }
 
 // cull_projection: one work-item per candidate slot, as cull_exact: a visible Gaussian's projection record

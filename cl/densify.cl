@@ -227,7 +227,8 @@ __kernel void densify_split_children(const __global float* means,       // [N, 3
   if (!(code & DENSIFY_SPLIT) || !(code & (DENSIFY_SLOT0 | DENSIFY_SLOT1))) return;
   float4 q = vload4(g, quats);
   q = q / fmax(sqrt(dot(q, q)), 1e-12f);
-  const mat3 R = quat_to_rotmat(q);
+  const quat qn = {q.x, q.y, q.z, q.w};  // one lane: the program is built without GSS_LANES
+  const mat3 R = quat_to_rotmat(qn);
   const float3 ls = vload3(g, log_scales);
   const float3 s = (float3)(exp(ls.x), exp(ls.y), exp(ls.z));
   const float3 child_ls = (float3)(child_log_scale(ls.x), child_log_scale(ls.y), child_log_scale(ls.z));

@@ -56,7 +56,8 @@ __kernel void scatter_add_rows(const __global float* src,   // [M, width]
 
 // Visibility only (device-side culling for the offloaded modes): flags[g] = 1 exactly where project_fwd
 // gives non-zero radii, from the geometry alone, and (rendering a view in parts) where the radius box also
-// meets window = (x0, y0, x1, y1), the rule of window_clip (window.cl). One work-item per Gaussian.
+// meets window = (x0, y0, x1, y1), the rule of window_clip (window.cl). One work-item per GSS_LANES
+// Gaussians (cl/lanes.cl).
 __kernel void project_visible(const __global float* means,       // [N, 3]
                               const __global float* quats,       // [N, 4]
                               const __global float* log_scales,  // [N, 3]
@@ -65,10 +66,14 @@ __kernel void project_visible(const __global float* means,       // [N, 3]
                               const int4 window,
                               __global uint* flags)              // [N]
 {
-  const uint g = get_global_id(0);
+  const uint g = get_global_id(0) * GSS_LANES;
   if (g >= n) return;
-  const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
-                                  width, height, eps2d);
-  const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
-  flags[g] = box_meets_window(projected_mean(o, intrin), r, window) ? 1u : 0u;
+  const GaussianLanes gs = load_gaussians(means, quats, log_scales, g, n);
+  const Projected o = project_lanes(gs, viewmat, intrin, width, height, eps2d);
+  lanei rx, ry;
+  visible_radii(&o, intrin, width, height, near_plane, far_plane, &rx, &ry);
+  lanef mx, my;
+  projected_mean(&o, intrin, &mx, &my);
+  const lanei meets = box_meets_window(mx, my, rx, ry, window);
+  store_rows1(as_lanef(select((lanei)(0), (lanei)(1), meets)), g, n, (__global float*)flags);
 }

@@ -21,10 +21,11 @@ inline int4 with_extent(int4 window, int axis, int start, int end) {
 }
 inline bool in_first_half(float2 m, int2 r, int4 outer, int axis, int lo, int tile, int k) {
   const int end = min(lo + (k + 1) * tile, axis == 0 ? outer.z : outer.w);
-  return box_meets_window(m, r, with_extent(outer, axis, axis == 0 ? outer.x : outer.y, end));
+  return box_meets_window(m.x, m.y, r.x, r.y, with_extent(outer, axis, axis == 0 ? outer.x : outer.y, end));
 }
 inline bool in_second_half(float2 m, int2 r, int4 outer, int axis, int lo, int tile, int k) {
-  return box_meets_window(m, r, with_extent(outer, axis, lo + (k - 1) * tile, axis == 0 ? outer.z : outer.w));
+  const int4 window = with_extent(outer, axis, lo + (k - 1) * tile, axis == 0 ? outer.z : outer.w);
+  return box_meets_window(m.x, m.y, r.x, r.y, window);
 }
 
 __kernel void split_counts(const __global float* means,       // [N, 3]
@@ -39,10 +40,15 @@ __kernel void split_counts(const __global float* means,       // [N, 3]
 {
   const uint g = get_global_id(0);
   if (g >= n) return;
-  const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
-                                  width, height, eps2d);
-  const int2 r = visible_radii(o, intrin, width, height, near_plane, far_plane);
-  const float2 m = projected_mean(o, intrin);
+  // One lane (the program is built without GSS_LANES): lanef is float, lanei int.
+  const GaussianLanes gs = load_gaussians(means, quats, log_scales, g, n);
+  const Projected o = project_lanes(gs, viewmat, intrin, width, height, eps2d);
+  int rx, ry;
+  visible_radii(&o, intrin, width, height, near_plane, far_plane, &rx, &ry);
+  float mx, my;
+  projected_mean(&o, intrin, &mx, &my);
+  const int2 r = (int2)(rx, ry);
+  const float2 m = (float2)(mx, my);
   const float along = axis == 0 ? m.x : m.y, reach = (float)(axis == 0 ? r.x : r.y);
   const float top = (float)(lines - 1);
   if (in_first_half(m, r, outer, axis, lo, tile, lines - 1)) {  // else no cut's first half sees it

@@ -12,19 +12,19 @@
 #if GSS_LANES == 16
 typedef float16 lanef;
 typedef int16 lanei;
-#define LANE_ANY(m) any(m)
 #define LANE_ALL(m) all(m)
 #define convert_lanef convert_float16
 #define convert_lanei convert_int16
 #define as_lanei as_int16
+#define as_lanef as_float16
 #elif GSS_LANES == 1
 typedef float lanef;
 typedef int lanei;
-#define LANE_ANY(m) ((m) != 0)
 #define LANE_ALL(m) ((m) != 0)
 #define convert_lanef convert_float
 #define convert_lanei convert_int
 #define as_lanei as_int
+#define as_lanef as_float
 #else
 #error "GSS_LANES must be 1 or 16"
 #endif
@@ -47,6 +47,27 @@ LANES_INLINE void exp3_lanes(lanef* x, lanef* y, lanef* z) {
   *x = e.x;
   *y = e.y;
   *z = e.z;
+#endif
+}
+
+// A lane value from / to a private array of GSS_LANES floats (lane k at [k]), for the per-lane scalar parts.
+#if GSS_LANES == 16
+#define LANES_FROM(arr) vload16(0, arr)
+#define LANES_TO(v, arr) vstore16(v, 0, arr)
+#else
+#define LANES_FROM(arr) ((arr)[0])
+#define LANES_TO(v, arr) ((arr)[0] = (v))
+#endif
+
+// The scalar exp on each lane, where the result must keep the bits of a scalar exp elsewhere.
+LANES_INLINE lanef scalar_exp_lanes(lanef x) {
+#if GSS_LANES == 16
+  float v[16];
+  vstore16(x, 0, v);
+  for (int k = 0; k < 16; ++k) v[k] = GSS_EXP(v[k]);
+  return vload16(0, v);
+#else
+  return GSS_EXP(x);
 #endif
 }
 
@@ -156,6 +177,24 @@ LANES_INLINE void store_rows1(lanef x, uint g0, uint n, __global float* p) {
   for (uint k = 0; g0 + k < n; ++k) p[g0 + k] = v[k];
 #else
   p[g0] = x;
+#endif
+}
+
+LANES_INLINE void store_rows2(lanef x, lanef y, uint g0, uint n, __global float* p) {
+#if GSS_LANES == 16
+  const float16 a = shuffle2(x, y, (uint16)(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23));
+  const float16 b = shuffle2(x, y, (uint16)(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31));
+  if (g0 + 16 <= n) {
+    vstore16(a, 0, p + 2 * g0);
+    vstore16(b, 1, p + 2 * g0);
+    return;
+  }
+  float v[32];
+  vstore16(a, 0, v);
+  vstore16(b, 1, v);
+  for (uint k = 0; g0 + k < n; ++k) vstore2(vload2(k, v), g0 + k, p);
+#else
+  vstore2((float2)(x, y), g0, p);
 #endif
 }
 

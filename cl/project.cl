@@ -1,6 +1,6 @@
 // Projection of 3D Gaussians to the image (gsplat's fully fused pinhole projection) and its VJP; the
-// per-Gaussian math is in projection_math.cl. Host side: lib/render/project.cpp. Both kernels: one
-// work-item per Gaussian.
+// per-Gaussian math is in projection_math.cl. Host side: lib/render/project.cpp. project_fwd and project_bwd:
+// one work-item per GSS_LANES consecutive Gaussians (cl/lanes.cl).
 #include "projection_math.cl"
 
 __kernel void project_fwd(const __global float* means,           // [N, 3]
@@ -17,20 +17,26 @@ __kernel void project_fwd(const __global float* means,           // [N, 3]
                           __global int* radii,        // [N, 2], (0, 0) = culled
                           __global float* opacities)  // [N] sigmoid(logit)
 {
-  const uint g = get_global_id(0);
+  const uint g = get_global_id(0) * GSS_LANES;
   if (g >= n) return;
-  const Projected o = project_one(vload3(g, means), vload4(g, quats), vload3(g, log_scales), viewmat, intrin,
-                                  width, height, eps2d);
-  vstore2(projected_mean(o, intrin), g, means2d);
-  depths[g] = o.p.z;
-  vstore3(projected_conic(o), g, conics);
-  vstore2(visible_radii(o, intrin, width, height, near_plane, far_plane), g, radii);
-  opacities[g] = 1.f / (1.f + GSS_EXP(-opacity_logits[g]));
+  const GaussianLanes gs = load_gaussians(means, quats, log_scales, g, n);
+  const Projected o = project_lanes(gs, viewmat, intrin, width, height, eps2d);
+  lanef mx, my, ca, cb, cc;
+  projected_mean(&o, intrin, &mx, &my);
+  store_rows2(mx, my, g, n, means2d);
+  store_rows1(o.pz, g, n, depths);
+  projected_conic(&o, &ca, &cb, &cc);
+  store_rows3(ca, cb, cc, g, n, conics);
+  lanei rx, ry;
+  visible_radii(&o, intrin, width, height, near_plane, far_plane, &rx, &ry);
+  store_rows2(as_lanef(rx), as_lanef(ry), g, n, (__global float*)radii);
+  // project_unpack's scalar sigmoid: the same bits
+  store_rows1(1.f / (1.f + scalar_exp_lanes(-load_rows1(opacity_logits, g, n))), g, n, opacities);
 }
 
-// project_fwd's outputs from projections the cull already computed (store_projection records, one per
+// project_fwd's outputs from projections the cull already computed (store_projections records, one per
 // Gaussian, in the same order): the same bits without computing them again. One work-item per Gaussian.
-__kernel void project_unpack(const __global float* packed,          // [N, 8] store_projection
+__kernel void project_unpack(const __global float* packed,          // [N, 8] store_projections
                              const __global float* opacity_logits,  // [N]
                              const uint n,
                              __global float* means2d,    // [N, 2]
@@ -80,12 +86,8 @@ __kernel void project_bwd(const __global float* means,  // [N, 3]
     store_rows1(LANE_ZERO, g, n, v_opacity_logits);
     return;
   }
-  lanef mx, my, mz, lsx, lsy, lsz;
-  lquat quat;
-  load_rows3(means, g, n, &mx, &my, &mz);
-  load_rows4(quats, g, n, &quat.w, &quat.x, &quat.y, &quat.z);
-  load_rows3(log_scales, g, n, &lsx, &lsy, &lsz);
-  const ProjectedLanes o = project_lanes(mx, my, mz, quat, lsx, lsy, lsz, viewmat, intrin, width, height, eps2d);
+  const GaussianLanes gs = load_gaussians(means, quats, log_scales, g, n);
+  const Projected o = project_lanes(gs, viewmat, intrin, width, height, eps2d);
   const float fx = intrin.x, fy = intrin.y;
   const lanef z = o.pz, rz = 1.f / z, rz2 = rz * rz;
 
@@ -103,7 +105,7 @@ __kernel void project_bwd(const __global float* means,  // [N, 3]
   const lanef* C = o.cov_cam.m;
   // v_C = J^T G J (3x3, symmetric)
   const lanef Jr0[3] = {o.J00, LANE_ZERO, o.J02}, Jr1[3] = {LANE_ZERO, o.J11, o.J12};
-  lmat3 v_C;
+  mat3 v_C;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
       v_C.m[3 * i + j] = Jr0[i] * (G00 * Jr0[j] + G01 * Jr1[j]) + Jr1[i] * (G01 * Jr0[j] + G11 * Jr1[j]);
@@ -136,26 +138,25 @@ __kernel void project_bwd(const __global float* means,  // [N, 3]
 
   // v_means = Rv^T v_p
   const mat3 Rv = view_rotation(viewmat);
-  const float* R = Rv.m;
+  const lanef* R = Rv.m;
   const lanef vmean_x = R[0] * v_px + R[3] * v_py + R[6] * v_pz;
   const lanef vmean_y = R[1] * v_px + R[4] * v_py + R[7] * v_pz;
   const lanef vmean_z = R[2] * v_px + R[5] * v_py + R[8] * v_pz;
-  store_rows3(select(vmean_x, LANE_ZERO, culled), select(vmean_y, LANE_ZERO, culled), select(vmean_z, LANE_ZERO, culled), g, n,
-              v_means);
+  store_rows3(select(vmean_x, LANE_ZERO, culled), select(vmean_y, LANE_ZERO, culled),
+              select(vmean_z, LANE_ZERO, culled), g, n, v_means);
 
   // C = Rv Sigma Rv^T  ->  v_Sigma = Rv^T v_C Rv;  Sigma = M M^T, M = R S  ->  v_M = 2 v_Sigma M
-  const lmat3 Rl = lmat3_broadcast(Rv);
-  const lmat3 v_Sigma = lmat3_mul(lmat3_mul(lmat3_transpose(Rl), v_C), Rl);
-  lmat3 M = o.R;
+  const mat3 v_Sigma = mat3_mul(mat3_mul(mat3_transpose(Rv), v_C), Rv);
+  mat3 M = o.R;
   for (int i = 0; i < 3; ++i) {
     M.m[3 * i] *= o.sx;
     M.m[3 * i + 1] *= o.sy;
     M.m[3 * i + 2] *= o.sz;
   }
-  lmat3 v_M = lmat3_mul(v_Sigma, M);
+  mat3 v_M = mat3_mul(v_Sigma, M);
   for (int i = 0; i < 9; ++i) v_M.m[i] *= 2.f;
   // M[i][j] = R[i][j] s_j
-  lmat3 v_R;
+  mat3 v_R;
   lanef v_sx = LANE_ZERO, v_sy = LANE_ZERO, v_sz = LANE_ZERO;
   for (int i = 0; i < 3; ++i) {
     v_R.m[3 * i] = v_M.m[3 * i] * o.sx;
@@ -165,18 +166,11 @@ __kernel void project_bwd(const __global float* means,  // [N, 3]
     v_sy += o.R.m[3 * i + 1] * v_M.m[3 * i + 1];
     v_sz += o.R.m[3 * i + 2] * v_M.m[3 * i + 2];
   }
-  store_rows3(select(v_sx * o.sx, LANE_ZERO, culled), select(v_sy * o.sy, LANE_ZERO, culled), select(v_sz * o.sz, LANE_ZERO, culled),
-              g, n, v_log_scales);
-  // Gradient on the raw quaternion: where the norm was clamped the map is q * const, else the tangent projection.
-  const lquat v_qn = lquat_to_rotmat_vjp(o.qn, v_R);
-  const lanef t = lquat_dot(v_qn, o.qn);
-  const lanei clamped = o.qclamped > 0.f;
-  const lanef vqw = select((v_qn.w - t * o.qn.w) * o.inv_qnorm, v_qn.w * o.inv_qnorm, clamped);
-  const lanef vqx = select((v_qn.x - t * o.qn.x) * o.inv_qnorm, v_qn.x * o.inv_qnorm, clamped);
-  const lanef vqy = select((v_qn.y - t * o.qn.y) * o.inv_qnorm, v_qn.y * o.inv_qnorm, clamped);
-  const lanef vqz = select((v_qn.z - t * o.qn.z) * o.inv_qnorm, v_qn.z * o.inv_qnorm, clamped);
-  store_rows4(select(vqw, LANE_ZERO, culled), select(vqx, LANE_ZERO, culled), select(vqy, LANE_ZERO, culled), select(vqz, LANE_ZERO, culled),
-              g, n, v_quats);
+  store_rows3(select(v_sx * o.sx, LANE_ZERO, culled), select(v_sy * o.sy, LANE_ZERO, culled),
+              select(v_sz * o.sz, LANE_ZERO, culled), g, n, v_log_scales);
+  const quat v_q = normalize_quat_vjp(o.qn, o.inv_qnorm, o.qclamped, quat_to_rotmat_vjp(o.qn, v_R));
+  store_rows4(select(v_q.w, LANE_ZERO, culled), select(v_q.x, LANE_ZERO, culled), select(v_q.y, LANE_ZERO, culled),
+              select(v_q.z, LANE_ZERO, culled), g, n, v_quats);
   lanef v_logit = LANE_ZERO;
   if (v_opacities) {
     const lanef op = load_rows1(opacities, g, n);

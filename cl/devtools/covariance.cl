@@ -8,8 +8,10 @@ __kernel void covariance_fwd(const __global float* quats,       // [N, 4]
 {
   const uint g = get_global_id(0);
   if (g >= n) return;
-  float inv_norm;
-  const mat3 R = quat_to_rotmat(normalize_quat(vload4(g, quats), &inv_norm));
+  const float4 q = vload4(g, quats);
+  const quat raw = {q.x, q.y, q.z, q.w};  // one lane: the program is built without GSS_LANES
+  float inv_norm, norm;
+  const mat3 R = quat_to_rotmat(normalize_quat(raw, &inv_norm, &norm));
   const float3 s = GSS_EXP(vload3(g, log_scales));
   mat3 M = R;
   for (int i = 0; i < 3; ++i) {

@@ -11,6 +11,7 @@
 #include "core/env.h"
 #include "core/morton.h"
 #include "gsscale/errors.h"
+#include "render/lanes.h"
 #include "render/scan.h"
 #include "render/sort.h"
 
@@ -297,14 +298,14 @@ VisibleSet CullIndex::cull(Context& ctx, const GaussianBuffers& g, const Camera&
     cl_kernel kl = ctx.impl().kernel("gather.cl", "compact_ids");
     set_kernel_args(kl, cell_flags.mem(), cell_offsets.mem(), cl_uint(cells_), cells.mem());
     enqueue_kernel(ctx.compute_queue(), kl, "compact_ids", 1, &cells_global, nullptr);
-    cl_kernel ke = ctx.impl().kernel("cull.cl", "cull_exact");
+    const int lanes = gaussian_lanes(ctx);
+    cl_kernel ke = ctx.impl().kernel("cull.cl", "cull_exact", lanes_option(lanes));
     set_kernel_args(ke, g.means->mem(), g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), viewmat_arg(cam),
                     intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d, params.near_plane,
                     params.far_plane, rect_arg(w), perm_.mem(), cells.mem(), cl_uint(candidates),
                     cl_uint(kCullCellSize), bounds_.mem(), sides.centre, sides.a, sides.b, sides.c, bits.mem(),
                     projections.mem());
-    const size_t exact_global = size_t(candidates) * kCullCellSize;
-    enqueue_kernel(ctx.compute_queue(), ke, "cull_exact", 1, &exact_global, nullptr);
+    enqueue_lanes(ctx, ke, "cull_exact", size_t(candidates) * kCullCellSize, lanes);
   }
 
   // 3. The bitmap, compacted: ids ascending, and the slot map.

@@ -1,5 +1,6 @@
 #include "render/gather.h"
 
+#include "render/lanes.h"
 #include "render/scan.h"
 
 namespace gss {
@@ -18,12 +19,12 @@ Flags visibility(Context& ctx, const GaussianBuffers& g, const Camera& cam, cons
   const PixelRect w = window.empty() ? whole_view(cam) : window;
   check_window(w, cam);
   f.flags = Buffer(ctx, "culling", size_t(g.n) * sizeof(uint32_t));
-  cl_kernel k = ctx.impl().kernel("gather.cl", "project_visible");
+  const int lanes = gaussian_lanes(ctx);
+  cl_kernel k = ctx.impl().kernel("gather.cl", "project_visible", lanes_option(lanes));
   set_kernel_args(k, g.means->mem(), g.quats->mem(), g.log_scales->mem(), cl_uint(g.n), viewmat_arg(cam),
                   intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d, params.near_plane,
                   params.far_plane, rect_arg(w), f.flags.mem());
-  const size_t global = g.n;
-  enqueue_kernel(ctx.compute_queue(), k, "project_visible", 1, &global, nullptr);
+  enqueue_lanes(ctx, k, "project_visible", g.n, lanes);
   f.offsets = Buffer(ctx, "culling", (size_t(g.n) + 1) * sizeof(uint32_t));
   exclusive_scan(ctx, f.flags, f.offsets, g.n);
   f.offsets.read(&f.count, sizeof(uint32_t), size_t(g.n) * sizeof(uint32_t));

@@ -19,7 +19,7 @@ struct VisibleSet {
   Buffer slots;                // [N] int on the device: slots[ids[j]] = j, -1 for the others
   // [M, 8] float, optional (the cull index fills it, cull_visible does not): each visible Gaussian's
   // projection under the cull's camera and ProjectParams, as project_fwd would compute it (the same bits;
-  // cl/projection_math.cl store_projection), so a render of these rows need not project them again.
+  // cl/projection_math.cl store_projections), so a render of these rows need not project them again.
   Buffer projected;
 };
 

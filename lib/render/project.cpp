@@ -66,13 +66,13 @@ Projection project_unpack(Context& ctx, const Buffer& packed, const Buffer& opac
 Projection project_fwd(Context& ctx, const GaussianBuffers& g, const Camera& cam, const ProjectParams& params) {
   Projection p = projection_buffers(ctx, g.n);
   if (g.n == 0) return p;
-  cl_kernel k = ctx.impl().kernel("project.cl", "project_fwd");
+  const int lanes = gaussian_lanes(ctx);
+  cl_kernel k = ctx.impl().kernel("project.cl", "project_fwd", lanes_option(lanes));
   set_kernel_args(k, g.means->mem(), g.quats->mem(), g.log_scales->mem(), g.opacity_logits->mem(), cl_uint(g.n),
                   viewmat_arg(cam), intrinsics_arg(cam), cl_int(cam.width), cl_int(cam.height), params.eps2d,
                   params.near_plane, params.far_plane, p.means2d.mem(), p.depths.mem(), p.conics.mem(),
                   p.radii.mem(), p.opacities.mem());
-  const size_t global = g.n;
-  enqueue_kernel(ctx.compute_queue(), k, "project_fwd", 1, &global, nullptr);
+  enqueue_lanes(ctx, k, "project_fwd", g.n, lanes);
   return p;
 }
 

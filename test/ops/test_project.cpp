@@ -375,32 +375,41 @@ TEST_CASE("project_bwd matches the float64 reference VJP", "[kernel]") {
   }
 }
 
-TEST_CASE("project_bwd on 16 lanes per work-item gives the one-lane bits, hard cases and a partial last item",
-          "[kernel]") {
+TEST_CASE(
+    "project_fwd and project_bwd on 16 lanes per work-item give the one-lane bits, hard cases and a partial last item",
+    "[kernel]") {
   Context& ctx = test::context();
   const gss::Camera cam = test::make_camera(320, 200);
   const GaussianSet gs = lane_scene(cam);
   const SceneBuffers scene = upload_scene_buffers(ctx, gs);
-  const Projection proj = project_fwd(ctx, scene.geometry(), cam);
   const size_t n = gs.size();
-  const std::vector<int> radii = proj.radii.download<int>(2 * n);
-  size_t culled = 0;
-  for (size_t i = 0; i < n; ++i) culled += radii[2 * i] == 0 && radii[2 * i + 1] == 0;
-  REQUIRE(culled > 100);  // the culled lanes and work-items are exercised
-  REQUIRE(culled < n / 2);
   const Buffer bm = make_buffer(ctx, "test", test::random_normal(2 * n, 1)),
                bc = make_buffer(ctx, "test", test::random_normal(3 * n, 2)),
                bd = make_buffer(ctx, "test", test::random_normal(n, 3)),
                bo = make_buffer(ctx, "test", test::random_normal(n, 4));
-  std::vector<std::vector<float>> out[2];
+  struct Outputs {
+    DeviceProjection fwd;
+    std::vector<std::vector<float>> bwd;
+  } out[2];
   for (int l = 0; l < 2; ++l) {
     test::ScopedEnv lanes("GSS_KERNEL_LANES", l == 0 ? "1" : "16");
+    const Projection proj = project_fwd(ctx, scene.geometry(), cam);
     const ProjectGrads g = project_bwd(ctx, scene.geometry(), proj, cam, {}, bm, bc, &bd, &bo);
-    out[l] = {g.v_means.download<float>(3 * n), g.v_quats.download<float>(4 * n), g.v_log_scales.download<float>(3 * n),
-              g.v_opacity_logits.download<float>(n)};
+    out[l] = {download(proj),
+              {g.v_means.download<float>(3 * n), g.v_quats.download<float>(4 * n),
+               g.v_log_scales.download<float>(3 * n), g.v_opacity_logits.download<float>(n)}};
   }
+  size_t culled = 0;
+  for (size_t i = 0; i < n; ++i) culled += out[0].fwd.radii[2 * i] == 0 && out[0].fwd.radii[2 * i + 1] == 0;
+  CHECK(culled > 100);  // culled lanes and whole work-items of them are exercised
+  CHECK(culled < n / 2);
+  CHECK(bit_mismatches(out[0].fwd.means2d, out[1].fwd.means2d) == 0);
+  CHECK(bit_mismatches(out[0].fwd.depths, out[1].fwd.depths) == 0);
+  CHECK(bit_mismatches(out[0].fwd.conics, out[1].fwd.conics) == 0);
+  CHECK(bit_mismatches(out[0].fwd.radii, out[1].fwd.radii) == 0);
+  CHECK(bit_mismatches(out[0].fwd.opacities, out[1].fwd.opacities) == 0);
   for (int k = 0; k < 4; ++k) {
-    INFO("output " << k << " (v_means, v_quats, v_log_scales, v_opacity_logits)");
-    CHECK(bit_mismatches(out[0][k], out[1][k]) == 0);
+    INFO("backward output " << k << " (v_means, v_quats, v_log_scales, v_opacity_logits)");
+    CHECK(bit_mismatches(out[0].bwd[k], out[1].bwd[k]) == 0);
   }
 }
