@@ -375,11 +375,16 @@ class OffloadRun {
   void print() const {
     const std::string name = row_["mode"].get<std::string>();
     std::printf("  %-22s", name.c_str());
-    if (row_.contains("thread_split"))
-      std::printf(" [device %d + host Adam %d%s of %d cores]", row_["thread_split"]["device_threads"].get<int>(),
-                  row_["thread_split"]["host_adam_threads_overlapped"].get<int>(),
-                  row_["thread_split"]["host_idle_priority"].get<bool>() ? " idle" : "",
-                  row_["thread_split"]["cores"].get<int>());
+    if (row_.contains("thread_split")) {
+      const nlohmann::json& t = row_["thread_split"];
+      if (t["forwarding"].get<bool>())
+        std::printf(" [device %d + host Adam %d%s of %d cores]", t["device_threads"].get<int>(),
+                    t["host_adam_threads_overlapped"].get<int>(), t["host_idle_priority"].get<bool>() ? " idle" : "",
+                    t["cores"].get<int>());
+      else
+        std::printf(" [device %d, then host Adam %d, of %d cores]", t["device_threads"].get<int>(),
+                    t["host_adam_threads_serial"].get<int>(), t["cores"].get<int>());
+    }
     if (row_.contains("error")) {
       std::printf(" FAILED: %s\n", row_["error"].get<std::string>().c_str());
     } else {

@@ -228,10 +228,9 @@ __kernel void cull_exact(const __global float* means,       // [N, 3]
   gs.q.y = LANES_FROM(rows[5]), gs.q.z = LANES_FROM(rows[6]);
   gs.lsx = LANES_FROM(rows[7]), gs.lsy = LANES_FROM(rows[8]), gs.lsz = LANES_FROM(rows[9]);
   const Projected o = project_lanes(gs, viewmat, intrin, width, height, eps2d);
-  lanei rx, ry;
-  visible_radii(&o, intrin, width, height, near_plane, far_plane, &rx, &ry);
   lanef mx, my;
-  projected_mean(&o, intrin, &mx, &my);
+  lanei rx, ry;
+  screen_box(&o, intrin, width, height, near_plane, far_plane, &mx, &my, &rx, &ry);
   float meets[GSS_LANES];
   LANES_TO(as_lanef(box_meets_window(mx, my, rx, ry, window)), meets);
   for (int k = 0; k < GSS_LANES; ++k) {

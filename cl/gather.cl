@@ -70,10 +70,9 @@ __kernel void project_visible(const __global float* means,       // [N, 3]
   if (g >= n) return;
   const GaussianLanes gs = load_gaussians(means, quats, log_scales, g, n);
   const Projected o = project_lanes(gs, viewmat, intrin, width, height, eps2d);
-  lanei rx, ry;
-  visible_radii(&o, intrin, width, height, near_plane, far_plane, &rx, &ry);
   lanef mx, my;
-  projected_mean(&o, intrin, &mx, &my);
+  lanei rx, ry;
+  screen_box(&o, intrin, width, height, near_plane, far_plane, &mx, &my, &rx, &ry);
   const lanei meets = box_meets_window(mx, my, rx, ry, window);
   store_rows1(as_lanef(select((lanei)(0), (lanei)(1), meets)), g, n, (__global float*)flags);
 }

@@ -43,10 +43,9 @@ __kernel void split_counts(const __global float* means,       // [N, 3]
   // One lane (the program is built without GSS_LANES): lanef is float, lanei int.
   const GaussianLanes gs = load_gaussians(means, quats, log_scales, g, n);
   const Projected o = project_lanes(gs, viewmat, intrin, width, height, eps2d);
-  int rx, ry;
-  visible_radii(&o, intrin, width, height, near_plane, far_plane, &rx, &ry);
   float mx, my;
-  projected_mean(&o, intrin, &mx, &my);
+  int rx, ry;
+  screen_box(&o, intrin, width, height, near_plane, far_plane, &mx, &my, &rx, &ry);
   const int2 r = (int2)(rx, ry);
   const float2 m = (float2)(mx, my);
   const float along = axis == 0 ? m.x : m.y, reach = (float)(axis == 0 ? r.x : r.y);

@@ -71,6 +71,33 @@ LANES_INLINE lanef scalar_exp_lanes(lanef x) {
 #endif
 }
 
+#if GSS_LANES == 16
+// The w float16 vectors holding rows g0 .. g0 + 15 of a [N, w] float array (w <= 4): row k at floats
+// w k .. w k + w - 1. Rows at or past n read row n - 1.
+LANES_INLINE void load_block(const __global float* p, uint g0, uint n, uint w, float16* v) {
+  if (g0 + 16 <= n) {
+    for (uint j = 0; j < w; ++j) v[j] = vload16(j, p + w * g0);
+    return;
+  }
+  float t[64];
+  for (uint k = 0; k < 16; ++k)
+    for (uint c = 0; c < w; ++c) t[w * k + c] = p[(size_t)min(g0 + k, n - 1) * w + c];
+  for (uint j = 0; j < w; ++j) v[j] = vload16(j, t);
+}
+
+// The rows below n of such a block written back.
+LANES_INLINE void store_block(const float16* v, uint g0, uint n, uint w, __global float* p) {
+  if (g0 + 16 <= n) {
+    for (uint j = 0; j < w; ++j) vstore16(v[j], j, p + w * g0);
+    return;
+  }
+  float t[64];
+  for (uint j = 0; j < w; ++j) vstore16(v[j], j, t);
+  for (uint k = 0; g0 + k < n; ++k)
+    for (uint c = 0; c < w; ++c) p[(size_t)(g0 + k) * w + c] = t[w * k + c];
+}
+#endif
+
 // Rows g0 .. g0 + GSS_LANES - 1 of [N, w] float arrays, as w lane values (one per column). Rows at or past
 // n read row n - 1 (their lanes are computed and never stored).
 LANES_INLINE lanef load_rows1(const __global float* p, uint g0, uint n) {
@@ -86,18 +113,9 @@ LANES_INLINE lanef load_rows1(const __global float* p, uint g0, uint n) {
 
 LANES_INLINE void load_rows3(const __global float* p, uint g0, uint n, lanef* x, lanef* y, lanef* z) {
 #if GSS_LANES == 16
-  float16 a, b, c;
-  if (g0 + 16 <= n) {
-    a = vload16(0, p + 3 * g0);
-    b = vload16(1, p + 3 * g0);
-    c = vload16(2, p + 3 * g0);
-  } else {
-    float v[48];
-    for (uint k = 0; k < 16; ++k) vstore3(vload3(min(g0 + k, n - 1), p), k, v);
-    a = vload16(0, v);
-    b = vload16(1, v);
-    c = vload16(2, v);
-  }
+  float16 v[3];
+  load_block(p, g0, n, 3, v);
+  const float16 a = v[0], b = v[1], c = v[2];
   // Stride-3 deinterleave: the first shuffle takes a column's elements of a and b, the second those of c.
   *x = shuffle2(shuffle2(a, b, (uint16)(0, 3, 6, 9, 12, 15, 18, 21, 24, 27, 30, 0, 0, 0, 0, 0)), c,
                 (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 17, 20, 23, 26, 29));
@@ -115,16 +133,9 @@ LANES_INLINE void load_rows3(const __global float* p, uint g0, uint n, lanef* x,
 
 LANES_INLINE void load_rows2(const __global float* p, uint g0, uint n, lanef* x, lanef* y) {
 #if GSS_LANES == 16
-  float16 a, b;
-  if (g0 + 16 <= n) {
-    a = vload16(0, p + 2 * g0);
-    b = vload16(1, p + 2 * g0);
-  } else {
-    float v[32];
-    for (uint k = 0; k < 16; ++k) vstore2(vload2(min(g0 + k, n - 1), p), k, v);
-    a = vload16(0, v);
-    b = vload16(1, v);
-  }
+  float16 v[2];
+  load_block(p, g0, n, 2, v);
+  const float16 a = v[0], b = v[1];
   *x = (float16)(a.even, b.even);
   *y = (float16)(a.odd, b.odd);
 #else
@@ -136,20 +147,9 @@ LANES_INLINE void load_rows2(const __global float* p, uint g0, uint n, lanef* x,
 
 LANES_INLINE void load_rows4(const __global float* p, uint g0, uint n, lanef* x, lanef* y, lanef* z, lanef* w) {
 #if GSS_LANES == 16
-  float16 a, b, c, d;
-  if (g0 + 16 <= n) {
-    a = vload16(0, p + 4 * g0);
-    b = vload16(1, p + 4 * g0);
-    c = vload16(2, p + 4 * g0);
-    d = vload16(3, p + 4 * g0);
-  } else {
-    float v[64];
-    for (uint k = 0; k < 16; ++k) vstore4(vload4(min(g0 + k, n - 1), p), k, v);
-    a = vload16(0, v);
-    b = vload16(1, v);
-    c = vload16(2, v);
-    d = vload16(3, v);
-  }
+  float16 v[4];
+  load_block(p, g0, n, 4, v);
+  const float16 a = v[0], b = v[1], c = v[2], d = v[3];
   const float16 ab_even = (float16)(a.even, b.even), ab_odd = (float16)(a.odd, b.odd);
   const float16 cd_even = (float16)(c.even, d.even), cd_odd = (float16)(c.odd, d.odd);
   *x = (float16)(ab_even.even, cd_even.even);
@@ -184,15 +184,8 @@ LANES_INLINE void store_rows2(lanef x, lanef y, uint g0, uint n, __global float*
 #if GSS_LANES == 16
   const float16 a = shuffle2(x, y, (uint16)(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23));
   const float16 b = shuffle2(x, y, (uint16)(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31));
-  if (g0 + 16 <= n) {
-    vstore16(a, 0, p + 2 * g0);
-    vstore16(b, 1, p + 2 * g0);
-    return;
-  }
-  float v[32];
-  vstore16(a, 0, v);
-  vstore16(b, 1, v);
-  for (uint k = 0; g0 + k < n; ++k) vstore2(vload2(k, v), g0 + k, p);
+  const float16 v[2] = {a, b};
+  store_block(v, g0, n, 2, p);
 #else
   vstore2((float2)(x, y), g0, p);
 #endif
@@ -206,17 +199,8 @@ LANES_INLINE void store_rows3(lanef x, lanef y, lanef z, uint g0, uint n, __glob
                              (uint16)(0, 21, 2, 3, 22, 5, 6, 23, 8, 9, 24, 11, 12, 25, 14, 15));
   const float16 c = shuffle2(shuffle2(x, y, (uint16)(0, 11, 27, 0, 12, 28, 0, 13, 29, 0, 14, 30, 0, 15, 31, 0)), z,
                              (uint16)(26, 1, 2, 27, 4, 5, 28, 7, 8, 29, 10, 11, 30, 13, 14, 31));
-  if (g0 + 16 <= n) {
-    vstore16(a, 0, p + 3 * g0);
-    vstore16(b, 1, p + 3 * g0);
-    vstore16(c, 2, p + 3 * g0);
-    return;
-  }
-  float v[48];
-  vstore16(a, 0, v);
-  vstore16(b, 1, v);
-  vstore16(c, 2, v);
-  for (uint k = 0; g0 + k < n; ++k) vstore3(vload3(k, v), g0 + k, p);
+  const float16 v[3] = {a, b, c};
+  store_block(v, g0, n, 3, p);
 #else
   vstore3((float3)(x, y, z), g0, p);
 #endif
@@ -231,19 +215,8 @@ LANES_INLINE void store_rows4(lanef x, lanef y, lanef z, lanef w, uint g0, uint 
   const float16 yw_lo = shuffle2(y, w, lo), yw_hi = shuffle2(y, w, hi);
   const float16 a = shuffle2(xz_lo, yw_lo, lo), b = shuffle2(xz_lo, yw_lo, hi);
   const float16 c = shuffle2(xz_hi, yw_hi, lo), d = shuffle2(xz_hi, yw_hi, hi);
-  if (g0 + 16 <= n) {
-    vstore16(a, 0, p + 4 * g0);
-    vstore16(b, 1, p + 4 * g0);
-    vstore16(c, 2, p + 4 * g0);
-    vstore16(d, 3, p + 4 * g0);
-    return;
-  }
-  float v[64];
-  vstore16(a, 0, v);
-  vstore16(b, 1, v);
-  vstore16(c, 2, v);
-  vstore16(d, 3, v);
-  for (uint k = 0; g0 + k < n; ++k) vstore4(vload4(k, v), g0 + k, p);
+  const float16 v[4] = {a, b, c, d};
+  store_block(v, g0, n, 4, p);
 #else
   vstore4((float4)(x, y, z, w), g0, p);
 #endif

@@ -152,6 +152,13 @@ LANES_INLINE void visible_radii(const Projected* o, float4 intrin, int width, in
   *ry = select((lanei)(0), convert_lanei(ey), visible);
 }
 
+// What the culling rules read: the projected mean and the radii (visible_radii).
+LANES_INLINE void screen_box(const Projected* o, float4 intrin, int width, int height, float near_plane,
+                             float far_plane, lanef* mx, lanef* my, lanei* rx, lanei* ry) {
+  projected_mean(o, intrin, mx, my);
+  visible_radii(o, intrin, width, height, near_plane, far_plane, rx, ry);
+}
+
 // The conic (inverse of the dilated 2D covariance) as project_fwd stores it.
 LANES_INLINE void projected_conic(const Projected* o, lanef* a, lanef* b, lanef* c) {
   const lanef inv_det = 1.f / o->det;
