@@ -15,6 +15,7 @@
 #include "render/project.h"
 #include "render/renderer.h"
 #include "support/device.h"
+#include "support/scoped_env.h"
 
 using namespace gss;
 
@@ -229,6 +230,19 @@ TEST_CASE("the indexed cull returns cull_visible's ids and slots on many views",
     if (h.owner == "cull index") ledger_bytes += h.bytes;
   CHECK(ledger_bytes == index.stats().device_bytes);
 
+  SECTION("one Gaussian per work-item (GSS_KERNEL_LANES=1, a GPU's build) culls the same sets and projections") {
+    for (const View& view : random_views(g, 20, 16)) {
+      const VisibleSet wide = index.cull(ctx, scene.geometry(), view.cam, view.params, view.window);
+      test::ScopedEnv lanes("GSS_KERNEL_LANES", "1");
+      const VisibleSet narrow = index.cull(ctx, scene.geometry(), view.cam, view.params, view.window);
+      const VisibleSet brute = cull_visible(ctx, scene.geometry(), view.cam, view.params, view.window);
+      REQUIRE(narrow.count == wide.count);
+      CHECK(narrow.host == wide.host);
+      CHECK(brute.host == wide.host);
+      CHECK(narrow.projected.download<uint32_t>(8 * size_t(narrow.count)) ==
+            wide.projected.download<uint32_t>(8 * size_t(wide.count)));
+    }
+  }
   SECTION("after in-place moves of the geometry (refit)") {
     Rng rng(3);
     for (size_t i = 0; i < g.size(); ++i) {
