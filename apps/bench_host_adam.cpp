@@ -183,6 +183,7 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
         for (size_t i = 0, j = 0; i < rows; ++i) {
           const bool touched = j < ids.size() && ids[j] == i;
           j += touched;
+          if (c[i] & HostAdam::ahead) continue;  // exact mode: forward_rows moved it (in place) already
           if (!touched && (c[i] & 0x0F) < HostAdam::max_skips) continue;
           moved.push_back(uint32_t(i));
           // The float moves the kernels will run: an SH row whose moments are still zero replays nothing
@@ -225,6 +226,7 @@ nlohmann::json run_mode(Context& ctx, const HostAdamBenchOptions& o, const std::
   row["host_adam_bytes_per_step"] = uint64_t(bytes);
   row["host_adam_rows_per_step"] = {{"touched", measured.touched_rows / uint64_t(measured.calls)},
                                     {"forced", measured.forced_rows / uint64_t(measured.calls)},
+                                    {"ahead", measured.ahead_rows / uint64_t(measured.calls)},
                                     {"moved", measured.moved_rows / uint64_t(measured.calls)}};
   row["host_adam_row_moves_per_step"] = measured.row_moves / uint64_t(measured.calls);
   row["floor_ms"] = floor_s * 1e3 / o.steps;

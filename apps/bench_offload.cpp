@@ -305,6 +305,7 @@ class OffloadRun {
       row_["host_adam_bytes_per_step"] = measured.bytes / uint64_t(measured.calls);
       row_["host_adam_rows_per_step"] = {{"touched", measured.touched_rows / uint64_t(measured.calls)},
                                          {"forced", measured.forced_rows / uint64_t(measured.calls)},
+                                         {"ahead", measured.ahead_rows / uint64_t(measured.calls)},
                                          {"moved", measured.moved_rows / uint64_t(measured.calls)}};
       row_["host_adam_row_moves_per_step"] = measured.row_moves / uint64_t(measured.calls);
     } else {
@@ -547,9 +548,10 @@ nlohmann::json run_offload_bench(const std::string& device, const OffloadOptions
   j["machine"]["device"] = label;
   j["machine"]["loadavg_before"] = load_before;
   j["host_adam_bytes"] =
-      "per tensor (opacity w=1, SH w=3K): moved rows * w * 4 B * 3 arrays * 2 (read+write) + touched rows * w * 4 "
-      "(gradients); once for both: touched * 4 (ids) + rows * 2 (their shared skip counters); moved = touched + "
-      "forced (deferred) or all rows (dense); seconds inside HostAdam::step only; overlap_fraction = the part of "
+      "per tensor (opacity w=1, SH w=3K): moved rows * w * 4 B * 3 arrays * 2 (read+write) + (touched - ahead) rows "
+      "* w * 4 (gradients); once for both: touched * 4 (ids) + rows * 2 (their shared skip counters); moved = "
+      "touched - ahead + forced (deferred; ahead: moved in place by exact mode's forwarding) or all rows (dense); "
+      "seconds inside HostAdam::step only; overlap_fraction = the part of "
       "those seconds before the step waited for the host Adam thread / seconds; host_adam_vs_triad = each "
       "turn's bandwidth over the triad measured right after that turn, the median over the turns";
   if (remove) fs::remove_all(scene);

@@ -588,14 +588,16 @@ void HostAdam::step(const TensorArgs* args, const uint32_t* ids, size_t n_ids, i
   const bool ascending = std::is_sorted(ids, ids + n_ids);
   for (size_t j = 0; j < n_ids; ++j) {
     for (; ascending && f < forced.size() && forced[f] < ids[j]; ++f) jobs[next++] = Job{forced[f], 0, -1, max_skips};
+    if (cnt[ids[j]] & ahead) continue;  // forward_rows_in_place moved it through this step already
     const int c = cnt[ids[j]] & 0x0F;
     jobs[next++] = Job{ids[j], 0, int64_t(j), c};
     moves += size_t(c) + 1;
   }
   for (; f < forced.size(); ++f) jobs[next++] = Job{forced[f], 0, -1, max_skips};
+  jobs.resize(next);
 
-  // Counters: moved rows (touched: bit 7 set; forced: at 15) start again at 0, the others count one more
-  // skip. (One unsigned compare covers both, so the loop vectorizes.)
+  // Counters: moved rows (touched: bit 7 set; forced: at 15; moved ahead: bit 6) start again at 0, the
+  // others count one more skip. (One unsigned compare covers them all, so the loop vectorizes.)
   for (size_t i = 0; i < rows; ++i) cnt[i] = cnt[i] >= max_skips ? uint8_t(0) : uint8_t(cnt[i] + 1);
   each_tensor([&](const Pass& pass, const Tensor& t) { run_jobs(pass, t, buf, moves); });
   last_step_ = step;
@@ -617,6 +619,9 @@ void HostAdam::flush(const TensorArgs* args) {
   size_t moves = 0;
   for (size_t i = 0; i < rows; ++i) {
     if (cnt[i] == 0) continue;  // up to date
+    if (cnt[i] & ahead)
+      throw Error("HostAdam::flush: row " + std::to_string(i) +
+                  " was moved ahead by forward_rows_in_place; take that step first");
     jobs.push_back(Job{uint32_t(i), 0, -1, cnt[i]});
     moves += cnt[i];
   }
@@ -659,6 +664,42 @@ void HostAdam::forward_rows(const TensorArgs* args, const uint32_t* ids, size_t 
     make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
     run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, args[k]), buf, moves);
   }
+}
+
+void HostAdam::forward_rows_in_place(const TensorArgs* args, const uint32_t* ids, size_t n_ids,
+                                     const int64_t* grad_index, int step) {
+  check_next_step(step, "forward_rows_in_place");
+  if (mode() != DeferredMode::exact)
+    throw Error("HostAdam::forward_rows_in_place: exact mode only (approx would close a different window)");
+  const size_t rows = counters_.size();
+  uint8_t* cnt = counters_.data();
+  for (size_t j = 0; j < n_ids; ++j) {  // as step(): validated and marked serially, before any move
+    const uint32_t id = ids[j];
+    if (id >= rows || (cnt[id] & (0x80 | ahead))) {
+      for (size_t i = 0; i < j; ++i) cnt[ids[i]] &= 0x0F;
+      throw Error("HostAdam::forward_rows_in_place: id " + std::to_string(id) + " at position " + std::to_string(j) +
+                  (id >= rows ? " is out of range (rows " + std::to_string(rows) + ")" : " is repeated or ahead"));
+    }
+    cnt[id] |= 0x80;
+  }
+  HostAdamScratch::Buffers& buf = scratch_.get();
+  std::vector<Job>& jobs = buf.jobs;
+  jobs.resize(n_ids);
+  size_t moves = 0;
+  for (size_t i = 0; i < n_ids; ++i) {
+    const int c = cnt[ids[i]] & 0x0F;
+    jobs[i] = Job{ids[i], uint32_t(i), grad_index ? grad_index[i] : int64_t(i), c};
+    moves += size_t(c) + 1;
+  }
+  Window w;
+  for (size_t k = 0; k < tensors_.size(); ++k) {
+    const TensorState& ts = tensors_[k];
+    make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
+    TensorArgs a = args[k];
+    a.out = nullptr;
+    run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, a), buf, moves);
+  }
+  for (size_t i = 0; i < n_ids; ++i) cnt[ids[i]] = ahead;
 }
 
 void HostAdam::resize(size_t rows) { counters_.resize(rows, 0); }

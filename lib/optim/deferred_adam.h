@@ -152,6 +152,14 @@ class HostAdam {
     forward_rows(&t, ids, n_ids, grad_index, step);
   }
 
+  // Parameter forwarding that keeps its work (exact mode only): forward_rows' moves for the distinct rows
+  // ids, applied in place, so that step(step, ...) does not replay them again. Each row is then current
+  // through `step`: step() leaves it alone (its gradient, if any, is already in) and restarts its counter.
+  // The same bits as forward_rows followed by step(): every row goes through the same moves in the same
+  // order. Call step(step, ...) next (flush() refuses a row that is ahead of the last step).
+  void forward_rows_in_place(const TensorArgs* tensors, const uint32_t* ids, size_t n_ids, const int64_t* grad_index,
+                             int step);
+
   // Densification. resize: keeps the first min(old, new) counters, new rows start at 0 (a new row must
   // be up to date, e.g. freshly initialized moments). permute: new row i takes the counter of old row
   // src[i] (UINT32_MAX = new row, counter 0), so rows may be reordered, cloned or dropped without a flush
@@ -166,7 +174,9 @@ class HostAdam {
   DeferredMode mode() const { return config().mode; }
   HostPrecision moment_storage(size_t tensor = 0) const { return config(tensor).moments; }
   int last_step() const { return last_step_; }  // 0 before the first step
+  // Per row: skipped steps in bits 0-3; ahead (bit 6): forward_rows_in_place has moved it through the next step.
   const uint8_t* counters() const { return counters_.data(); }
+  static constexpr uint8_t ahead = 0x40;
   bool pending() const;  // any row with skipped moves (a scan of the counters)
 
   // For tests: restrict the row kernels to a narrower instruction set (0 scalar, 1 SSE2, 2 AVX2,

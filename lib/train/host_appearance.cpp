@@ -134,16 +134,17 @@ void HostAppearance::apply_pending() {
   if (pending.step == 0) return;
   const size_t m = pending.ids.size();
   const bool dense = adam.mode() == DeferredMode::dense;
-  uint64_t forced = 0, moves = dense ? rows : m;
+  uint64_t forced = 0, ahead = 0, moves = dense ? rows : m;
   if (traffic && !dense && adam.last_step() > 0) {
     // Rows at 15 skips that this step does not touch are forced (15 replayed moves + the current one); a
-    // touched row replays its skips.
+    // touched row replays its skips, unless forwarding moved it already (ahead: no move, no bytes here).
     const uint8_t* c = adam.counters();
-    for (size_t i = 0; i < rows; ++i) forced += (c[i] & 0x0F) >= HostAdam::max_skips;
+    for (size_t i = 0; i < rows; ++i) forced += c[i] == HostAdam::max_skips;
     for (size_t j = 0; j < m; ++j) {
-      const uint8_t k = c[pending.ids[j]] & 0x0F;
-      forced -= k >= HostAdam::max_skips;
-      moves += k;
+      const uint8_t k = c[pending.ids[j]];
+      forced -= k == HostAdam::max_skips;
+      ahead += (k & HostAdam::ahead) != 0;
+      moves += (k & HostAdam::ahead) ? -1 : (k & 0x0F);
     }
     moves += forced * (HostAdam::max_skips + 1);
   }
@@ -157,13 +158,14 @@ void HostAppearance::apply_pending() {
     traffic->seconds += std::chrono::duration<double>(t1 - t0).count();
     traffic->last_start = t0;
     traffic->last_end = t1;
-    const uint64_t moved = dense ? rows : m + forced;
+    const uint64_t moved = dense ? rows : m - ahead + forced;
     const uint64_t element_bytes = 4 + 2 * host_precision_bytes(adam.moment_storage());
     for (const uint64_t w : {uint64_t(1), uint64_t(3) * uint64_t(K)})
-      traffic->bytes += moved * w * element_bytes * 2 + m * w * 4;
+      traffic->bytes += moved * w * element_bytes * 2 + (m - ahead) * w * 4;
     traffic->bytes += m * 4 + uint64_t(rows) * 2;
     traffic->touched_rows += m;
     traffic->forced_rows += forced;
+    traffic->ahead_rows += ahead;
     traffic->moved_rows += moved;
     traffic->row_moves += moves;
     ++traffic->calls;
@@ -179,13 +181,16 @@ void HostAppearance::sync() {
   adam.flush(t);
 }
 
-void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out) const {
+void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out) {
   const size_t w = size_t(3) * K;
-  if (pending.step == 0) {
+  auto gather = [&] {
     for (size_t i = 0; i < ids.size(); ++i) {
       opacity_out[i] = opacity.data()[ids[i]];
       std::memcpy(sh_out + i * w, sh.data() + size_t(ids[i]) * w, w * sizeof(float));
     }
+  };
+  if (pending.step == 0) {
+    gather();
     return;
   }
   // Where each requested row's gradient sits in the pending step (both id lists are ascending).
@@ -193,6 +198,16 @@ void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opaci
   for (size_t i = 0, j = 0; i < ids.size(); ++i) {
     while (j < pending.ids.size() && pending.ids[j] < ids[i]) ++j;
     if (j < pending.ids.size() && pending.ids[j] == ids[i]) grad_index[i] = int64_t(j);
+  }
+  if (adam.mode() == DeferredMode::exact) {
+    // In place: these rows' replay (and pending move) is done once, here, and the pending step's host Adam
+    // leaves them alone. The same bits.
+    HostAdam::TensorArgs t[2];
+    t[opacity_tensor] = {opacity.data(), opacity_m.raw(), opacity_v.raw(), pending.v_opacity.data(), lrs.opacity};
+    t[sh_tensor] = {sh.data(), sh_m.raw(), sh_v.raw(), pending.v_sh.data(), lrs.sh0};
+    adam.forward_rows_in_place(t, ids.data(), ids.size(), grad_index.data(), pending.step);
+    gather();
+    return;
   }
   // forward_rows only reads the arrays.
   auto args = [](const HostArray& p, const HostArray& m, const HostArray& v, const std::vector<float>& g, float lr,

@@ -65,7 +65,8 @@ struct HostAdamTraffic {
   double seconds = 0;  // inside HostAdam::step, both tensors
   double hidden_seconds = 0;
   uint64_t bytes = 0;
-  uint64_t touched_rows = 0, forced_rows = 0, moved_rows = 0;  // summed over calls (moved = rows updated)
+  // Summed over calls: moved = rows updated = touched - ahead (moved already by forward_rows) + forced.
+  uint64_t touched_rows = 0, forced_rows = 0, ahead_rows = 0, moved_rows = 0;
   uint64_t row_moves = 0;  // Adam moves of a whole row, exact-mode replays included (arithmetic, not traffic)
   int calls = 0;
   std::chrono::steady_clock::time_point last_start, last_end;  // the timed interval of the last call
@@ -109,8 +110,9 @@ struct HostAppearance {
   // apply_pending, then brings every deferred row up to date (before densify, evaluation and saving).
   void sync();
   // Writes the rows `ids` as they will be after the pending step (parameter forwarding, GS-Scale §4.3.3)
-  // into opacity_out [M] and sh_out [M, 3K]. With nothing pending this is a plain gather.
-  void forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out) const;
+  // into opacity_out [M] and sh_out [M, 3K]. With nothing pending this is a plain gather. In exact mode the
+  // rows are moved in place (HostAdam::forward_rows_in_place), so apply_pending does not replay them again.
+  void forward_rows(const std::vector<uint32_t>& ids, float* opacity_out, float* sh_out);
 };
 
 // Densification of the host appearance, the host side of densify_step's HostAppearanceHooks

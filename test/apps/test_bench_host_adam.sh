@@ -43,14 +43,21 @@ for r, turns in [(r, 2) for r in runs] + [(r, 1) for r in one]:
         if not isinstance(r.get(key), (int, float)) or not r[key] > 0:
             bad.append(f"{mode}: {key} = {r.get(key)!r}, expected a positive number")
     rows = r.get("host_adam_rows_per_step") or {}
-    if not rows.get("touched", 0) > 0 or rows.get("moved", 0) < rows.get("touched", 0):
+    dense = mode == "gsscale-no-deferred"
+    # moved = touched - ahead (moved already by exact mode's in-place forwarding) + forced, per step on
+    # average (each figure rounded down alone, so within 2).
+    want = rows.get("touched", 0) - rows.get("ahead", 0) + rows.get("forced", 0)
+    if not rows.get("touched", 0) > 0 or (not dense and abs(rows.get("moved", 0) - want) > 2):
         bad.append(f"{mode}: host_adam_rows_per_step = {rows!r}")
+    if mode == "gsscale" and not rows.get("ahead", 0) > 0:
+        bad.append(f"{mode}: no row moved ahead by forwarding ({rows!r})")
+    if mode == "gsscale-approx" and rows.get("ahead", 0) != 0:
+        bad.append(f"{mode}: rows moved ahead in approx mode ({rows!r})")
     overlap = r.get("overlap_fraction")
     if not isinstance(overlap, (int, float)) or not 0 <= overlap <= 1:
         bad.append(f"{mode}: overlap_fraction = {overlap!r}, expected a fraction")
     elif mode == "gsscale-no-forwarding" and overlap != 0:
         bad.append(f"{mode}: overlap_fraction = {overlap}, but the host Adam runs inside the step")
-    dense = mode == "gsscale-no-deferred"
     if dense and rows.get("moved") != r.get("num_gaussians"):
         bad.append(f"{mode}: dense Adam moved {rows.get('moved')} rows of {r.get('num_gaussians')}")
 if len(runs) != 5:
@@ -77,7 +84,8 @@ for r in runs:
     rows = r.get("host_adam_rows_per_step", {})
     if r["mode"] == "dense" and rows.get("moved") != 20000:
         bad.append(f"dense moved {rows.get('moved')} rows of 20000")
-    if r["mode"] != "dense" and not 0 < rows.get("touched", 0) <= rows.get("moved", 0) < 20000:
+    if r["mode"] != "dense" and not (0 < rows.get("touched", 0) and 0 < rows.get("moved", 0) < 20000 and
+                                     abs(rows["moved"] - (rows["touched"] - rows.get("ahead", 0) + rows.get("forced", 0))) <= 2):
         bad.append(f"{r['mode']}: rows {rows}")
     if r["mode"] != "dense" and not rows.get("forced", 0) > 0:
         bad.append(f"{r['mode']}: no forced rows after 17 steps")

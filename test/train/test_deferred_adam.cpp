@@ -314,6 +314,77 @@ TEST_CASE("forward_rows gives what step then writes", "[train][optim]") {
   CHECK(untouched_mismatch == 0);
 }
 
+// Exact mode's forwarding in place (HostAdam::forward_rows_in_place, what the gsscale step uses): the next
+// view's rows are moved through the pending step before it is taken, and step() leaves them alone. The
+// forwarded values must be forward_rows' own, and the state, brought up to date, that of forward_rows
+// followed by step().
+TEST_CASE("forward_rows_in_place and step give forward_rows' values and step's bits", "[train][optim]") {
+  const uint32_t width = GENERATE(13u, 1u, 48u);
+  const size_t block = GENERATE(1u, 35u);
+  const size_t rows = 140;
+  State st(rows, width, 1), ref(rows, width, 1);
+  HostAdam a(config(width, DeferredMode::exact), rows), r(config(width, DeferredMode::exact), rows);
+  TouchPlan plan(rows, width, 2, false, block), next_plan(rows, width, 9, false, block);
+  std::vector<uint32_t> ids, next;
+  std::vector<float> grads, next_grads, fwd, fwd_ref;
+  std::vector<int64_t> gidx;
+  size_t forwarded_mismatch = 0, state_mismatch = 0, rows_ahead = 0;
+  for (int t = 1; t <= 600; ++t) {
+    plan.make(t, ids, grads);
+    next_plan.make(t, next, next_grads);  // the next view's rows (only the ids are used)
+    const float lr = lr_of(t, true);
+    gidx.assign(next.size(), -1);
+    for (size_t i = 0, j = 0; i < next.size(); ++i) {
+      while (j < ids.size() && ids[j] < next[i]) ++j;
+      if (j < ids.size() && ids[j] == next[i]) gidx[i] = int64_t(j);
+    }
+    fwd_ref.assign(next.size() * width, 0.f);
+    r.forward_rows(ref.p.data(), ref.m.data(), ref.v.data(), next.data(), next.size(), gidx.data(), grads.data(), t, lr,
+                   fwd_ref.data());
+    const HostAdam::TensorArgs args{st.p.data(), st.m.data(), st.v.data(), grads.data(), lr, nullptr};
+    a.forward_rows_in_place(&args, next.data(), next.size(), gidx.data(), t);
+    for (size_t i = 0; i < next.size(); ++i) {
+      rows_ahead += (a.counters()[next[i]] & HostAdam::ahead) != 0;
+      if (std::memcmp(&st.p[next[i] * width], &fwd_ref[i * width], width * 4)) ++forwarded_mismatch;
+    }
+    a.step(st.p.data(), st.m.data(), st.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    r.step(ref.p.data(), ref.m.data(), ref.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
+    if (t % 97 == 0) {  // both brought up to date now and then: the same state
+      a.flush(st.p.data(), st.m.data(), st.v.data());
+      r.flush(ref.p.data(), ref.m.data(), ref.v.data());
+      state_mismatch += !same_bits(st.p, ref.p) || !same_bits(st.m, ref.m) || !same_bits(st.v, ref.v);
+    }
+  }
+  a.flush(st.p.data(), st.m.data(), st.v.data());
+  r.flush(ref.p.data(), ref.m.data(), ref.v.data());
+  CHECK(rows_ahead > 600);
+  CHECK(forwarded_mismatch == 0);
+  CHECK(state_mismatch == 0);
+  CHECK(same_bits(st.p, ref.p));
+  CHECK(same_bits(st.m, ref.m));
+  CHECK(same_bits(st.v, ref.v));
+}
+
+TEST_CASE("forward_rows_in_place refuses approx and dense mode, repeated ids and a flush before the step",
+          "[train][optim]") {
+  const size_t rows = 8;
+  State st(rows, 3, 1);
+  std::vector<float> grads(3, 0.1f);
+  const std::vector<uint32_t> one = {2}, twice = {1, 1};
+  const HostAdam::TensorArgs args{st.p.data(), st.m.data(), st.v.data(), grads.data(), 1e-3f, nullptr};
+  for (const DeferredMode mode : {DeferredMode::approx, DeferredMode::dense}) {
+    HostAdam h(config(3, mode), rows);
+    CHECK_THROWS_WITH(h.forward_rows_in_place(&args, one.data(), 1, nullptr, 1), Catch::Contains("exact mode only"));
+  }
+  HostAdam h(config(3, DeferredMode::exact), rows);
+  CHECK_THROWS_WITH(h.forward_rows_in_place(&args, twice.data(), 2, nullptr, 1), Catch::Contains("repeated"));
+  CHECK(h.counters()[1] == 0);  // refused before any change
+  h.step(st.p.data(), st.m.data(), st.v.data(), one.data(), grads.data(), 1, 1, 1e-3f);
+  h.forward_rows_in_place(&args, one.data(), 1, nullptr, 2);
+  CHECK(h.counters()[2] == HostAdam::ahead);
+  CHECK_THROWS_WITH(h.flush(st.p.data(), st.m.data(), st.v.data()), Catch::Contains("take that step first"));
+}
+
 TEST_CASE("tiny and zero gradients over long stretches stay finite with eps 1e-15", "[train][optim][stability]") {
   const size_t rows = 140;
   const uint32_t width = 9;
