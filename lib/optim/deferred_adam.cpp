@@ -646,6 +646,13 @@ void HostAdam::forward_rows(const TensorArgs* args, const uint32_t* ids, size_t 
     if (ids[i] >= rows)
       throw Error("HostAdam::forward_rows: id " + std::to_string(ids[i]) + " at position " + std::to_string(i) +
                   " is out of range (rows " + std::to_string(rows) + ")");
+  // The same kernels as step(), run on private copies of the rows (Tensor::out set): the stored state is
+  // only read.
+  forward_moves(args, ids, n_ids, grad_index, step, false);
+}
+
+void HostAdam::forward_moves(const TensorArgs* args, const uint32_t* ids, size_t n_ids, const int64_t* grad_index,
+                             int step, bool in_place) const {
   const uint8_t* cnt = counters_.data();
   HostAdamScratch::Buffers& buf = scratch_.get();
   std::vector<Job>& jobs = buf.jobs;
@@ -656,13 +663,13 @@ void HostAdam::forward_rows(const TensorArgs* args, const uint32_t* ids, size_t 
     jobs[i] = Job{ids[i], uint32_t(i), grad_index ? grad_index[i] : int64_t(i), c};
     moves += size_t(c) + 1;
   }
-  // The same kernels as step(), run on private copies of the rows (Tensor::out set): the stored state is
-  // only read.
   Window w;
   for (size_t k = 0; k < tensors_.size(); ++k) {
     const TensorState& ts = tensors_[k];
     make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
-    run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, args[k]), buf, moves);
+    TensorArgs a = args[k];
+    if (in_place) a.out = nullptr;
+    run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, a), buf, moves);
   }
 }
 
@@ -682,23 +689,7 @@ void HostAdam::forward_rows_in_place(const TensorArgs* args, const uint32_t* ids
     }
     cnt[id] |= 0x80;
   }
-  HostAdamScratch::Buffers& buf = scratch_.get();
-  std::vector<Job>& jobs = buf.jobs;
-  jobs.resize(n_ids);
-  size_t moves = 0;
-  for (size_t i = 0; i < n_ids; ++i) {
-    const int c = cnt[ids[i]] & 0x0F;
-    jobs[i] = Job{ids[i], uint32_t(i), grad_index ? grad_index[i] : int64_t(i), c};
-    moves += size_t(c) + 1;
-  }
-  Window w;
-  for (size_t k = 0; k < tensors_.size(); ++k) {
-    const TensorState& ts = tensors_[k];
-    make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
-    TensorArgs a = args[k];
-    a.out = nullptr;
-    run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, a), buf, moves);
-  }
+  forward_moves(args, ids, n_ids, grad_index, step, true);
   for (size_t i = 0; i < n_ids; ++i) cnt[ids[i]] = ahead;
 }
 

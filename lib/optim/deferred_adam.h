@@ -191,9 +191,13 @@ class HostAdam {
     float lr_ring[ring] = {};  // the lr of step s at [s % ring]
   };
   void check_next_step(int step, const char* what) const;
+  // forward_rows' moves of the rows ids (their skips from the counters): on the rows (in_place) or on
+  // copies in tensors[k].out.
+  void forward_moves(const TensorArgs* tensors, const uint32_t* ids, size_t n_ids, const int64_t* grad_index, int step,
+                     bool in_place) const;
 
   std::vector<TensorState> tensors_;
-  std::vector<uint8_t> counters_;  // low 4 bits: skipped steps; bit 7 marks "touched" inside step()
+  std::vector<uint8_t> counters_;  // low 4 bits: skipped steps; bit 6: ahead; bit 7 marks "touched" in a call
   int last_step_ = 0;
   bool all_current_ = true;  // every counter is 0 (fresh, after flush or in dense mode)
   HostAdamScratch scratch_;  // used by every call, forward_rows too: calls on one object never overlap
