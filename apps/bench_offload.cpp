@@ -34,8 +34,7 @@ double median(std::vector<double> v) {
 
 // "gsscale+h1+idle": the mode, then the row's thread schedule (host Adam team 1, SCHED_IDLE); "+unordered"
 // keeps the points' order for the Gaussians' ids (TrainConfig::spatial_order false); "+nofwd" runs the host
-// Adam in the step (TrainConfig::forwarding false) in any gsscale mode, "+fwd" overlaps it even where a CPU
-// device's threads take every core (TrainConfig::forwarding_on_shared_cores).
+// Adam in the step (TrainConfig::forwarding false) in any gsscale mode.
 TrainConfig mode_config(const std::string& scene, const OffloadOptions& o, const std::string& mode_name) {
   const std::string mode = mode_name.substr(0, mode_name.find('+'));
   TrainConfig cfg;
@@ -52,13 +51,11 @@ TrainConfig mode_config(const std::string& scene, const OffloadOptions& o, const
       cfg.spatial_order = false;
     else if (opt == "nofwd")
       cfg.forwarding = false;
-    else if (opt == "fwd")
-      cfg.forwarding = cfg.forwarding_on_shared_cores = true;
     else if (opt.size() > 1 && opt[0] == 'h' && opt.find_first_not_of("0123456789", 1) == std::string::npos)
       cfg.host_threads = std::stoi(opt.substr(1));
     else
       throw InputError("mode '" + mode_name + "': unknown suffix '+" + opt +
-                       "' (+hN, +idle, +normal, +unordered, +nofwd, +fwd)");
+                       "' (+hN, +idle, +normal, +unordered, +nofwd)");
     at = next;
   }
   cfg.data_dir = scene;
@@ -106,7 +103,7 @@ std::vector<Schedule> parse_schedules(const std::string& list) {
     std::stringstream parts(item);
     std::string p;
     while (std::getline(parts, p, ':')) {
-      if (p == "fwd")  // forced: it forwards wherever it runs
+      if (p == "fwd")
         sc.forwarding = true;
       else if (p == "nofwd")
         sc.forwarding = false;
@@ -129,8 +126,7 @@ nlohmann::json thread_split_json(const HostThreadSplit& split) {
           {"device_threads", split.device_threads},
           {"host_adam_threads_overlapped", split.overlap},
           {"host_adam_threads_serial", split.serial},
-          {"host_idle_priority", split.idle_priority},
-          {"forwarding", split.forwarding}};
+          {"host_idle_priority", split.idle_priority}};
 }
 
 // "gsscale-brute-cull": gsscale with the brute-force cull (every Gaussian projected each step) instead of
@@ -194,7 +190,6 @@ class OffloadRun {
     row_["peak_device_bytes_init"] = ctx_.ledger().peak(Residency::device);
     if (cfg.device_budget > 0) row_["device_budget_bytes"] = cfg.device_budget;
     forwarding_ = cfg.forwarding;
-    forwarding_on_shared_cores_ = cfg.forwarding_on_shared_cores;
     host_threads_ = cfg.host_threads;
     host_idle_ = cfg.host_idle_priority;
   }
@@ -224,9 +219,7 @@ class OffloadRun {
       for (int n = 0; n < steps && done_ < measured_steps_; ++n, ++done_) {
         Schedule* sc = schedules_.empty() ? nullptr : &schedules_[size_t(done_ / kPerBlock) % schedules_.size()];
         const HostAdamTraffic before = traffic_;
-        if (sc)
-          trainer_->impl().set_host_schedule(sc->forwarding, sc->forwarding, sc->host_threads, sc->idle,
-                                             sc->serial_threads);
+        if (sc) trainer_->impl().set_host_schedule(sc->forwarding, sc->host_threads, sc->idle, sc->serial_threads);
         const StepStats s = trainer_->step();
         if (sc && done_ % kPerBlock > 0) {
           sc->ms.push_back(s.seconds * 1e3);
@@ -318,7 +311,7 @@ class OffloadRun {
     nlohmann::json list = nlohmann::json::array();
     std::printf("  %s, step by step in turn:\n", mode_.c_str());
     for (const Schedule& sc : schedules_) {
-      trainer_->impl().set_host_schedule(sc.forwarding, sc.forwarding, sc.host_threads, sc.idle, sc.serial_threads);
+      trainer_->impl().set_host_schedule(sc.forwarding, sc.host_threads, sc.idle, sc.serial_threads);
       const HostThreadSplit split = trainer_->impl().host_thread_split();
       const double host_ms = sc.calls > 0 ? sc.host_s * 1e3 / sc.calls : 0.0;
       const double overlap = sc.host_s > 0 ? sc.hidden_s / sc.host_s : 0.0;
@@ -337,7 +330,7 @@ class OffloadRun {
           split.idle_priority ? " idle" : "", split.serial, split.cores);
     }
     row_["schedules"] = list;
-    trainer_->impl().set_host_schedule(forwarding_, forwarding_on_shared_cores_, host_threads_, host_idle_, 0);
+    trainer_->impl().set_host_schedule(forwarding_, host_threads_, host_idle_, 0);
   }
 
   // Per-stage times in separate steps: every stage waits for the device, so these steps are slower.
@@ -376,16 +369,11 @@ class OffloadRun {
   void print() const {
     const std::string name = row_["mode"].get<std::string>();
     std::printf("  %-22s", name.c_str());
-    if (row_.contains("thread_split")) {
-      const nlohmann::json& t = row_["thread_split"];
-      if (t["forwarding"].get<bool>())
-        std::printf(" [device %d + host Adam %d%s of %d cores]", t["device_threads"].get<int>(),
-                    t["host_adam_threads_overlapped"].get<int>(), t["host_idle_priority"].get<bool>() ? " idle" : "",
-                    t["cores"].get<int>());
-      else
-        std::printf(" [device %d, then host Adam %d, of %d cores]", t["device_threads"].get<int>(),
-                    t["host_adam_threads_serial"].get<int>(), t["cores"].get<int>());
-    }
+    if (row_.contains("thread_split"))
+      std::printf(" [device %d + host Adam %d%s of %d cores]", row_["thread_split"]["device_threads"].get<int>(),
+                  row_["thread_split"]["host_adam_threads_overlapped"].get<int>(),
+                  row_["thread_split"]["host_idle_priority"].get<bool>() ? " idle" : "",
+                  row_["thread_split"]["cores"].get<int>());
     if (row_.contains("error")) {
       std::printf(" FAILED: %s\n", row_["error"].get<std::string>().c_str());
     } else {
@@ -411,7 +399,7 @@ class OffloadRun {
   std::string mode_;
   bool gsscale_row_ = false;
   std::vector<Schedule> schedules_;
-  bool forwarding_ = true, forwarding_on_shared_cores_ = false, host_idle_ = false;
+  bool forwarding_ = true, host_idle_ = false;
   int host_threads_ = 0;
   int measured_steps_ = 0, done_ = 0;
   nlohmann::json row_;

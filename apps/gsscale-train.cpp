@@ -180,13 +180,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   bool no_forwarding = false, no_deferred = false;
   std::string deferred = "exact";
-  CLI::Option* no_fwd =
-      app.add_flag("--no-forwarding", no_forwarding,
-                   "gsscale: run the host Adam in the step, after the device work, instead of overlapping it");
-  bool force_forwarding = false;
-  app.add_flag("--force-forwarding", force_forwarding,
-               "gsscale: overlap the host Adam even on a CPU device whose threads take every core (slower on 2 cores)")
-      ->excludes(no_fwd);
+  app.add_flag("--no-forwarding", no_forwarding,
+               "gsscale: run the host Adam in the step, after the device work, instead of overlapping it");
   app.add_flag("--no-deferred", no_deferred, "gsscale: dense host Adam (every row every step)");
   app.add_option("--deferred", deferred, "gsscale: deferred update restoration, exact (replays skipped moves) or "
                                          "approx (the paper's closed form, ignores eps)")
@@ -319,7 +314,6 @@ int main(int argc, char** argv) {
                   : offload == "baseline" ? gss::TrainConfig::Offload::baseline
                                           : gss::TrainConfig::Offload::none;
     cfg.forwarding = !no_forwarding;
-    cfg.forwarding_on_shared_cores = force_forwarding;
     cfg.eval_lpips = !no_lpips;
     cfg.deferred = no_deferred ? gss::DeferredMode::dense
                                : (deferred == "approx" ? gss::DeferredMode::approx : gss::DeferredMode::exact);

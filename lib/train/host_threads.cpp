@@ -19,15 +19,13 @@ int available_cores() {
   return int(std::max(1u, std::thread::hardware_concurrency()));
 }
 
-HostThreadSplit host_thread_split(const DeviceInfo& device, int requested, bool idle_priority, bool forwarding,
-                                  bool on_shared_cores) {
+HostThreadSplit host_thread_split(const DeviceInfo& device, int requested, bool idle_priority) {
   HostThreadSplit s;
   s.cores = available_cores();
   s.device_threads = (device.type & CL_DEVICE_TYPE_CPU) ? int(device.compute_units) : 0;
   s.overlap = requested > 0 ? requested : std::max(1, s.cores - s.device_threads);
   s.serial = s.cores;
   s.idle_priority = idle_priority;
-  s.forwarding = forwarding && (on_shared_cores || s.device_threads < s.cores);
   return s;
 }
 

@@ -14,16 +14,12 @@ struct HostThreadSplit {
   int overlap = 1;         // OpenMP team of the host Adam while it overlaps the device's work
   int serial = 1;          // OpenMP team of the host Adam applied in the step (device idle)
   bool idle_priority = false;  // the overlapped host Adam runs at SCHED_IDLE
-  // The host Adam overlaps the next step's device work: requested, and the device's threads leave the host a
-  // core (or the overlap is forced on shared cores).
-  bool forwarding = true;
 };
 
 int available_cores();
 // requested > 0: that team while overlapping; 0: the cores a CPU device's compute units leave free (at
-// least 1), every core for other devices. forwarding / on_shared_cores: TrainConfig's fields of those names.
-HostThreadSplit host_thread_split(const DeviceInfo& device, int requested, bool idle_priority, bool forwarding,
-                                  bool on_shared_cores);
+// least 1), every core for other devices.
+HostThreadSplit host_thread_split(const DeviceInfo& device, int requested, bool idle_priority);
 
 // The calling thread at SCHED_IDLE (runs only where no other thread wants the core); returns its thread id
 // for restore_priority, or -1 when refused.

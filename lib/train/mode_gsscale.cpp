@@ -30,8 +30,7 @@
 namespace gss {
 
 HostThreadSplit host_thread_split(const TrainState& state) {
-  HostThreadSplit s = host_thread_split(state.ctx.device(), state.config.host_threads, state.config.host_idle_priority,
-                                        state.config.forwarding, state.config.forwarding_on_shared_cores);
+  HostThreadSplit s = host_thread_split(state.ctx.device(), state.config.host_threads, state.config.host_idle_priority);
   if (state.serial_threads > 0) s.serial = state.serial_threads;
   return s;
 }
@@ -116,7 +115,7 @@ class GsscaleMode final : public OffloadMode {
     traffic_calls_ = host_->traffic ? host_->traffic->calls : 0;
     host_error_ = nullptr;
     host_tid_ = -1;
-    if (split_.forwarding)
+    if (s_.config.forwarding)
       host_adam_ = std::thread([this] {
         try {
           omp_set_num_threads(split_.overlap);
@@ -191,7 +190,7 @@ class GsscaleMode final : public OffloadMode {
         explicit TeamSize(int n) { omp_set_num_threads(n); }
         ~TeamSize() { omp_set_num_threads(before); }
       } team(split_.serial);
-      if (!split_.forwarding) {
+      if (!s_.config.forwarding) {
         // Without forwarding the previous step's host Adam runs here, after this step's device work, not
         // under it: the same work as forwarding (the rows were staged through it, replaying their skipped
         // moves), so the same bits, without the overlap.

@@ -42,12 +42,10 @@ class Trainer::Impl {
   // config().host_threads / host_idle_priority and the device.
   HostThreadSplit host_thread_split() const { return gss::host_thread_split(*state_); }
   // Benchmarks only (gsscale-bench offload's "gsscale-schedules" row): another schedule from the next step
-  // on (TrainConfig's fields of those names); serial_threads 0 = every core. Switching between steps keeps
-  // the bits (a pending host Adam is applied by whichever schedule comes next).
-  void set_host_schedule(bool forwarding, bool on_shared_cores, int host_threads, bool idle_priority,
-                         int serial_threads) {
+  // on; serial_threads 0 = every core. Switching between steps keeps the bits (a pending host Adam is
+  // applied by whichever schedule comes next).
+  void set_host_schedule(bool forwarding, int host_threads, bool idle_priority, int serial_threads) {
     config_.forwarding = forwarding;
-    config_.forwarding_on_shared_cores = on_shared_cores;
     config_.host_threads = host_threads;
     config_.host_idle_priority = idle_priority;
     state_->serial_threads = serial_threads;

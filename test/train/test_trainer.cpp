@@ -270,7 +270,6 @@ TEST_CASE("gsscale and baseline offloading train the same model as the device-re
     TrainConfig c = small_config(data, data + out);
     c.offload = mode;
     c.forwarding = forwarding;
-    c.forwarding_on_shared_cores = forwarding;  // overlapped even where PoCL holds every core
     c.deferred = deferred;
     c.split_threshold = 0;  // rendering in parts changes the order of float sums (test_image_split.cpp)
     Trainer t(test::context(), c);
@@ -303,28 +302,21 @@ TEST_CASE("the host Adam's thread split follows the cores and the device", "[tra
   const int cores = available_cores();
   REQUIRE(cores >= 1);
   cpu.compute_units = uint32_t(cores);
-  HostThreadSplit s = host_thread_split(cpu, 0, false, true, false);
+  HostThreadSplit s = host_thread_split(cpu, 0, false);
   CHECK(s.cores == cores);
   CHECK(s.device_threads == cores);
   CHECK(s.overlap == 1);  // PoCL holds every core: one thread, never a team that oversubscribes them
   CHECK(s.serial == cores);
-  CHECK_FALSE(s.forwarding);  // nothing to overlap with: the host Adam runs in the step
-  CHECK(host_thread_split(cpu, 0, false, true, true).forwarding);  // forced
-  CHECK_FALSE(host_thread_split(cpu, 0, false, false, true).forwarding);
   cpu.compute_units = 1;
-  s = host_thread_split(cpu, 0, false, true, false);
-  CHECK(s.overlap == std::max(1, cores - 1));
-  CHECK(s.forwarding == (cores > 1));  // a core of its own
+  CHECK(host_thread_split(cpu, 0, false).overlap == std::max(1, cores - 1));
   DeviceInfo gpu;
   gpu.type = CL_DEVICE_TYPE_GPU;
   gpu.compute_units = 132;
-  s = host_thread_split(gpu, 0, true, true, false);
+  s = host_thread_split(gpu, 0, true);
   CHECK(s.device_threads == 0);
   CHECK(s.overlap == cores);
   CHECK(s.idle_priority);
-  CHECK(s.forwarding);
-  CHECK_FALSE(host_thread_split(gpu, 0, true, false, false).forwarding);
-  CHECK(host_thread_split(gpu, 3, false, true, false).overlap == 3);
+  CHECK(host_thread_split(gpu, 3, false).overlap == 3);
 }
 
 TEST_CASE("gsscale trains the same bits whatever the host Adam's threads and priority", "[train][e2e][offload][threads]") {
@@ -339,12 +331,11 @@ TEST_CASE("gsscale trains the same bits whatever the host Adam's threads and pri
     c.host_idle_priority = idle;
     c.forwarding = forwarding;
     Trainer t(test::context(), c);
-    t.impl().set_host_schedule(forwarding, forwarding, host_threads, idle, serial);  // forced where it forwards
+    t.impl().set_host_schedule(forwarding, host_threads, idle, serial);
     const HostThreadSplit s = t.impl().host_thread_split();
     CHECK(s.overlap ==
-          (host_threads > 0 ? host_threads : host_thread_split(test::context().device(), 0, idle, true, true).overlap));
+          (host_threads > 0 ? host_threads : host_thread_split(test::context().device(), 0, idle).overlap));
     CHECK(s.serial == (serial > 0 ? serial : available_cores()));
-    CHECK(s.forwarding == forwarding);
     while (t.step_count() < 30) t.step();
     return t.gaussians();
   };

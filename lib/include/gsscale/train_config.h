@@ -93,12 +93,7 @@ struct TrainConfig {
   // Where the model lives (docs/offload.md): none = everything on the device; gsscale = geometry on the device,
   // appearance and its Adam in host memory, only the visible rows per step.
   enum class Offload { none, baseline, gsscale } offload = Offload::none;
-  // gsscale: overlap the host Adam with the next step (parameter forwarding) where it can pay. Not on a CPU
-  // device whose compute units take every core this process may use: there the overlapped host Adam can only
-  // take a core from them (3-6% slower a step on 2 cores, docs/benchmarks.md), so it runs in the step,
-  // unless forwarding_on_shared_cores. The same bits either way.
-  bool forwarding = true;
-  bool forwarding_on_shared_cores = false;
+  bool forwarding = true;  // gsscale: overlap the host Adam with the next step
   // gsscale: OpenMP threads of the host Adam while it overlaps the device's work (forwarding). 0 = derived
   // from the cores: on a CPU device (PoCL), the cores its compute units leave free, at least 1; otherwise
   // every core (docs/offload.md, "Thread schedule"). The host Adam applied in the step (no forwarding) uses
