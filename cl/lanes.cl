@@ -72,7 +72,7 @@ LANES_INLINE lanef scalar_exp_lanes(lanef x) {
 }
 
 #if GSS_LANES == 16
-// The w float16 vectors holding rows g0 .. g0 + 15 of a [N, w] float array (w <= 4): row k at floats
+// The w float16 vectors holding rows g0 .. g0 + 15 of a [N, w] float array (1 <= w <= 4): row k at floats
 // w k .. w k + w - 1. Rows at or past n read row n - 1.
 LANES_INLINE void load_block(const __global float* p, uint g0, uint n, uint w, float16* v) {
   if (g0 + 16 <= n) {
@@ -102,10 +102,9 @@ LANES_INLINE void store_block(const float16* v, uint g0, uint n, uint w, __globa
 // n read row n - 1 (their lanes are computed and never stored).
 LANES_INLINE lanef load_rows1(const __global float* p, uint g0, uint n) {
 #if GSS_LANES == 16
-  if (g0 + 16 <= n) return vload16(0, p + g0);
-  float v[16];
-  for (uint k = 0; k < 16; ++k) v[k] = p[min(g0 + k, n - 1)];
-  return vload16(0, v);
+  float16 v[1];
+  load_block(p, g0, n, 1, v);
+  return v[0];
 #else
   return p[g0];
 #endif
@@ -168,13 +167,8 @@ LANES_INLINE void load_rows4(const __global float* p, uint g0, uint n, lanef* x,
 // The lanes of rows below n written back, w columns interleaved.
 LANES_INLINE void store_rows1(lanef x, uint g0, uint n, __global float* p) {
 #if GSS_LANES == 16
-  if (g0 + 16 <= n) {
-    vstore16(x, 0, p + g0);
-    return;
-  }
-  float v[16];
-  vstore16(x, 0, v);
-  for (uint k = 0; g0 + k < n; ++k) p[g0 + k] = v[k];
+  const float16 v[1] = {x};
+  store_block(v, g0, n, 1, p);
 #else
   p[g0] = x;
 #endif

@@ -143,8 +143,12 @@ void HostAppearance::apply_pending() {
     for (size_t j = 0; j < m; ++j) {
       const uint8_t k = c[pending.ids[j]];
       forced -= k == HostAdam::max_skips;
-      ahead += (k & HostAdam::ahead) != 0;
-      moves += (k & HostAdam::ahead) ? -1 : (k & 0x0F);
+      if (k & HostAdam::ahead) {
+        ++ahead;
+        --moves;  // its one move (counted above) happened in forward_rows
+      } else {
+        moves += k & 0x0F;
+      }
     }
     moves += forced * (HostAdam::max_skips + 1);
   }
