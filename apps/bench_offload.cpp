@@ -268,6 +268,8 @@ class OffloadRun {
     const HostAdamTraffic measured = traffic_;
     if (!schedules_.empty()) summarize_schedules();
     row_["peak_device_bytes"] = ctx_.ledger().peak(Residency::device);
+    // With the idle buffers the context's pool keeps for reuse (peak_device_bytes: those in use only).
+    row_["peak_device_reserved_bytes"] = ctx_.ledger().peak_reserved(Residency::device);
     row_["peak_mapped_host_bytes"] = ctx_.ledger().peak(Residency::mapped_host);
     nlohmann::json holders = nlohmann::json::array();
     for (const auto& h : ctx_.ledger().peak_holders(Residency::device)) {
@@ -377,8 +379,9 @@ class OffloadRun {
     if (row_.contains("error")) {
       std::printf(" FAILED: %s\n", row_["error"].get<std::string>().c_str());
     } else {
-      std::printf(" %8.1f ms/step  peak device %s  visible %.3f", row_["ms_per_step"].get<double>(),
-                  format_bytes(row_["peak_device_bytes"].get<uint64_t>()).c_str(),
+      std::printf(" %8.1f ms/step  peak device %s (%s with the pool's idle buffers)  visible %.3f",
+                  row_["ms_per_step"].get<double>(), format_bytes(row_["peak_device_bytes"].get<uint64_t>()).c_str(),
+                  format_bytes(row_["peak_device_reserved_bytes"].get<uint64_t>()).c_str(),
                   row_["visible_fraction"].get<double>());
       if (!row_["host_adam_gbps"].is_null())
         std::printf("  host Adam %.2f GB/s = %.2f x triad (%.1f ms, %.0f%% hidden)",

@@ -67,6 +67,7 @@ add_library(gss_objects OBJECT
   runtime/device.cpp
   runtime/ledger.cpp
   runtime/buffer.cpp
+  runtime/buffer_pool.cpp
   runtime/program_cache.cpp
   runtime/context.cpp
   runtime/timeline.cpp

@@ -45,7 +45,8 @@ gss_add_tests(test_core unit gss_core
   core/test_dataset.cpp                # Dataset and the capture readers: gss_core, no device
   core/test_transforms_capture.cpp)
 gss_add_tests(test_runtime runtime gsscale
-  runtime/test_runtime.cpp)
+  runtime/test_runtime.cpp
+  runtime/test_buffer_pool.cpp)
 gss_add_tests(test_kernels kernel gsscale
   ops/test_project.cpp
   ops/test_sh.cpp

@@ -16,10 +16,28 @@ Buffer::Buffer(Context& ctx, std::string owner, size_t bytes, Residency residenc
     throw OutOfDeviceMemory("\"" + owner_ + "\" requests " + format_bytes(bytes_) +
                             " in one buffer, more than the device's largest allocation (" +
                             format_bytes(ctx.device().max_alloc_bytes) + ")");
-  ctx.ledger().allocate(residency_, owner_, bytes_);
   const cl_mem_flags flags = CL_MEM_READ_WRITE | (residency_ == Residency::mapped_host ? CL_MEM_ALLOC_HOST_PTR : 0);
+  BufferPool& pool = *ctx.impl().buffers;
+  const bool pooled = pool.pools(residency_, bytes_);
+  if (pooled) {
+    BufferPool::Reused reused = pool.take(flags, bytes_);
+    mem_ = std::move(reused.mem);
+    reuse_ready_ = std::move(reused.ready);
+    if (!mem_) pool.make_room(bytes_);
+  }
+  try {
+    ctx.ledger().allocate(residency_, owner_, bytes_);
+  } catch (const OutOfDeviceMemory&) {
+    if (mem_) pool.give(flags, bytes_, std::move(mem_));  // the markers order it after reuse_ready_ too
+    throw;
+  }
+  if (mem_) return;
   cl_int err = CL_SUCCESS;
   mem_ = ClMem(clCreateBuffer(ctx.cl(), flags, bytes_, nullptr, &err));
+  if (err != CL_SUCCESS && pooled) {  // the driver's memory may be held by idle buffers: free them, try again
+    pool.clear();
+    mem_ = ClMem(clCreateBuffer(ctx.cl(), flags, bytes_, nullptr, &err));
+  }
   if (err != CL_SUCCESS) {
     ctx.ledger().release(residency_, owner_, bytes_);
     if (err == CL_MEM_OBJECT_ALLOCATION_FAILURE || err == CL_OUT_OF_RESOURCES || err == CL_OUT_OF_HOST_MEMORY)
@@ -35,7 +53,8 @@ Buffer::Buffer(Buffer&& o) noexcept
       mem_(std::move(o.mem_)),
       bytes_(std::exchange(o.bytes_, 0)),
       residency_(o.residency_),
-      owner_(std::move(o.owner_)) {}
+      owner_(std::move(o.owner_)),
+      reuse_ready_(std::move(o.reuse_ready_)) {}
 
 Buffer& Buffer::operator=(Buffer&& o) noexcept {
   if (this != &o) {
@@ -45,6 +64,7 @@ Buffer& Buffer::operator=(Buffer&& o) noexcept {
     bytes_ = std::exchange(o.bytes_, 0);
     residency_ = o.residency_;
     owner_ = std::move(o.owner_);
+    reuse_ready_ = std::move(o.reuse_ready_);
   }
   return *this;
 }
@@ -74,8 +94,13 @@ class TimelineEvent {
 Buffer::~Buffer() { release(); }
 
 void Buffer::release() {
-  if (ctx_ && mem_) ctx_->ledger().release(residency_, owner_, bytes_);
+  if (ctx_ && mem_) {
+    ctx_->ledger().release(residency_, owner_, bytes_);
+    BufferPool& pool = *ctx_->impl().buffers;
+    if (pool.pools(residency_, bytes_)) pool.give(CL_MEM_READ_WRITE, bytes_, std::move(mem_));
+  }
   mem_ = ClMem();
+  reuse_ready_ = ClEvent();
   bytes_ = 0;
 }
 
@@ -90,8 +115,9 @@ void Buffer::write(const void* src, size_t bytes, size_t offset) {
 cl_event Buffer::write_async(const void* src, size_t bytes, size_t offset) {
   if (offset + bytes > bytes_) throw Error("write of " + std::to_string(bytes) + " bytes past the end of " + owner_);
   cl_event event = nullptr;
-  GSS_CL_CHECK(clEnqueueWriteBuffer(ctx_->transfer_queue(), mem_.get(), CL_FALSE, offset, bytes, src, 0, nullptr,
-                                    &event));
+  const cl_event ready = reuse_ready_.get();  // a reused buffer's earlier user's compute commands
+  GSS_CL_CHECK(clEnqueueWriteBuffer(ctx_->transfer_queue(), mem_.get(), CL_FALSE, offset, bytes, src, ready ? 1 : 0,
+                                    ready ? &ready : nullptr, &event));
   if (Timeline* t = Timeline::active(); t && t->recording()) {
     clRetainEvent(event);
     t->device_event(event, Lane::transfer, "upload " + owner_);

@@ -1,4 +1,5 @@
 // A typed-agnostic OpenCL buffer whose bytes are recorded in the context's ledger under a named owner.
+// Device buffers of 64 KiB and more come from, and go back to, the context's buffer pool (buffer_pool.h).
 // Residency::device buffers are plain device allocations; Residency::mapped_host buffers use
 // CL_MEM_ALLOC_HOST_PTR and are read/written by the host through map()/unmap().
 #pragma once
@@ -65,6 +66,7 @@ class Buffer {
   size_t bytes_ = 0;
   Residency residency_ = Residency::device;
   std::string owner_;
+  ClEvent reuse_ready_;  // from the buffer pool: what write_async waits for (null: nothing)
 };
 
 // Allocates and uploads in one go.

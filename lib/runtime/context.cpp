@@ -45,6 +45,8 @@ Context::Impl::Impl(const std::string& device_spec) {
   transfer = ClQueue(clCreateCommandQueue(context.get(), dev, CL_QUEUE_PROFILING_ENABLE, &err));
   GSS_CL_CHECK(err);
 #pragma GCC diagnostic pop
+  buffers = std::make_unique<BufferPool>(ledger, compute.get(), transfer.get(), device.global_mem_bytes,
+                                         env_flag("GSS_BUFFER_POOL", true));
   programs_ = std::make_unique<ProgramCache>(context.get(), device);
   set_precision(kernel_precision_from_env());
 }

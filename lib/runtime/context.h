@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "gsscale/context.h"
+#include "runtime/buffer_pool.h"
 #include "runtime/cl_check.h"
 #include "runtime/cl_handle.h"
 #include "runtime/program_cache.h"
@@ -47,6 +48,7 @@ struct Context::Impl {
   ClContext context;
   ClQueue compute, transfer;
   Ledger ledger;
+  std::unique_ptr<BufferPool> buffers;  // released device buffers for reuse; goes before the queues
 
  private:
   std::unique_ptr<ProgramCache> programs_;

@@ -38,6 +38,7 @@ void Ledger::allocate(Residency r, const std::string& owner, uint64_t bytes) {
   }
   a.current += bytes;
   a.peak = std::max(a.peak, a.current);
+  a.peak_reserved = std::max(a.peak_reserved, a.current + a.pooled);
   auto& cp = a.owners[owner];
   cp.first += bytes;
   cp.second = std::max(cp.second, cp.first);
@@ -49,6 +50,23 @@ void Ledger::release(Residency r, const std::string& owner, uint64_t bytes) {
   a.current -= std::min(a.current, bytes);
   auto& cp = a.owners[owner];
   cp.first -= std::min(cp.first, bytes);
+}
+
+void Ledger::set_pooled(Residency r, uint64_t bytes) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Account& a = account(r);
+  a.pooled = bytes;
+  a.peak_reserved = std::max(a.peak_reserved, a.current + a.pooled);
+}
+
+uint64_t Ledger::pooled(Residency r) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return account(r).pooled;
+}
+
+uint64_t Ledger::peak_reserved(Residency r) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return account(r).peak_reserved;
 }
 
 uint64_t Ledger::current(Residency r) const {
@@ -65,6 +83,7 @@ void Ledger::reset_peaks() {
   std::lock_guard<std::mutex> lock(mutex_);
   for (Account& a : accounts_) {
     a.peak = a.current;
+    a.peak_reserved = a.current + a.pooled;
     for (auto& [name, cp] : a.owners) cp.second = cp.first;
   }
 }

@@ -33,8 +33,14 @@ class GSS_API Ledger {
   void allocate(Residency r, const std::string& owner, uint64_t bytes);
   void release(Residency r, const std::string& owner, uint64_t bytes);
 
+  // Bytes of released buffers the context keeps for reuse (its buffer pool): memory held, but by no
+  // owner, so not in current() or peak() (what the work needs); peak_reserved() counts them.
+  void set_pooled(Residency r, uint64_t bytes);
+  uint64_t pooled(Residency r) const;
+
   uint64_t current(Residency r) const;
   uint64_t peak(Residency r) const;
+  uint64_t peak_reserved(Residency r) const;  // of current() + pooled(): the memory held
   void reset_peaks();  // peaks restart from the current figures
   // Current bytes per owner, largest first (owners holding nothing are left out).
   std::vector<Holder> holders(Residency r) const;
@@ -43,7 +49,7 @@ class GSS_API Ledger {
 
  private:
   struct Account {
-    uint64_t current = 0, peak = 0;
+    uint64_t current = 0, peak = 0, pooled = 0, peak_reserved = 0;
     std::map<std::string, std::pair<uint64_t, uint64_t>> owners;  // owner -> (current, peak)
   };
   const Account& account(Residency r) const { return accounts_[static_cast<int>(r)]; }

@@ -1,0 +1,166 @@
+// The context's buffer pool (lib/runtime/buffer_pool.h): exact-size reuse, ordering against commands still
+// queued for the buffer's earlier user, and the bounds on what it holds idle.
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cstdlib>
+#include <thread>
+#include <vector>
+
+#include "runtime/buffer.h"
+#include "runtime/cl_check.h"
+#include "runtime/context.h"
+
+using namespace gss;
+
+namespace {
+
+constexpr size_t MiB = size_t(1) << 20;
+
+// A user event that holds back every command made to wait for it, until open().
+struct Gate {
+  explicit Gate(Context& ctx) {
+    cl_int err = CL_SUCCESS;
+    event = clCreateUserEvent(ctx.cl(), &err);
+    GSS_CL_CHECK(err);
+  }
+  ~Gate() {
+    open();
+    clReleaseEvent(event);
+  }
+  void open() {
+    if (!opened) clSetUserEventStatus(event, CL_COMPLETE);
+    opened = true;
+  }
+  cl_event event = nullptr;
+  bool opened = false;
+};
+
+}  // namespace
+
+TEST_CASE("released device buffers are reused at their size and held apart from the bytes in use", "[runtime]") {
+  Context ctx;
+  Ledger& ledger = ctx.ledger();
+  cl_mem first = nullptr;
+  {
+    Buffer a(ctx, "a", MiB);
+    first = a.mem();
+  }
+  CHECK(ledger.current(Residency::device) == 0);
+  CHECK(ledger.pooled(Residency::device) == MiB);
+  CHECK(ledger.peak(Residency::device) == MiB);
+  CHECK(ledger.peak_reserved(Residency::device) == MiB);
+
+  Buffer b(ctx, "b", MiB);
+  CHECK(b.mem() == first);
+  CHECK(ledger.pooled(Residency::device) == 0);
+  CHECK(ledger.current(Residency::device) == MiB);
+  const std::vector<int> v(MiB / sizeof(int), 7);
+  b.upload(v);
+  CHECK(b.download<int>(v.size()) == v);
+
+  Buffer c(ctx, "c", MiB + 4);  // another size: a fresh buffer
+  CHECK(c.mem() != first);
+  { Buffer small(ctx, "small", BufferPool::kMinPooledBytes - 4); }  // below the pool's floor: released
+  { Buffer host(ctx, "host", MiB, Residency::mapped_host); }        // mapped host arrays are not pooled
+  CHECK(ledger.pooled(Residency::device) == 0);
+  CHECK(ledger.pooled(Residency::mapped_host) == 0);
+}
+
+TEST_CASE("GSS_BUFFER_POOL=0 releases every buffer", "[runtime]") {
+  setenv("GSS_BUFFER_POOL", "0", 1);
+  Context ctx;
+  unsetenv("GSS_BUFFER_POOL");
+  { Buffer a(ctx, "a", MiB); }
+  CHECK(ctx.ledger().pooled(Residency::device) == 0);
+  CHECK(ctx.ledger().peak_reserved(Residency::device) == MiB);
+}
+
+// PoCL orders commands on one buffer across queues by itself, so the contents come out right here even
+// without the pool's ordering; the status checks below see the ordering itself.
+TEST_CASE("a reused buffer's commands run after those of its earlier user, on either queue", "[runtime]") {
+  Context ctx;
+  const size_t n = MiB / sizeof(int);
+  const std::vector<int> old_bytes(n, 1), new_bytes(n, 2);
+  const auto done = [](cl_event e) {
+    cl_int status = CL_QUEUED;
+    GSS_CL_CHECK(clGetEventInfo(e, CL_EVENT_COMMAND_EXECUTION_STATUS, sizeof(status), &status, nullptr));
+    return status == CL_COMPLETE;
+  };
+  const auto settle = [&] {  // time for a command that could run to run
+    GSS_CL_CHECK(clFlush(ctx.compute_queue()));
+    GSS_CL_CHECK(clFlush(ctx.transfer_queue()));
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  };
+
+  SECTION("the new user's transfer waits for the old user's compute command") {
+    Gate gate(ctx);
+    Buffer a(ctx, "a", MiB);
+    GSS_CL_CHECK(clEnqueueWriteBuffer(ctx.compute_queue(), a.mem(), CL_FALSE, 0, MiB, old_bytes.data(), 1, &gate.event,
+                                      nullptr));
+    const cl_mem reused = a.mem();
+    a = Buffer();
+    Buffer b(ctx, "b", MiB);
+    REQUIRE(b.mem() == reused);
+    cl_event write = b.write_async(new_bytes.data(), MiB);
+    settle();
+    CHECK_FALSE(done(write));
+    gate.open();
+    GSS_CL_CHECK(clWaitForEvents(1, &write));
+    clReleaseEvent(write);
+    GSS_CL_CHECK(clFinish(ctx.compute_queue()));
+    CHECK(b.download<int>(n) == new_bytes);
+  }
+
+  SECTION("the new user's compute commands wait for the old user's transfer") {
+    Gate gate(ctx);
+    Buffer a(ctx, "a", MiB);
+    GSS_CL_CHECK(clEnqueueWriteBuffer(ctx.transfer_queue(), a.mem(), CL_FALSE, 0, MiB, old_bytes.data(), 1, &gate.event,
+                                      nullptr));
+    const cl_mem reused = a.mem();
+    a = Buffer();
+    Buffer b(ctx, "b", MiB);
+    REQUIRE(b.mem() == reused);
+    cl_event write = nullptr;
+    GSS_CL_CHECK(
+        clEnqueueWriteBuffer(ctx.compute_queue(), b.mem(), CL_FALSE, 0, MiB, new_bytes.data(), 0, nullptr, &write));
+    cl_event after = nullptr;  // touches no buffer: only the queue's order holds it back
+    GSS_CL_CHECK(clEnqueueMarkerWithWaitList(ctx.compute_queue(), 0, nullptr, &after));
+    settle();
+    CHECK_FALSE(done(after));
+    gate.open();
+    GSS_CL_CHECK(clFinish(ctx.transfer_queue()));
+    GSS_CL_CHECK(clFinish(ctx.compute_queue()));
+    clReleaseEvent(write);
+    clReleaseEvent(after);
+    CHECK(b.download<int>(n) == new_bytes);
+  }
+}
+
+TEST_CASE("idle buffers are dropped before a fresh allocation: half the peak in use, and the budget", "[runtime]") {
+  Context ctx;
+  Ledger& ledger = ctx.ledger();
+  { Buffer big(ctx, "big", 8 * MiB); }
+  CHECK(ledger.pooled(Residency::device) == 8 * MiB);
+  Buffer one(ctx, "one", MiB);  // 1 in use + 8 idle > 1 + 8 / 2
+  CHECK(ledger.pooled(Residency::device) == 0);
+
+  Buffer a(ctx, "a", 4 * MiB);
+  { Buffer b(ctx, "b", 4 * MiB); }  // the peak in use is now 9 MiB
+  CHECK(ledger.pooled(Residency::device) == 4 * MiB);
+  Buffer c(ctx, "c", 2 * MiB);  // 7 in use + 4 idle <= 7 + 9 / 2: kept
+  CHECK(ledger.pooled(Residency::device) == 4 * MiB);
+  CHECK(ledger.peak(Residency::device) == 9 * MiB);
+  CHECK(ledger.peak_reserved(Residency::device) == 11 * MiB);
+
+  ledger.set_device_budget(9 * MiB);
+  Buffer d(ctx, "d", MiB);  // 8 in use + 4 idle would pass the budget: dropped
+  CHECK(ledger.pooled(Residency::device) == 0);
+  CHECK(ledger.current(Residency::device) == 8 * MiB);
+  // An idle buffer never refuses a request within the budget: it makes way.
+  { Buffer e(ctx, "e", MiB); }
+  CHECK(ledger.pooled(Residency::device) == MiB);
+  Buffer f(ctx, "f", MiB - 4);
+  CHECK(ledger.pooled(Residency::device) == 0);
+  CHECK(ledger.current(Residency::device) == 9 * MiB - 4);
+  CHECK_THROWS_AS(Buffer(ctx, "g", BufferPool::kMinPooledBytes), OutOfDeviceMemory);
+}
