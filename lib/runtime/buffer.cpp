@@ -23,15 +23,17 @@ Buffer::Buffer(Context& ctx, std::string owner, size_t bytes, Residency residenc
     BufferPool::Reused reused = pool.take(flags, bytes_);
     mem_ = std::move(reused.mem);
     reuse_ready_ = std::move(reused.ready);
+    capacity_ = reused.capacity;
     if (!mem_) pool.make_room(bytes_);
   }
   try {
     ctx.ledger().allocate(residency_, owner_, bytes_);
   } catch (const OutOfDeviceMemory&) {
-    if (mem_) pool.give(flags, bytes_, std::move(mem_));  // the markers order it after reuse_ready_ too
+    if (mem_) pool.give(flags, capacity_, bytes_, std::move(mem_));  // its markers come after reuse_ready_
     throw;
   }
   if (mem_) return;
+  capacity_ = bytes_;
   cl_int err = CL_SUCCESS;
   mem_ = ClMem(clCreateBuffer(ctx.cl(), flags, bytes_, nullptr, &err));
   if (err != CL_SUCCESS && pooled) {  // the driver's memory may be held by idle buffers: free them, try again
@@ -54,7 +56,8 @@ Buffer::Buffer(Buffer&& o) noexcept
       bytes_(std::exchange(o.bytes_, 0)),
       residency_(o.residency_),
       owner_(std::move(o.owner_)),
-      reuse_ready_(std::move(o.reuse_ready_)) {}
+      reuse_ready_(std::move(o.reuse_ready_)),
+      capacity_(std::exchange(o.capacity_, 0)) {}
 
 Buffer& Buffer::operator=(Buffer&& o) noexcept {
   if (this != &o) {
@@ -65,6 +68,7 @@ Buffer& Buffer::operator=(Buffer&& o) noexcept {
     residency_ = o.residency_;
     owner_ = std::move(o.owner_);
     reuse_ready_ = std::move(o.reuse_ready_);
+    capacity_ = std::exchange(o.capacity_, 0);
   }
   return *this;
 }
@@ -97,7 +101,7 @@ void Buffer::release() {
   if (ctx_ && mem_) {
     ctx_->ledger().release(residency_, owner_, bytes_);
     BufferPool& pool = *ctx_->impl().buffers;
-    if (pool.pools(residency_, bytes_)) pool.give(CL_MEM_READ_WRITE, bytes_, std::move(mem_));
+    if (pool.pools(residency_, bytes_)) pool.give(CL_MEM_READ_WRITE, capacity_, bytes_, std::move(mem_));
   }
   mem_ = ClMem();
   reuse_ready_ = ClEvent();

@@ -67,6 +67,7 @@ class Buffer {
   Residency residency_ = Residency::device;
   std::string owner_;
   ClEvent reuse_ready_;  // from the buffer pool: what write_async waits for (null: nothing)
+  size_t capacity_ = 0;  // of mem_: bytes_, or up to 1/8 more when the pool gave it
 };
 
 // Allocates and uploads in one go.

@@ -28,36 +28,41 @@ BufferPool::BufferPool(Ledger& ledger, cl_command_queue compute, cl_command_queu
 
 BufferPool::Reused BufferPool::take(cl_mem_flags flags, size_t bytes) {
   std::lock_guard<std::mutex> lock(mutex_);
-  for (auto it = idle_.begin(); it != idle_.end(); ++it) {
-    if (it->flags != flags || it->bytes != bytes) continue;
-    // The compute queue is in order, so the new user's compute commands run after the old user's; they
-    // also wait for the old user's transfers. Its own transfers wait for the old compute commands
-    // (Reused::ready).
-    if (!complete(it->transfer_done)) {
-      const cl_event wait = it->transfer_done.get();
-      GSS_CL_CHECK(clEnqueueBarrierWithWaitList(compute_, 1, &wait, nullptr));
-    }
-    Reused out{std::move(it->mem), complete(it->compute_done) ? ClEvent() : std::move(it->compute_done)};
-    drop(it);
-    return out;
+  auto best = idle_.end();
+  for (auto it = idle_.begin(); it != idle_.end(); ++it)
+    if (it->flags == flags && it->bytes >= bytes && it->bytes - bytes <= it->bytes / 8 &&
+        (best == idle_.end() || it->bytes < best->bytes))
+      best = it;
+  if (best == idle_.end()) return Reused{};
+  // The compute queue is in order, so the new user's compute commands run after the old user's; they also
+  // wait for the old user's transfers. Its own transfers wait for the old compute commands (Reused::ready).
+  if (!complete(best->transfer_done)) {
+    const cl_event wait = best->transfer_done.get();
+    GSS_CL_CHECK(clEnqueueBarrierWithWaitList(compute_, 1, &wait, nullptr));
   }
-  return Reused{};
+  Reused out{std::move(best->mem), complete(best->compute_done) ? ClEvent() : std::move(best->compute_done),
+             best->bytes};
+  slack_bytes_ += out.capacity - bytes;
+  drop(best);
+  return out;
 }
 
-void BufferPool::give(cl_mem_flags flags, size_t bytes, ClMem mem) noexcept {
-  Idle idle{flags, bytes, std::move(mem), marker(compute_), marker(transfer_)};
-  if (!idle.compute_done || !idle.transfer_done) return;
+void BufferPool::give(cl_mem_flags flags, size_t capacity, size_t used, ClMem mem) noexcept {
   std::lock_guard<std::mutex> lock(mutex_);
-  idle_.push_back(std::move(idle));
-  idle_bytes_ += bytes;
-  ledger_.set_pooled(Residency::device, idle_bytes_);
+  slack_bytes_ -= capacity - used;
+  Idle idle{flags, capacity, std::move(mem), marker(compute_), marker(transfer_)};
+  if (idle.compute_done && idle.transfer_done) {
+    idle_.push_back(std::move(idle));
+    idle_bytes_ += capacity;
+  }
+  ledger_.set_pooled(Residency::device, idle_bytes_ + slack_bytes_);
 }
 
 void BufferPool::make_room(size_t bytes) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (idle_.empty()) return;
   const uint64_t in_use = ledger_.current(Residency::device) + bytes;
-  uint64_t limit = in_use + std::max(ledger_.peak(Residency::device), in_use) / 2;
+  uint64_t limit = in_use + std::max(ledger_.peak(Residency::device), in_use) / 4;
   if (const uint64_t budget = ledger_.device_budget(); budget > 0) limit = std::min(limit, budget);
   limit = std::min(limit, device_bytes_);
   // Best fit: the smallest idle buffer that makes the room alone (else the largest, and again), so a
@@ -81,7 +86,7 @@ void BufferPool::clear() {
 void BufferPool::drop(std::list<Idle>::iterator it) {
   idle_bytes_ -= it->bytes;
   idle_.erase(it);
-  ledger_.set_pooled(Residency::device, idle_bytes_);
+  ledger_.set_pooled(Residency::device, idle_bytes_ + slack_bytes_);
 }
 
 }  // namespace gss

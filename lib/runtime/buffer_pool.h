@@ -3,14 +3,15 @@
 // the kernel clears each page) afresh: 50k faults a step at 1M Gaussians in the device-resident mode
 // (docs/benchmarks.md). A GPU driver's clCreateBuffer is not free either.
 //
-// The pool keeps a released cl_mem and gives it to a later request of exactly its size at once. Markers
+// The pool keeps a released cl_mem and gives it at once to a later request of its size or up to 1/8 less
+// (sizes that follow the visible count change from step to step; the slack counts as pooled). Markers
 // enqueued on both queues at the release keep the users apart: the compute queue is in order, and waits for
 // the old user's transfers where they are not done; the new user's transfers wait for the old user's
 // compute commands (Buffer::write_async). So a reused buffer is never written while an earlier command
 // still reads it, nor read before an earlier write is done. Contents are whatever the last user left, as a
 // fresh buffer's are undefined. Idle buffers are memory held: the ledger reports them apart from the bytes
 // in use (Ledger::pooled, peak_reserved), and a fresh allocation first drops idle buffers until they are at
-// most half the peak in use and the whole fits the device budget and the device's memory.
+// most a quarter of the peak in use and the whole fits the device budget and the device's memory.
 // GSS_BUFFER_POOL=0 turns it off. Buffers of the device residency and of at least kMinPooledBytes only:
 // smaller ones come from the allocator's bins without faults.
 #pragma once
@@ -38,14 +39,16 @@ class BufferPool {
   struct Reused {
     ClMem mem;      // null: none idle of this size
     ClEvent ready;  // the old user's compute commands (null: done); the new user's transfers wait for it
+    size_t capacity = 0;  // of mem: bytes <= capacity, capacity - bytes <= capacity / 8
   };
-  // An idle buffer of exactly `bytes` and `flags`, the oldest.
+  // The smallest idle buffer with `flags` that holds `bytes` and is at most 1/8 larger than they need.
   Reused take(cl_mem_flags flags, size_t bytes);
   // Keeps a released buffer (pools(Residency::device, bytes) must hold); releases it instead where the
   // driver refuses the markers. Called from destructors, so it does not throw.
-  void give(cl_mem_flags flags, size_t bytes, ClMem mem) noexcept;
-  // Before a fresh allocation of `bytes`: drops idle buffers until they are at most half the device peak
-  // in use, and in use plus idle fit the ledger's budget and the device's memory.
+  // `capacity` as take() returned it (or the size of a fresh buffer), `used` as requested.
+  void give(cl_mem_flags flags, size_t capacity, size_t used, ClMem mem) noexcept;
+  // Before a fresh allocation of `bytes`: drops idle buffers until they are at most a quarter of the device
+  // peak in use, and in use plus idle fit the ledger's budget and the device's memory.
   void make_room(size_t bytes);
   void clear();
 
@@ -65,6 +68,7 @@ class BufferPool {
   std::mutex mutex_;
   std::list<Idle> idle_;  // oldest first
   uint64_t idle_bytes_ = 0;
+  uint64_t slack_bytes_ = 0;  // capacity - used of the reused buffers in use
 };
 
 }  // namespace gss

@@ -49,20 +49,35 @@ TEST_CASE("released device buffers are reused at their size and held apart from 
   CHECK(ledger.pooled(Residency::device) == MiB);
   CHECK(ledger.peak(Residency::device) == MiB);
   CHECK(ledger.peak_reserved(Residency::device) == MiB);
+  Buffer ballast(ctx, "ballast", 16 * MiB);  // a peak in use that lets the pool keep what follows idle
 
   Buffer b(ctx, "b", MiB);
   CHECK(b.mem() == first);
   CHECK(ledger.pooled(Residency::device) == 0);
-  CHECK(ledger.current(Residency::device) == MiB);
+  CHECK(ledger.current(Residency::device) == 17 * MiB);
   const std::vector<int> v(MiB / sizeof(int), 7);
   b.upload(v);
   CHECK(b.download<int>(v.size()) == v);
 
-  Buffer c(ctx, "c", MiB + 4);  // another size: a fresh buffer
+  Buffer c(ctx, "c", MiB + 4);  // larger: a fresh buffer
   CHECK(c.mem() != first);
+  b = Buffer();
+  {
+    Buffer smaller(ctx, "smaller", MiB - MiB / 8);  // within 1/8: the idle buffer, its slack counted as pooled
+    CHECK(smaller.mem() == first);
+    CHECK(ledger.pooled(Residency::device) == MiB / 8);
+    CHECK(ledger.current(Residency::device) == 17 * MiB + 4 + MiB - MiB / 8);
+  }
+  CHECK(ledger.pooled(Residency::device) == MiB);
+  Buffer much_smaller(ctx, "much smaller", MiB / 2);  // past 1/8: fresh
+  CHECK(much_smaller.mem() != first);
+  CHECK(ledger.pooled(Residency::device) == MiB);
+  much_smaller = Buffer();
+  b = Buffer(ctx, "b", MiB);
+  CHECK(b.mem() == first);
   { Buffer small(ctx, "small", BufferPool::kMinPooledBytes - 4); }  // below the pool's floor: released
   { Buffer host(ctx, "host", MiB, Residency::mapped_host); }        // mapped host arrays are not pooled
-  CHECK(ledger.pooled(Residency::device) == 0);
+  CHECK(ledger.pooled(Residency::device) == MiB / 2);               // much_smaller's
   CHECK(ledger.pooled(Residency::mapped_host) == 0);
 }
 
@@ -136,31 +151,34 @@ TEST_CASE("a reused buffer's commands run after those of its earlier user, on ei
   }
 }
 
-TEST_CASE("idle buffers are dropped before a fresh allocation: half the peak in use, and the budget", "[runtime]") {
+TEST_CASE("idle buffers are dropped before a fresh allocation: a quarter of the peak in use, and the budget",
+          "[runtime]") {
   Context ctx;
   Ledger& ledger = ctx.ledger();
+  const size_t KiB = 1024;
   { Buffer big(ctx, "big", 8 * MiB); }
   CHECK(ledger.pooled(Residency::device) == 8 * MiB);
-  Buffer one(ctx, "one", MiB);  // 1 in use + 8 idle > 1 + 8 / 2
+  Buffer one(ctx, "one", MiB);  // 1 in use + 8 idle > 1 + 8 / 4
   CHECK(ledger.pooled(Residency::device) == 0);
+  ledger.reset_peaks();
 
   Buffer a(ctx, "a", 4 * MiB);
-  { Buffer b(ctx, "b", 4 * MiB); }  // the peak in use is now 9 MiB
-  CHECK(ledger.pooled(Residency::device) == 4 * MiB);
-  Buffer c(ctx, "c", 2 * MiB);  // 7 in use + 4 idle <= 7 + 9 / 2: kept
-  CHECK(ledger.pooled(Residency::device) == 4 * MiB);
-  CHECK(ledger.peak(Residency::device) == 9 * MiB);
-  CHECK(ledger.peak_reserved(Residency::device) == 11 * MiB);
+  { Buffer b(ctx, "b", 1536 * KiB); }  // the peak in use is now 6.5 MiB
+  CHECK(ledger.pooled(Residency::device) == 1536 * KiB);
+  Buffer c(ctx, "c", 512 * KiB);  // 5.5 in use + 1.5 idle <= 5.5 + 6.5 / 4: kept
+  CHECK(ledger.pooled(Residency::device) == 1536 * KiB);
+  CHECK(ledger.peak(Residency::device) == 6656 * KiB);
+  CHECK(ledger.peak_reserved(Residency::device) == 7 * MiB);
 
-  ledger.set_device_budget(9 * MiB);
-  Buffer d(ctx, "d", MiB);  // 8 in use + 4 idle would pass the budget: dropped
+  ledger.set_device_budget(7 * MiB);
+  Buffer d(ctx, "d", MiB);  // 6.5 in use + 1.5 idle would pass the budget: dropped
   CHECK(ledger.pooled(Residency::device) == 0);
-  CHECK(ledger.current(Residency::device) == 8 * MiB);
+  CHECK(ledger.current(Residency::device) == 6656 * KiB);
   // An idle buffer never refuses a request within the budget: it makes way.
-  { Buffer e(ctx, "e", MiB); }
-  CHECK(ledger.pooled(Residency::device) == MiB);
-  Buffer f(ctx, "f", MiB - 4);
+  { Buffer e(ctx, "e", 256 * KiB); }
+  CHECK(ledger.pooled(Residency::device) == 256 * KiB);
+  Buffer f(ctx, "f", 512 * KiB);
   CHECK(ledger.pooled(Residency::device) == 0);
-  CHECK(ledger.current(Residency::device) == 9 * MiB - 4);
-  CHECK_THROWS_AS(Buffer(ctx, "g", BufferPool::kMinPooledBytes), OutOfDeviceMemory);
+  CHECK(ledger.current(Residency::device) == 7 * MiB);
+  CHECK_THROWS_AS(Buffer(ctx, "g", MiB), OutOfDeviceMemory);
 }
