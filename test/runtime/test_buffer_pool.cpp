@@ -35,6 +35,19 @@ struct Gate {
   bool opened = false;
 };
 
+// A buffer released while a write to it on `queue` waits for the gate, and the buffer the pool gives next:
+// the same cl_mem.
+Buffer reused_during_gated_write(Context& ctx, cl_command_queue queue, const Gate& gate,
+                                 const std::vector<int>& old_bytes) {
+  Buffer a(ctx, "a", MiB);
+  GSS_CL_CHECK(clEnqueueWriteBuffer(queue, a.mem(), CL_FALSE, 0, MiB, old_bytes.data(), 1, &gate.event, nullptr));
+  const cl_mem reused = a.mem();
+  a = Buffer();
+  Buffer b(ctx, "b", MiB);
+  REQUIRE(b.mem() == reused);
+  return b;
+}
+
 }  // namespace
 
 TEST_CASE("released device buffers are reused at their size and held apart from the bytes in use", "[runtime]") {
@@ -109,13 +122,7 @@ TEST_CASE("a reused buffer's commands run after those of its earlier user, on ei
 
   SECTION("the new user's transfer waits for the old user's compute command") {
     Gate gate(ctx);
-    Buffer a(ctx, "a", MiB);
-    GSS_CL_CHECK(clEnqueueWriteBuffer(ctx.compute_queue(), a.mem(), CL_FALSE, 0, MiB, old_bytes.data(), 1, &gate.event,
-                                      nullptr));
-    const cl_mem reused = a.mem();
-    a = Buffer();
-    Buffer b(ctx, "b", MiB);
-    REQUIRE(b.mem() == reused);
+    Buffer b = reused_during_gated_write(ctx, ctx.compute_queue(), gate, old_bytes);
     cl_event write = b.write_async(new_bytes.data(), MiB);
     settle();
     CHECK_FALSE(done(write));
@@ -128,13 +135,7 @@ TEST_CASE("a reused buffer's commands run after those of its earlier user, on ei
 
   SECTION("the new user's compute commands wait for the old user's transfer") {
     Gate gate(ctx);
-    Buffer a(ctx, "a", MiB);
-    GSS_CL_CHECK(clEnqueueWriteBuffer(ctx.transfer_queue(), a.mem(), CL_FALSE, 0, MiB, old_bytes.data(), 1, &gate.event,
-                                      nullptr));
-    const cl_mem reused = a.mem();
-    a = Buffer();
-    Buffer b(ctx, "b", MiB);
-    REQUIRE(b.mem() == reused);
+    Buffer b = reused_during_gated_write(ctx, ctx.transfer_queue(), gate, old_bytes);
     cl_event write = nullptr;
     GSS_CL_CHECK(
         clEnqueueWriteBuffer(ctx.compute_queue(), b.mem(), CL_FALSE, 0, MiB, new_bytes.data(), 0, nullptr, &write));
