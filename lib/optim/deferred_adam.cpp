@@ -162,7 +162,8 @@ struct Pass {
 };
 
 // One tensor's arrays: rows * width params (float) and moments (float or 16-bit, `storage`); grads rows
-// of the step gradient; out: where forward_rows writes (nullptr: update in place).
+// of the step gradient; out: where forward_rows writes (nullptr: update in place); copy: in place, where
+// the updated rows are also written (forward_rows_in_place, at Job::out; nullptr: nowhere).
 struct Tensor {
   float* p;
   void* m;
@@ -171,6 +172,7 @@ struct Tensor {
   HostPrecision storage;
   const float* grads;
   float* out;
+  float* copy = nullptr;
 };
 
 // One row to bring up to date: its id, its skipped steps, the row of its gradient in Tensor::grads (-1:
@@ -273,6 +275,7 @@ void run_batch(const Pass& pass, const Tensor& t, const Job* jobs, size_t n, Scr
     if (c > 0 && moments_all_zero(m, v, w)) c = 0;
     if (!t.out) {
       pass.run(t.p + r * w, m, v, g, w, c);
+      if (t.copy) copy_row(t.copy + size_t(jobs[0].out) * w, t.p + r * w, w);
       return;
     }
     float* p = t.out + size_t(jobs[0].out) * w;
@@ -303,6 +306,7 @@ void run_batch(const Pass& pass, const Tensor& t, const Job* jobs, size_t n, Scr
     }
     const size_t r = jobs[i].row;
     copy_row(t.p + r * w, s.p.data() + i * w, w);
+    if (t.copy) copy_row(t.copy + size_t(jobs[i].out) * w, s.p.data() + i * w, w);
     store_moments(t, r, s.m.data() + i * w, s.v.data() + i * w);
   }
 }
@@ -324,6 +328,7 @@ void run_stretch(const Pass& pass, const Tensor& t, const Job& first, size_t n, 
   const float* g = first.grad >= 0 ? t.grads + size_t(first.grad) * w : nullptr;
   if (t.storage == HostPrecision::fp32 && !t.out) {
     pass.run(t.p + r * w, static_cast<float*>(t.m) + r * w, static_cast<float*>(t.v) + r * w, g, floats, first.skips);
+    if (t.copy) std::memcpy(t.copy + size_t(first.out) * w, t.p + r * w, floats * sizeof(float));
     return;
   }
   float* p = t.p + r * w;
@@ -333,7 +338,9 @@ void run_stretch(const Pass& pass, const Tensor& t, const Job& first, size_t n, 
   }
   load_moments(t, r, s.m.data(), s.v.data(), n);
   pass.run(p, s.m.data(), s.v.data(), g, floats, first.skips);
-  if (!t.out) store_moments(t, r, s.m.data(), s.v.data(), n);
+  if (t.out) return;
+  store_moments(t, r, s.m.data(), s.v.data(), n);
+  if (t.copy) std::memcpy(t.copy + size_t(first.out) * w, p, floats * sizeof(float));
 }
 
 // The batches of narrow rows (batch_rows(width) > 1) into buf.batches. A whole batch of adjacent jobs
@@ -373,7 +380,7 @@ void plan_batches(uint32_t width, bool forwarding, HostAdamScratch::Buffers& buf
 // plan_batches. buf.jobs is left as it is: every tensor of a call runs the same list.
 void run_jobs(const Pass& pass, const Tensor& t, HostAdamScratch::Buffers& buf, size_t moves) {
   const uint32_t B = batch_rows(t.width);
-  if (B > 1) plan_batches(t.width, t.out != nullptr, buf);
+  if (B > 1) plan_batches(t.width, t.out || t.copy, buf);
   const long long batches = B > 1 ? (long long)buf.batches.size() : (long long)buf.jobs.size();
   if (batches == 0) return;
   // Rows that are prefetched: the wide rows in the given order, or the gathered narrow ones.
@@ -667,9 +674,9 @@ void HostAdam::forward_moves(const TensorArgs* args, const uint32_t* ids, size_t
   for (size_t k = 0; k < tensors_.size(); ++k) {
     const TensorState& ts = tensors_[k];
     make_window(ts.cfg, ts.lr_ring, step, args[k].lr, true, w);
-    TensorArgs a = args[k];
-    if (in_place) a.out = nullptr;
-    run_jobs(pass_of(ts.cfg, w, true), tensor_of(ts.cfg, a), buf, moves);
+    Tensor t = tensor_of(ts.cfg, args[k]);
+    if (in_place) std::swap(t.out, t.copy);  // moved in place, and copied where out points (if it does)
+    run_jobs(pass_of(ts.cfg, w, true), t, buf, moves);
   }
 }
 

@@ -112,7 +112,8 @@ class HostAdam {
     void* exp_avg_sq = nullptr;
     const float* grads = nullptr;  // step, forward_rows: gradient rows of `width` floats
     float lr = 0.f;                // step, forward_rows
-    float* out = nullptr;          // forward_rows: n_ids rows of `width` floats
+    float* out = nullptr;          // forward_rows: n_ids rows of `width` floats; forward_rows_in_place:
+                                   // the same rows as moved, copied there (nullptr: not copied)
   };
 
   // Step t (1-based). ids: n_ids distinct row ids (< rows(), any order); tensors[k].grads: n_ids rows, row

@@ -206,11 +206,12 @@ void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opaci
   if (adam.mode() == DeferredMode::exact) {
     // In place: these rows' replay (and pending move) is done once, here, and the pending step's host Adam
     // leaves them alone. The same bits.
+    // Each row is copied out by the thread that moved it, while it is in cache.
     HostAdam::TensorArgs t[2];
-    t[opacity_tensor] = {opacity.data(), opacity_m.raw(), opacity_v.raw(), pending.v_opacity.data(), lrs.opacity};
-    t[sh_tensor] = {sh.data(), sh_m.raw(), sh_v.raw(), pending.v_sh.data(), lrs.sh0};
+    t[opacity_tensor] = {opacity.data(),           opacity_m.raw(), opacity_v.raw(),
+                         pending.v_opacity.data(), lrs.opacity,     opacity_out};
+    t[sh_tensor] = {sh.data(), sh_m.raw(), sh_v.raw(), pending.v_sh.data(), lrs.sh0, sh_out};
     adam.forward_rows_in_place(t, ids.data(), ids.size(), grad_index.data(), pending.step);
-    gather();
     return;
   }
   // forward_rows only reads the arrays.

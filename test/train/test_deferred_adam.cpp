@@ -326,9 +326,9 @@ TEST_CASE("forward_rows_in_place and step give forward_rows' values and step's b
   HostAdam a(config(width, DeferredMode::exact), rows), r(config(width, DeferredMode::exact), rows);
   TouchPlan plan(rows, width, 2, false, block), next_plan(rows, width, 9, false, block);
   std::vector<uint32_t> ids, next;
-  std::vector<float> grads, next_grads, fwd, fwd_ref;
+  std::vector<float> grads, next_grads, fwd, fwd_ref, copied;
   std::vector<int64_t> gidx;
-  size_t forwarded_mismatch = 0, state_mismatch = 0, rows_ahead = 0;
+  size_t forwarded_mismatch = 0, copied_mismatch = 0, state_mismatch = 0, rows_ahead = 0;
   for (int t = 1; t <= 600; ++t) {
     plan.make(t, ids, grads);
     next_plan.make(t, next, next_grads);  // the next view's rows (only the ids are used)
@@ -341,11 +341,15 @@ TEST_CASE("forward_rows_in_place and step give forward_rows' values and step's b
     fwd_ref.assign(next.size() * width, 0.f);
     r.forward_rows(ref.p.data(), ref.m.data(), ref.v.data(), next.data(), next.size(), gidx.data(), grads.data(), t, lr,
                    fwd_ref.data());
-    const HostAdam::TensorArgs args{st.p.data(), st.m.data(), st.v.data(), grads.data(), lr, nullptr};
+    // On odd steps the moved rows are also copied out, as the gsscale step stages them.
+    copied.assign(next.size() * width, std::nanf(""));
+    const HostAdam::TensorArgs args{st.p.data(),  st.m.data(), st.v.data(),
+                                    grads.data(), lr,          t % 2 ? copied.data() : nullptr};
     a.forward_rows_in_place(&args, next.data(), next.size(), gidx.data(), t);
     for (size_t i = 0; i < next.size(); ++i) {
       rows_ahead += (a.counters()[next[i]] & HostAdam::ahead) != 0;
       if (std::memcmp(&st.p[next[i] * width], &fwd_ref[i * width], width * 4)) ++forwarded_mismatch;
+      if (t % 2 && std::memcmp(&copied[i * width], &fwd_ref[i * width], width * 4)) ++copied_mismatch;
     }
     a.step(st.p.data(), st.m.data(), st.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
     r.step(ref.p.data(), ref.m.data(), ref.v.data(), ids.data(), grads.data(), ids.size(), t, lr);
@@ -359,6 +363,7 @@ TEST_CASE("forward_rows_in_place and step give forward_rows' values and step's b
   r.flush(ref.p.data(), ref.m.data(), ref.v.data());
   CHECK(rows_ahead > 600);
   CHECK(forwarded_mismatch == 0);
+  CHECK(copied_mismatch == 0);
   CHECK(state_mismatch == 0);
   CHECK(same_bits(st.p, ref.p));
   CHECK(same_bits(st.m, ref.m));
