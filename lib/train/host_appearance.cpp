@@ -205,8 +205,7 @@ void HostAppearance::forward_rows(const std::vector<uint32_t>& ids, float* opaci
   }
   if (adam.mode() == DeferredMode::exact) {
     // In place: these rows' replay (and pending move) is done once, here, and the pending step's host Adam
-    // leaves them alone. The same bits.
-    // Each row is copied out by the thread that moved it, while it is in cache.
+    // leaves them alone. The same bits. The thread that moves a row copies it out while it is in cache.
     HostAdam::TensorArgs t[2];
     t[opacity_tensor] = {opacity.data(),           opacity_m.raw(), opacity_v.raw(),
                          pending.v_opacity.data(), lrs.opacity,     opacity_out};
