@@ -29,4 +29,9 @@ fi
 cmake --build "$build" -j 2
 # Kernel binaries cached inside the build tree keep test runs independent of the user's cache.
 export GSS_CACHE_DIR="${GSS_CACHE_DIR:-$build/kernel-cache}"
-ctest --test-dir "$build" --output-on-failure -j 2 "$@"
+retry=()
+# Under the sanitizers a failed test runs once more: LeakSanitizer's own tracer once crashed (signal 11)
+# stopping PoCL's threads at exit, after every assertion had passed (docs/reliability.md). A sanitizer
+# report or a failed assertion repeats and still fails.
+if [ "$sanitize" = 1 ]; then retry=(--repeat until-pass:2); fi
+ctest --test-dir "$build" --output-on-failure -j 2 "${retry[@]}" "$@"
