@@ -12,8 +12,8 @@
 // fresh buffer's are undefined. Idle buffers are memory held: the ledger reports them apart from the bytes
 // in use (Ledger::pooled, peak_reserved), and a fresh allocation first drops idle buffers until they are at
 // most a quarter of the peak in use and the whole fits the device budget and the device's memory.
-// GSS_BUFFER_POOL=0 turns it off. Buffers of the device residency and of at least kMinPooledBytes only:
-// smaller ones come from the allocator's bins without faults.
+// GSS_BUFFER_POOL=0 turns it off, and so does the gsscale offload mode while it trains (set_enabled). Buffers of the
+// device residency and of at least kMinPooledBytes only: smaller ones come from the allocator's bins without faults.
 #pragma once
 #include <CL/cl.h>
 
@@ -36,6 +36,13 @@ class BufferPool {
   ~BufferPool() { clear(); }
 
   bool pools(Residency r, size_t bytes) const { return enabled_ && r == Residency::device && bytes >= kMinPooledBytes; }
+  // Off: the idle buffers are released, and released buffers are no longer kept. From the thread that
+  // enqueues, between steps.
+  void set_enabled(bool on) {
+    enabled_ = on;
+    if (!on) clear();
+  }
+  bool enabled() const { return enabled_; }
   struct Reused {
     ClMem mem;      // null: none idle of this size
     ClEvent ready;  // the old user's compute commands (null: done); the new user's transfers wait for it

@@ -3,6 +3,8 @@
 // live in mapped host memory. Per step only the visible rows travel: their appearance, forwarded through
 // the pending host Adam, goes up; their gradients come back and are applied by the host Adam while the
 // device works on the next step.
+#include <omp.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -10,14 +12,13 @@
 #include <optional>
 #include <thread>
 
-#include <omp.h>
-
 #include "gsscale/errors.h"
 #include "optim/adam.h"
 #include "render/bin.h"
 #include "render/cull_index.h"
 #include "render/gather.h"
 #include "render/stage_timer.h"
+#include "runtime/context.h"
 #include "runtime/timeline.h"
 #include "train/checkpoint.h"
 #include "train/densify.h"
@@ -45,8 +46,16 @@ std::vector<std::pair<std::string, HostArray*>> checkpoint_arrays(HostAppearance
 
 class GsscaleMode final : public OffloadMode {
  public:
-  explicit GsscaleMode(TrainState& state) : s_(state) {}
-  ~GsscaleMode() override { end_step(); }
+  // The context's buffer pool is off while this mode trains: its buffers follow the visible count, so the
+  // pool held a quarter of the peak more for no measured gain (docs/benchmarks.md, seventh round), and
+  // device memory is what this mode saves.
+  explicit GsscaleMode(TrainState& state) : s_(state), pool_was_on_(state.ctx.impl().buffers->enabled()) {
+    s_.ctx.impl().buffers->set_enabled(false);
+  }
+  ~GsscaleMode() override {
+    end_step();
+    s_.ctx.impl().buffers->set_enabled(pool_was_on_);
+  }
 
   bool appearance_on_host() const override { return true; }
 
@@ -330,6 +339,7 @@ class GsscaleMode final : public OffloadMode {
   }
 
   TrainState& s_;
+  bool pool_was_on_;
   std::unique_ptr<HostAppearance> host_;  // the appearance half of the model
   CullIndex cull_index_;                  // culling from a spatial index (GSS_CULL_INDEX=0: brute force)
   HostAdamTraffic* traffic_ = nullptr;    // benchmarks; not owned

@@ -425,6 +425,8 @@ TEST_CASE("the step timeline records every recorded step's device commands, tran
   c.timeline_steps = 3;
   Trainer t(test::context(), c);
   REQUIRE(t.train() == TrainOutcome::finished);
+  // The gsscale mode keeps the context's buffer pool off while it lives: nothing released is held.
+  CHECK(test::context().ledger().pooled(Residency::device) == 0);
   std::ifstream in(c.timeline_path);
   REQUIRE(in);
   const nlohmann::json j = nlohmann::json::parse(in);
