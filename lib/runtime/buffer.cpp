@@ -101,7 +101,7 @@ void Buffer::release() {
   if (ctx_ && mem_) {
     ctx_->ledger().release(residency_, owner_, bytes_);
     BufferPool& pool = *ctx_->impl().buffers;
-    if (pool.pools(residency_, bytes_)) pool.give(CL_MEM_READ_WRITE, capacity_, bytes_, std::move(mem_));
+    if (BufferPool::pooled_kind(residency_, bytes_)) pool.give(CL_MEM_READ_WRITE, capacity_, bytes_, std::move(mem_));
   }
   mem_ = ClMem();
   reuse_ready_ = ClEvent();

@@ -49,11 +49,13 @@ BufferPool::Reused BufferPool::take(cl_mem_flags flags, size_t bytes) {
 
 void BufferPool::give(cl_mem_flags flags, size_t capacity, size_t used, ClMem mem) noexcept {
   std::lock_guard<std::mutex> lock(mutex_);
-  slack_bytes_ -= capacity - used;
-  Idle idle{flags, capacity, std::move(mem), marker(compute_), marker(transfer_)};
-  if (idle.compute_done && idle.transfer_done) {
-    idle_.push_back(std::move(idle));
-    idle_bytes_ += capacity;
+  slack_bytes_ -= capacity - used;  // a buffer taken with slack may come back after the pool was turned off
+  if (enabled_) {
+    Idle idle{flags, capacity, std::move(mem), marker(compute_), marker(transfer_)};
+    if (idle.compute_done && idle.transfer_done) {
+      idle_.push_back(std::move(idle));
+      idle_bytes_ += capacity;
+    }
   }
   ledger_.set_pooled(Residency::device, idle_bytes_ + slack_bytes_);
 }

@@ -35,7 +35,10 @@ class BufferPool {
   BufferPool& operator=(const BufferPool&) = delete;
   ~BufferPool() { clear(); }
 
-  bool pools(Residency r, size_t bytes) const { return enabled_ && r == Residency::device && bytes >= kMinPooledBytes; }
+  // Whether a buffer of this residency and size goes back to the pool when released (give), and whether a
+  // request for one may be served from it (pools: only while enabled).
+  static bool pooled_kind(Residency r, size_t bytes) { return r == Residency::device && bytes >= kMinPooledBytes; }
+  bool pools(Residency r, size_t bytes) const { return enabled_ && pooled_kind(r, bytes); }
   // Off: the idle buffers are released, and released buffers are no longer kept. From the thread that
   // enqueues, between steps.
   void set_enabled(bool on) {
@@ -50,7 +53,7 @@ class BufferPool {
   };
   // The smallest idle buffer with `flags` that holds `bytes` and is at most 1/8 larger than they need.
   Reused take(cl_mem_flags flags, size_t bytes);
-  // Keeps a released buffer (pools(Residency::device, bytes) must hold); releases it instead where the
+  // Keeps a released buffer (pooled_kind must hold); releases it instead while the pool is off or where the
   // driver refuses the markers. Called from destructors, so it does not throw.
   // `capacity` as take() returned it (or the size of a fresh buffer), `used` as requested.
   void give(cl_mem_flags flags, size_t capacity, size_t used, ClMem mem) noexcept;

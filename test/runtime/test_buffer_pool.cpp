@@ -94,6 +94,25 @@ TEST_CASE("released device buffers are reused at their size and held apart from 
   CHECK(ledger.pooled(Residency::mapped_host) == 0);
 }
 
+TEST_CASE("a pool turned off releases its idle buffers and forgets the slack of those it gave", "[runtime]") {
+  Context ctx;
+  BufferPool& pool = *ctx.impl().buffers;
+  Buffer ballast(ctx, "ballast", 16 * MiB);
+  { Buffer a(ctx, "a", MiB); }
+  Buffer b(ctx, "b", MiB - 4);  // a's buffer, 4 bytes of slack
+  { Buffer c(ctx, "c", 2 * MiB); }
+  CHECK(ctx.ledger().pooled(Residency::device) == 2 * MiB + 4);
+  pool.set_enabled(false);
+  CHECK(ctx.ledger().pooled(Residency::device) == 4);
+  b = Buffer();
+  CHECK(ctx.ledger().pooled(Residency::device) == 0);
+  { Buffer d(ctx, "d", MiB); }
+  CHECK(ctx.ledger().pooled(Residency::device) == 0);
+  pool.set_enabled(true);
+  { Buffer e(ctx, "e", MiB); }
+  CHECK(ctx.ledger().pooled(Residency::device) == MiB);
+}
+
 TEST_CASE("GSS_BUFFER_POOL=0 releases every buffer", "[runtime]") {
   setenv("GSS_BUFFER_POOL", "0", 1);
   Context ctx;
