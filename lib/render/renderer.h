@@ -56,10 +56,11 @@ struct SceneGrads {
   RasterGrads raster;     // the 2D gradients on the way
 };
 
-// v_render [H, W, 3]; v_alphas [H, W] or null; v_depths [N] or null (extra cotangent on the depths).
+// v_render [H, W, 3]; v_alphas [H, W] or null; v_depths [N] or null (extra cotangent on the depths);
+// v_sh_into: where the SH gradients go (sh_bwd), moved into SceneGrads::v_sh_coeffs; null: a new buffer.
 SceneGrads render_backward(Context& ctx, const SceneBuffers& scene, const Frame& frame, const Buffer& v_render,
                            const Buffer* v_alphas = nullptr, const Buffer* v_depths = nullptr,
-                           StageTimer* timer = nullptr);
+                           StageTimer* timer = nullptr, Buffer* v_sh_into = nullptr);
 
 // Host copy of the rendered image [H, W, 3].
 std::vector<float> download_render(const Frame& frame);

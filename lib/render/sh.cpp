@@ -1,5 +1,8 @@
 #include "render/sh.h"
 
+#include <string>
+
+#include "gsscale/errors.h"
 #include "render/project.h"
 
 namespace gss {
@@ -17,8 +20,12 @@ Buffer sh_fwd(Context& ctx, const Buffer& means, const Buffer& sh_coeffs, uint32
 }
 
 Buffer sh_bwd(Context& ctx, const Buffer& means, const Buffer& sh_coeffs, const Buffer& radii, uint32_t n, int K,
-              int degree, const Camera& cam, const Buffer& v_colors, Buffer& v_means) {
-  Buffer v_sh(ctx, "gradients", size_t(n) * K * 3 * sizeof(float));
+              int degree, const Camera& cam, const Buffer& v_colors, Buffer& v_means, Buffer* v_sh_into) {
+  const size_t bytes = size_t(n) * K * 3 * sizeof(float);
+  if (v_sh_into && v_sh_into->bytes() != bytes)
+    throw Error("sh_bwd: the output buffer holds " + std::to_string(v_sh_into->bytes()) + " bytes, not " +
+                std::to_string(bytes));
+  Buffer v_sh = v_sh_into ? std::move(*v_sh_into) : Buffer(ctx, "gradients", bytes);
   if (n == 0) return v_sh;
   cl_kernel k = ctx.impl().kernel("sh.cl", "sh_bwd");
   set_kernel_args(k, means.mem(), sh_coeffs.mem(), radii.mem(), cl_uint(n), cl_int(K), cl_int(degree),

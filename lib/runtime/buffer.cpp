@@ -9,13 +9,32 @@
 
 namespace gss {
 
+namespace {
+
+void check_one_allocation(const Context& ctx, const std::string& owner, size_t bytes) {
+  if (bytes > ctx.device().max_alloc_bytes)
+    throw OutOfDeviceMemory("\"" + owner + "\" requests " + format_bytes(bytes) +
+                            " in one buffer, more than the device's largest allocation (" +
+                            format_bytes(ctx.device().max_alloc_bytes) + ")");
+}
+
+// After clCreateBuffer failed for `bytes` the ledger had granted: gives them back and throws.
+[[noreturn]] void allocation_failed(Context& ctx, cl_int err, Residency residency, const std::string& owner,
+                                    size_t bytes) {
+  ctx.ledger().release(residency, owner, bytes);
+  if (err == CL_MEM_OBJECT_ALLOCATION_FAILURE || err == CL_OUT_OF_RESOURCES || err == CL_OUT_OF_HOST_MEMORY)
+    throw OutOfDeviceMemory("the OpenCL driver could not allocate " + format_bytes(bytes) + " for \"" + owner + "\" (" +
+                            cl_error_name(err) + ") with " + format_bytes(ctx.ledger().current(Residency::device)) +
+                            " of device memory in use");
+  throw_cl_error(err, "clCreateBuffer", __FILE__, __LINE__);
+}
+
+}  // namespace
+
 Buffer::Buffer(Context& ctx, std::string owner, size_t bytes, Residency residency)
     : ctx_(&ctx), bytes_(bytes), residency_(residency), owner_(std::move(owner)) {
   if (bytes_ == 0) return;
-  if (bytes_ > ctx.device().max_alloc_bytes)
-    throw OutOfDeviceMemory("\"" + owner_ + "\" requests " + format_bytes(bytes_) +
-                            " in one buffer, more than the device's largest allocation (" +
-                            format_bytes(ctx.device().max_alloc_bytes) + ")");
+  check_one_allocation(ctx, owner_, bytes_);
   const cl_mem_flags flags = CL_MEM_READ_WRITE | (residency_ == Residency::mapped_host ? CL_MEM_ALLOC_HOST_PTR : 0);
   BufferPool& pool = *ctx.impl().buffers;
   const bool pooled = pool.pools(residency_, bytes_);
@@ -40,14 +59,27 @@ Buffer::Buffer(Context& ctx, std::string owner, size_t bytes, Residency residenc
     pool.clear();
     mem_ = ClMem(clCreateBuffer(ctx.cl(), flags, bytes_, nullptr, &err));
   }
-  if (err != CL_SUCCESS) {
-    ctx.ledger().release(residency_, owner_, bytes_);
-    if (err == CL_MEM_OBJECT_ALLOCATION_FAILURE || err == CL_OUT_OF_RESOURCES || err == CL_OUT_OF_HOST_MEMORY)
-      throw OutOfDeviceMemory("the OpenCL driver could not allocate " + format_bytes(bytes_) + " for \"" + owner_ +
-                              "\" (" + cl_error_name(err) + ") with " +
-                              format_bytes(ctx.ledger().current(Residency::device)) + " of device memory in use");
-    throw_cl_error(err, "clCreateBuffer", __FILE__, __LINE__);
-  }
+  if (err != CL_SUCCESS) allocation_failed(ctx, err, residency_, owner_, bytes_);
+}
+
+Buffer Buffer::wrap_host(Context& ctx, std::string owner, void* host, size_t bytes) {
+  Buffer b;
+  b.ctx_ = &ctx;
+  b.bytes_ = bytes;
+  b.owner_ = std::move(owner);
+  b.wraps_host_ = true;
+  if (bytes == 0) return b;
+  check_one_allocation(ctx, b.owner_, bytes);
+  ctx.ledger().allocate(Residency::device, b.owner_, bytes);
+  cl_int err = CL_SUCCESS;
+  b.mem_ = ClMem(clCreateBuffer(ctx.cl(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, bytes, host, &err));
+  if (err != CL_SUCCESS) allocation_failed(ctx, err, Residency::device, b.owner_, bytes);
+  b.capacity_ = bytes;
+  return b;
+}
+
+void Buffer::sync_host() {
+  unmap(map(CL_MAP_READ));
 }
 
 Buffer::Buffer(Buffer&& o) noexcept
@@ -57,7 +89,8 @@ Buffer::Buffer(Buffer&& o) noexcept
       residency_(o.residency_),
       owner_(std::move(o.owner_)),
       reuse_ready_(std::move(o.reuse_ready_)),
-      capacity_(std::exchange(o.capacity_, 0)) {}
+      capacity_(std::exchange(o.capacity_, 0)),
+      wraps_host_(std::exchange(o.wraps_host_, false)) {}
 
 Buffer& Buffer::operator=(Buffer&& o) noexcept {
   if (this != &o) {
@@ -69,6 +102,7 @@ Buffer& Buffer::operator=(Buffer&& o) noexcept {
     owner_ = std::move(o.owner_);
     reuse_ready_ = std::move(o.reuse_ready_);
     capacity_ = std::exchange(o.capacity_, 0);
+    wraps_host_ = std::exchange(o.wraps_host_, false);
   }
   return *this;
 }
@@ -101,11 +135,13 @@ void Buffer::release() {
   if (ctx_ && mem_) {
     ctx_->ledger().release(residency_, owner_, bytes_);
     BufferPool& pool = *ctx_->impl().buffers;
-    if (BufferPool::pooled_kind(residency_, bytes_)) pool.give(CL_MEM_READ_WRITE, capacity_, bytes_, std::move(mem_));
+    if (BufferPool::pooled_kind(residency_, bytes_) && !wraps_host_)
+      pool.give(CL_MEM_READ_WRITE, capacity_, bytes_, std::move(mem_));
   }
   mem_ = ClMem();
   reuse_ready_ = ClEvent();
   bytes_ = 0;
+  wraps_host_ = false;
 }
 
 void Buffer::write(const void* src, size_t bytes, size_t offset) {

@@ -27,6 +27,15 @@ class Buffer {
   Buffer& operator=(const Buffer&) = delete;
   ~Buffer();
 
+  // A device buffer over `bytes` of host memory at `host` (CL_MEM_USE_HOST_PTR: no copy where the device
+  // shares host memory, Context::Impl::zero_copy), counted by the ledger as device bytes like any buffer
+  // the kernels use, and never pooled. The memory holds the buffer's contents when wrapped and must outlive
+  // it; the host leaves it alone while device commands use it, and reads what kernels wrote after
+  // sync_host().
+  static Buffer wrap_host(Context& ctx, std::string owner, void* host, size_t bytes);
+  // Makes the device's writes to a wrap_host buffer visible in its host memory (a blocking map and unmap).
+  void sync_host();
+
   cl_mem mem() const { return mem_.get(); }
   operator cl_mem() const { return mem_.get(); }
   size_t bytes() const { return bytes_; }
@@ -68,6 +77,7 @@ class Buffer {
   std::string owner_;
   ClEvent reuse_ready_;  // from the buffer pool: what write_async waits for (null: nothing)
   size_t capacity_ = 0;  // of mem_: bytes_, or up to 1/8 more when the pool gave it
+  bool wraps_host_ = false;  // wrap_host
 };
 
 // Allocates and uploads in one go.

@@ -47,6 +47,7 @@ Context::Impl::Impl(const std::string& device_spec) {
 #pragma GCC diagnostic pop
   buffers = std::make_unique<BufferPool>(ledger, compute.get(), transfer.get(), device.global_mem_bytes,
                                          env_flag("GSS_BUFFER_POOL", true));
+  zero_copy = device.host_unified_memory && env_flag("GSS_ZERO_COPY", true);
   programs_ = std::make_unique<ProgramCache>(context.get(), device);
   set_precision(kernel_precision_from_env());
 }

@@ -49,6 +49,9 @@ struct Context::Impl {
   ClQueue compute, transfer;
   Ledger ledger;
   std::unique_ptr<BufferPool> buffers;  // released device buffers for reuse; goes before the queues
+  // Device buffers may wrap host memory without a copy (Buffer::wrap_host): the device reports unified host
+  // memory (a CPU device), and GSS_ZERO_COPY is not 0.
+  bool zero_copy = false;
 
  private:
   std::unique_ptr<ProgramCache> programs_;

@@ -97,6 +97,7 @@ std::vector<DeviceInfo> list_device_info() {
                device_value<cl_device_fp_config>(id, CL_DEVICE_DOUBLE_FP_CONFIG) != 0;
       d.int64_atomics = has_extension(d.extensions, "cl_khr_int64_base_atomics");
       d.float_atomics = has_extension(d.extensions, "cl_ext_float_atomics");
+      d.host_unified_memory = device_value<cl_bool>(id, CL_DEVICE_HOST_UNIFIED_MEMORY) == CL_TRUE;
       out.push_back(std::move(d));
     }
   }

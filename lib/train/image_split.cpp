@@ -190,7 +190,15 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
       const Buffer target_buffer = make_buffer(ctx, "target image", target.pixels);
       LossResult loss = image_loss(ctx, frame.image.render, target_buffer, cam.width, cam.height, ssim_lambda);
       stage_stop(timer, ctx, "loss");
-      SceneGrads grads = render_backward(ctx, subset, frame, loss.v_render);
+      // Where the device shares host memory, sh_bwd writes the SH gradients into their host vector: no copy.
+      const bool zero_copy = ctx.impl().zero_copy;
+      Buffer v_sh_host;
+      if (zero_copy) {
+        out.v_sh = sh_grad_storage(in, m * K3);
+        v_sh_host = Buffer::wrap_host(ctx, "gradients", out.v_sh.data(), out.v_sh.size() * sizeof(float));
+      }
+      SceneGrads grads = render_backward(ctx, subset, frame, loss.v_render, nullptr, nullptr, nullptr,
+                                         zero_copy ? &v_sh_host : nullptr);
       stage_stop(timer, ctx, "backward");
       loss.v_render = Buffer();
       out.loss = std::move(loss);
@@ -199,8 +207,12 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
       out.v_log_scales = std::move(grads.geometry.v_log_scales);
       out.v_means2d = std::move(grads.raster.v_means2d);
       out.v_opacity = grads.geometry.v_opacity_logits.download<float>(m);
-      out.v_sh = sh_grad_storage(in, m * K3);
-      grads.v_sh_coeffs.read(out.v_sh.data(), out.v_sh.size() * sizeof(float));
+      if (zero_copy) {
+        grads.v_sh_coeffs.sync_host();
+      } else {
+        out.v_sh = sh_grad_storage(in, m * K3);
+        grads.v_sh_coeffs.read(out.v_sh.data(), out.v_sh.size() * sizeof(float));
+      }
       out.render = download_render(frame);
       out.radii = std::move(frame.projection.radii);
       stage_stop(timer, ctx, "download");

@@ -76,9 +76,8 @@ class GsscaleMode final : public OffloadMode {
   }
 
   // 1. Cull on the device from the resident geometry; only the visible ids come to the host. 2. The visible
-  // appearance, as the pending host Adam will leave it (parameter forwarding), is staged on the host. A
-  // view rendered whole has its rows sent in ~32 MB chunks on the transfer queue as soon as each chunk is
-  // staged, so the copy overlaps the staging of the next; the render waits on the events. 3. The host Adam
+  // appearance, as the pending host Adam will leave it (parameter forwarding), is staged on the host and
+  // sent to the device (or, on a device that shares host memory, read where it is). 3. The host Adam
   // of the previous step starts, overlapping the device work of the parts that follow.
   uint32_t gather(const StepView& v) override {
     visible_ = cull_index_.cull(s_.ctx, s_.scene.params.geometry(), v.camera, v.settings.projection);
@@ -93,27 +92,10 @@ class GsscaleMode final : public OffloadMode {
     sh_.resize(size_t(m) * K3);
     {
       HostSpan span(Lane::host, "forward rows");
-      if (whole_) {
-        try {
-          uploaded_opacity_ = Buffer(s_.ctx, "visible appearance", size_t(m) * sizeof(float));
-          uploaded_sh_ = Buffer(s_.ctx, "visible appearance", size_t(m) * K3 * sizeof(float));
-        } catch (const OutOfDeviceMemory&) {  // the budget refuses even the rows: render in parts
-          uploaded_opacity_ = Buffer();
-          uploaded_sh_ = Buffer();
-          whole_ = false;
-        }
-      }
-      std::vector<cl_event> uploads;
-      const size_t chunk = std::max<size_t>(1, (size_t(32) << 20) / ((1 + size_t(K3)) * sizeof(float)));
-      for (size_t a = 0; a < m; a += chunk) {
-        const size_t b = std::min<size_t>(m, a + chunk);
-        const std::vector<uint32_t> ids(visible_.host.begin() + std::ptrdiff_t(a), visible_.host.begin() + std::ptrdiff_t(b));
-        host_->forward_rows(ids, opacity_.data() + a, sh_.data() + a * K3);
-        if (!whole_) continue;
-        uploads.push_back(uploaded_opacity_.write_async(opacity_.data() + a, (b - a) * sizeof(float), a * sizeof(float)));
-        uploads.push_back(uploaded_sh_.write_async(sh_.data() + a * K3, (b - a) * K3 * sizeof(float), a * K3 * sizeof(float)));
-      }
-      wait_on_compute(s_.ctx, uploads);
+      if (s_.ctx.impl().zero_copy)
+        stage_in_shared_memory(m, K3);
+      else
+        stage_and_upload(m, K3);
     }
     stage_stop(s_.timer, s_.ctx, "forward");
 
@@ -314,6 +296,49 @@ class GsscaleMode final : public OffloadMode {
   }
 
  private:
+  // The device reads host memory (a CPU device): the whole view's render reads the staged rows where they
+  // are, through buffers wrapping them, and nothing is copied.
+  void stage_in_shared_memory(uint32_t m, uint32_t K3) {
+    host_->forward_rows(visible_.host, opacity_.data(), sh_.data());
+    if (!whole_) return;
+    try {
+      uploaded_opacity_ = Buffer::wrap_host(s_.ctx, "visible appearance", opacity_.data(), size_t(m) * sizeof(float));
+      uploaded_sh_ = Buffer::wrap_host(s_.ctx, "visible appearance", sh_.data(), size_t(m) * K3 * sizeof(float));
+    } catch (const OutOfDeviceMemory&) {  // the budget refuses even the rows: render in parts
+      uploaded_opacity_ = Buffer();
+      uploaded_sh_ = Buffer();
+      whole_ = false;
+    }
+  }
+
+  // A view rendered whole has its staged rows sent in ~32 MB chunks on the transfer queue as soon as each
+  // chunk is staged, so the copy overlaps the staging of the next; the render waits on the events.
+  void stage_and_upload(uint32_t m, uint32_t K3) {
+    if (whole_) {
+      try {
+        uploaded_opacity_ = Buffer(s_.ctx, "visible appearance", size_t(m) * sizeof(float));
+        uploaded_sh_ = Buffer(s_.ctx, "visible appearance", size_t(m) * K3 * sizeof(float));
+      } catch (const OutOfDeviceMemory&) {  // the budget refuses even the rows: render in parts
+        uploaded_opacity_ = Buffer();
+        uploaded_sh_ = Buffer();
+        whole_ = false;
+      }
+    }
+    std::vector<cl_event> uploads;
+    const size_t chunk = std::max<size_t>(1, (size_t(32) << 20) / ((1 + size_t(K3)) * sizeof(float)));
+    for (size_t a = 0; a < m; a += chunk) {
+      const size_t b = std::min<size_t>(m, a + chunk);
+      const std::vector<uint32_t> ids(visible_.host.begin() + std::ptrdiff_t(a),
+                                      visible_.host.begin() + std::ptrdiff_t(b));
+      host_->forward_rows(ids, opacity_.data() + a, sh_.data() + a * K3);
+      if (!whole_) continue;
+      uploads.push_back(uploaded_opacity_.write_async(opacity_.data() + a, (b - a) * sizeof(float), a * sizeof(float)));
+      uploads.push_back(
+          uploaded_sh_.write_async(sh_.data() + a * K3, (b - a) * K3 * sizeof(float), a * K3 * sizeof(float)));
+    }
+    wait_on_compute(s_.ctx, uploads);
+  }
+
   std::unique_ptr<HostAppearance> new_host_appearance(size_t rows) const {
     // The appearance's rates do not change with the step (param_groups.h).
     const GroupLr opacity = s_.lr(kParamGroups[kOpacityGroup], 0), sh = s_.lr(kParamGroups[kShGroup], 0);

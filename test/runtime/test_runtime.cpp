@@ -1,4 +1,5 @@
 // The OpenCL runtime layer: checked calls, device choice, the ledger, buffers and the program cache.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cstdlib>
 #include <filesystem>
@@ -108,6 +109,29 @@ TEST_CASE("buffers go through the ledger, respect the budget and map host memory
   ctx.ledger().set_device_budget(0);
   Buffer empty(ctx, "empty", 0);
   CHECK(empty.mem() == nullptr);
+}
+
+TEST_CASE("a buffer wrapping host memory is counted as device bytes, never pooled, and syncs back", "[runtime]") {
+  Context& ctx = test::context();
+  const uint64_t before = ctx.ledger().current(Residency::device);
+  const uint64_t pooled = ctx.ledger().pooled(Residency::device);
+  std::vector<uint32_t> host(64 << 10, 7u);  // 256 KiB: a size the pool would keep
+  {
+    Buffer b = Buffer::wrap_host(ctx, "wrapped", host.data(), host.size() * sizeof(uint32_t));
+    CHECK(ctx.ledger().current(Residency::device) == before + host.size() * sizeof(uint32_t));
+    CHECK(b.download<uint32_t>(host.size()) == host);  // the device reads what the host wrote before
+    b.fill_u32(0xabcd1234u);                           // a device command writes it
+    b.sync_host();
+    CHECK(std::all_of(host.begin(), host.end(), [](uint32_t w) { return w == 0xabcd1234u; }));
+    Buffer moved = std::move(b);
+  }
+  CHECK(ctx.ledger().current(Residency::device) == before);
+  CHECK(ctx.ledger().pooled(Residency::device) == pooled);  // host memory goes back to its owner, not the pool
+  CHECK(Buffer::wrap_host(ctx, "wrapped", nullptr, 0).mem() == nullptr);
+  ctx.ledger().set_device_budget(before + 1000);
+  CHECK_THROWS_AS(Buffer::wrap_host(ctx, "too big", host.data(), 2000), OutOfDeviceMemory);
+  ctx.ledger().set_device_budget(0);
+  CHECK(ctx.ledger().current(Residency::device) == before);
 }
 
 TEST_CASE("program binaries are cached on disk and a corrupt entry is rebuilt", "[runtime]") {

@@ -537,3 +537,30 @@ TEST_CASE("gsscale trains the same bits with the cull index as with the brute-fo
     }
   }
 }
+
+TEST_CASE("gsscale trains the same bits reading the staged rows in place as uploading them", "[train][e2e][offload]") {
+  GSS_REQUIRE_SHARED(src, "colmap/statuette");
+  const std::string data = writable_copy(src, "gss_trainer_zero_copy");
+  // Forced either way, whatever the device reports: wrapping host memory is correct on every driver, and
+  // only a device that shares host memory (PoCL's CPU device) saves the copies.
+  auto run = [&](bool zero_copy, const char* out) {
+    bool& flag = test::context().impl().zero_copy;
+    struct Restore {
+      bool& flag;
+      bool was;
+      ~Restore() { flag = was; }
+    } restore{flag, flag};
+    flag = zero_copy;
+    TrainConfig c = small_config(data, data + out);
+    c.offload = TrainConfig::Offload::gsscale;
+    c.iterations = 24;         // through two densifications
+    c.split_threshold = 1.0f;  // whole views: the path that reads the rows in place
+    Trainer t(test::context(), c);
+    uint32_t parts = 0;
+    while (t.step_count() < 24) parts = std::max(parts, t.step().parts);
+    CHECK(parts == 1);
+    return t.gaussians();
+  };
+  const GaussianSet uploaded = run(false, "/uploaded");
+  CHECK(same_bits(run(true, "/in-place"), uploaded));
+}

@@ -39,6 +39,7 @@ struct DeviceInfo {
   bool fp64 = false;
   bool int64_atomics = false;
   bool float_atomics = false;    // cl_ext_float_atomics
+  bool host_unified_memory = false;  // CL_DEVICE_HOST_UNIFIED_MEMORY: its buffers are host memory (CPU devices)
   std::string extensions;
 };
 
