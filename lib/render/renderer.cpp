@@ -70,7 +70,7 @@ Frame render_forward(Context& ctx, const SceneBuffers& scene, const Camera& cam,
 }
 
 SceneGrads render_backward(Context& ctx, const SceneBuffers& scene, const Frame& f, const Buffer& v_render,
-                           const Buffer* v_alphas, const Buffer* v_depths, StageTimer* timer, Buffer* v_sh_into) {
+                           const Buffer* v_alphas, const Buffer* v_depths, StageTimer* timer, float* v_sh_host) {
   SceneGrads g;
   const int degree = f.settings.sh_degree < 0 ? scene.sh_degree : std::min(f.settings.sh_degree, scene.sh_degree);
   const Splats splats{scene.n, &f.projection.means2d, &f.projection.conics, &f.colors, &f.projection.opacities};
@@ -83,7 +83,7 @@ SceneGrads render_backward(Context& ctx, const SceneBuffers& scene, const Frame&
   g.geometry = project_bwd(ctx, scene.geometry(), f.projection, f.camera, f.settings.projection,
                            g.raster.v_means2d, g.raster.v_conics, v_depths, &g.raster.v_opacities);
   g.v_sh_coeffs = sh_bwd(ctx, scene.means, scene.sh_coeffs, f.projection.radii, scene.n, scene.K(), degree, f.camera,
-                         g.raster.v_colors, g.geometry.v_means, v_sh_into);
+                         g.raster.v_colors, g.geometry.v_means, v_sh_host);
   stage_stop(timer, ctx, "projection_bwd");
   return g;
 }

@@ -57,10 +57,10 @@ struct SceneGrads {
 };
 
 // v_render [H, W, 3]; v_alphas [H, W] or null; v_depths [N] or null (extra cotangent on the depths);
-// v_sh_into: where the SH gradients go (sh_bwd), moved into SceneGrads::v_sh_coeffs; null: a new buffer.
+// v_sh_host: host memory the SH gradients are written into (sh_bwd), or null.
 SceneGrads render_backward(Context& ctx, const SceneBuffers& scene, const Frame& frame, const Buffer& v_render,
                            const Buffer* v_alphas = nullptr, const Buffer* v_depths = nullptr,
-                           StageTimer* timer = nullptr, Buffer* v_sh_into = nullptr);
+                           StageTimer* timer = nullptr, float* v_sh_host = nullptr);
 
 // Host copy of the rendered image [H, W, 3].
 std::vector<float> download_render(const Frame& frame);

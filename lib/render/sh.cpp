@@ -1,8 +1,5 @@
 #include "render/sh.h"
 
-#include <string>
-
-#include "gsscale/errors.h"
 #include "render/project.h"
 
 namespace gss {
@@ -20,12 +17,9 @@ Buffer sh_fwd(Context& ctx, const Buffer& means, const Buffer& sh_coeffs, uint32
 }
 
 Buffer sh_bwd(Context& ctx, const Buffer& means, const Buffer& sh_coeffs, const Buffer& radii, uint32_t n, int K,
-              int degree, const Camera& cam, const Buffer& v_colors, Buffer& v_means, Buffer* v_sh_into) {
+              int degree, const Camera& cam, const Buffer& v_colors, Buffer& v_means, float* v_sh_host) {
   const size_t bytes = size_t(n) * K * 3 * sizeof(float);
-  if (v_sh_into && v_sh_into->bytes() != bytes)
-    throw Error("sh_bwd: the output buffer holds " + std::to_string(v_sh_into->bytes()) + " bytes, not " +
-                std::to_string(bytes));
-  Buffer v_sh = v_sh_into ? std::move(*v_sh_into) : Buffer(ctx, "gradients", bytes);
+  Buffer v_sh = v_sh_host ? Buffer::wrap_host(ctx, "gradients", v_sh_host, bytes) : Buffer(ctx, "gradients", bytes);
   if (n == 0) return v_sh;
   cl_kernel k = ctx.impl().kernel("sh.cl", "sh_bwd");
   set_kernel_args(k, means.mem(), sh_coeffs.mem(), radii.mem(), cl_uint(n), cl_int(K), cl_int(degree),

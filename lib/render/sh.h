@@ -12,9 +12,10 @@ namespace gss {
 Buffer sh_fwd(Context& ctx, const Buffer& means, const Buffer& sh_coeffs, uint32_t n, int K, int degree,
               const Camera& cam);
 
-// Returns v_sh_coeffs [N, K, 3] and adds the view-direction gradient into v_means [N, 3]. v_sh_into: a buffer
-// of [N, K, 3] floats to write them into (e.g. host memory, Buffer::wrap_host), returned moved; null: a new one.
+// Returns v_sh_coeffs [N, K, 3] and adds the view-direction gradient into v_means [N, 3]. v_sh_host: host
+// memory of [N, K, 3] floats that the returned buffer wraps (Buffer::wrap_host; sync_host() before reading
+// it there); null: a device buffer.
 Buffer sh_bwd(Context& ctx, const Buffer& means, const Buffer& sh_coeffs, const Buffer& radii, uint32_t n, int K,
-              int degree, const Camera& cam, const Buffer& v_colors, Buffer& v_means, Buffer* v_sh_into = nullptr);
+              int degree, const Camera& cam, const Buffer& v_colors, Buffer& v_means, float* v_sh_host = nullptr);
 
 }  // namespace gss

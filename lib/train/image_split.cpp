@@ -192,13 +192,9 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
       stage_stop(timer, ctx, "loss");
       // Where the device shares host memory, sh_bwd writes the SH gradients into their host vector: no copy.
       const bool zero_copy = ctx.impl().zero_copy;
-      Buffer v_sh_host;
-      if (zero_copy) {
-        out.v_sh = sh_grad_storage(in, m * K3);
-        v_sh_host = Buffer::wrap_host(ctx, "gradients", out.v_sh.data(), out.v_sh.size() * sizeof(float));
-      }
+      if (zero_copy) out.v_sh = sh_grad_storage(in, m * K3);
       SceneGrads grads = render_backward(ctx, subset, frame, loss.v_render, nullptr, nullptr, nullptr,
-                                         zero_copy ? &v_sh_host : nullptr);
+                                         zero_copy ? out.v_sh.data() : nullptr);
       stage_stop(timer, ctx, "backward");
       loss.v_render = Buffer();
       out.loss = std::move(loss);
