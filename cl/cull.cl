@@ -40,11 +40,14 @@ __kernel void cull_refit(const __global float* means,       // [N, 3]
                          const uint n, const uint cell_size, const uint cell_count,
                          const float min_tolerance,         // world units
                          __global uint* dirty,              // [cells] in/out
-                         __global float4* bounds)           // [cells, 2]: (box lo, limit), (box hi, always)
+                         __global float4* bounds,           // [cells, 2]: (box lo, limit), (box hi, always)
+                         const uint group_cells,
+                         __global uint* group_dirty)        // [groups]: set for the group of each refitted cell
 {
   const uint c = get_global_id(0);
   if (c >= cell_count || dirty[c] == 0u) return;
   dirty[c] = 0u;
+  group_dirty[c / group_cells] = 1u;
   const uint begin = c * cell_size, end = min(begin + cell_size, n);
   float3 a = (float3)(INFINITY), b = (float3)(-INFINITY);
   float l = GSS_CULL_NO_SCALE, always = 0.f;
@@ -95,34 +98,73 @@ __kernel void cull_check(const __global float* means,       // [N, 3]
     dirty[c] = 1u;
 }
 
-// One side of the view: side_meets above.
-
-// cull_cells: one work-item per cell: flags[c] = 1 when the cell may hold a Gaussian the view sees.
-__kernel void cull_cells(const __global float4* bounds, const uint cell_count,
-                         const float4 centre,  // camera centre C in world coordinates
-                         const float16 sides_a, const float16 sides_b, const float16 sides_c,  // 6 sides
-                         __global uint* flags)  // [cells]
+// cull_group_refit: one work-item per group of `group_cells` consecutive cells, for the groups marked in
+// group_dirty (cleared here): the union of its cells' bounds (boxes, largest limit, any always), so a group
+// failing a side of a view holds no cell that meets it.
+__kernel void cull_group_refit(const __global float4* bounds,  // [cells, 2]
+                               const uint cell_count, const uint group_cells, const uint group_count,
+                               __global uint* group_dirty,      // [groups] in/out
+                               __global float4* group_bounds)   // [groups, 2], as bounds
 {
-  const uint c = get_global_id(0);
-  if (c >= cell_count) return;
-  const float4 l = bounds[2 * c], u = bounds[2 * c + 1];
-  if (u.w > 0.5f) {
-    flags[c] = 1u;
-    return;
+  const uint q = get_global_id(0);
+  if (q >= group_count || group_dirty[q] == 0u) return;
+  group_dirty[q] = 0u;
+  float3 a = (float3)(INFINITY), b = (float3)(-INFINITY);
+  float l = GSS_CULL_NO_SCALE, always = 0.f;
+  for (uint c = q * group_cells; c < min((q + 1) * group_cells, cell_count); ++c) {
+    const float4 lo = bounds[2 * c], hi = bounds[2 * c + 1];
+    always = fmax(always, hi.w);
+    if (!(lo.x <= hi.x && lo.y <= hi.y && lo.z <= hi.z)) continue;  // an empty cell
+    a = fmin(a, lo.xyz);
+    b = fmax(b, hi.xyz);
+    l = fmax(l, lo.w);
   }
-  if (!(l.x <= u.x && l.y <= u.y && l.z <= u.z)) {  // no finite mean in the cell
-    flags[c] = 0u;
-    return;
-  }
+  group_bounds[2 * q] = (float4)(a, l);
+  group_bounds[2 * q + 1] = (float4)(b, always);
+}
+
+// Whether bounds (lo, limit), (hi, always) may hold a Gaussian the view sees: each of the 6 sides
+// (side_meets above) meets the box grown by its largest scale.
+inline bool bounds_meet_view(float4 l, float4 u, float4 centre, float16 sides_a, float16 sides_b,
+                             float16 sides_c) {
+  if (u.w > 0.5f) return true;
+  if (!(l.x <= u.x && l.y <= u.y && l.z <= u.z)) return false;  // no finite mean
   const float3 mid = 0.5f * (l.xyz + u.xyz), h = 0.5f * (u.xyz - l.xyz);
   const float3 dc = mid - centre.xyz;
   const float3 am = fabs(mid) + fabs(centre.xyz) + fabs(dc) + h;
   const float mag = am.x + am.y + am.z;
   const float S = cull_scale(l.w);
-  const bool meets = side_meets(sides_a.lo, dc, h, mag, S) && side_meets(sides_a.hi, dc, h, mag, S) &&
-                     side_meets(sides_b.lo, dc, h, mag, S) && side_meets(sides_b.hi, dc, h, mag, S) &&
-                     side_meets(sides_c.lo, dc, h, mag, S) && side_meets(sides_c.hi, dc, h, mag, S);
-  flags[c] = meets ? 1u : 0u;
+  return side_meets(sides_a.lo, dc, h, mag, S) && side_meets(sides_a.hi, dc, h, mag, S) &&
+         side_meets(sides_b.lo, dc, h, mag, S) && side_meets(sides_b.hi, dc, h, mag, S) &&
+         side_meets(sides_c.lo, dc, h, mag, S) && side_meets(sides_c.hi, dc, h, mag, S);
+}
+
+// cull_groups: one work-item per group: group_flags[q] = 1 when a cell of the group may meet the view.
+__kernel void cull_groups(const __global float4* group_bounds, const uint group_count,
+                          const float4 centre,  // camera centre C in world coordinates
+                          const float16 sides_a, const float16 sides_b, const float16 sides_c,  // 6 sides
+                          __global uint* group_flags)  // [groups]
+{
+  const uint q = get_global_id(0);
+  if (q >= group_count) return;
+  group_flags[q] =
+      bounds_meet_view(group_bounds[2 * q], group_bounds[2 * q + 1], centre, sides_a, sides_b, sides_c) ? 1u : 0u;
+}
+
+// cull_cells: one work-item per cell: flags[c] = 1 when the cell may hold a Gaussian the view sees. Only the
+// cells of groups that meet the view are tested, so a view of a large model reads few cells' bounds.
+__kernel void cull_cells(const __global float4* bounds, const uint cell_count,
+                         const float4 centre,  // camera centre C in world coordinates
+                         const float16 sides_a, const float16 sides_b, const float16 sides_c,  // 6 sides
+                         const __global uint* group_flags, const uint group_cells,
+                         __global uint* flags)  // [cells]
+{
+  const uint c = get_global_id(0);
+  if (c >= cell_count) return;
+  flags[c] = group_flags[c / group_cells] != 0u &&
+                     bounds_meet_view(bounds[2 * c], bounds[2 * c + 1], centre, sides_a, sides_b, sides_c)
+                 ? 1u
+                 : 0u;
 }
 
 // cull_word_counts: one work-item per 32-bit word of the visibility bitmap: its set bits.

@@ -148,6 +148,8 @@ void CullIndex::release() {
   cell_of_ = Buffer();
   bounds_ = Buffer();
   dirty_ = Buffer();
+  group_bounds_ = Buffer();
+  group_dirty_ = Buffer();
   stats_.device_bytes = 0;
 }
 
@@ -209,6 +211,10 @@ void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
   bounds_ = Buffer(ctx, "cull index", size_t(cells_) * 8 * sizeof(float));
   dirty_ = Buffer(ctx, "cull index", size_t(cells_) * sizeof(uint32_t));
   dirty_.fill_u32(1u);
+  groups_ = (cells_ + kCullGroupCells - 1) / kCullGroupCells;
+  group_bounds_ = Buffer(ctx, "cull index", size_t(groups_) * 8 * sizeof(float));
+  group_dirty_ = Buffer(ctx, "cull index", size_t(groups_) * sizeof(uint32_t));
+  group_dirty_.fill_zero();  // every cell is refitted below, and marks its group
   min_tolerance_ = float(1e-6 * std::max(extent, 1e-30));
   n_ = n;
   means_ = g.means->mem();
@@ -218,16 +224,24 @@ void CullIndex::build(Context& ctx, const GaussianBuffers& g) {
   refits_since_build_ = 0;
   ++stats_.builds;
   stats_.cells = cells_;
-  stats_.device_bytes = perm_.bytes() + cell_of_.bytes() + bounds_.bytes() + dirty_.bytes();
+  stats_.groups = groups_;
+  stats_.device_bytes = perm_.bytes() + cell_of_.bytes() + bounds_.bytes() + dirty_.bytes() + group_bounds_.bytes() +
+                        group_dirty_.bytes();
   refit_dirty(ctx, g);
 }
 
 void CullIndex::refit_dirty(Context& ctx, const GaussianBuffers& g) {
   cl_kernel k = ctx.impl().kernel("cull.cl", "cull_refit");
   set_kernel_args(k, g.means->mem(), g.log_scales->mem(), perm_.mem(), cl_uint(n_), cl_uint(kCullCellSize),
-                  cl_uint(cells_), min_tolerance_, dirty_.mem(), bounds_.mem());
+                  cl_uint(cells_), min_tolerance_, dirty_.mem(), bounds_.mem(), cl_uint(kCullGroupCells),
+                  group_dirty_.mem());
   const size_t global = cells_;
   enqueue_kernel(ctx.compute_queue(), k, "cull_refit", 1, &global, nullptr);
+  cl_kernel kg = ctx.impl().kernel("cull.cl", "cull_group_refit");
+  set_kernel_args(kg, bounds_.mem(), cl_uint(cells_), cl_uint(kCullGroupCells), cl_uint(groups_), group_dirty_.mem(),
+                  group_bounds_.mem());
+  const size_t groups_global = groups_;
+  enqueue_kernel(ctx.compute_queue(), kg, "cull_group_refit", 1, &groups_global, nullptr);
 }
 
 void CullIndex::geometry_moved(Context& ctx, const GaussianBuffers& g) {
@@ -246,9 +260,16 @@ void CullIndex::geometry_moved(Context& ctx, const GaussianBuffers& g) {
 }
 
 const Buffer& CullIndex::test_cells(Context& ctx, const Sides& sides) {
+  const Buffer& group_flags = sized(scratch_.group_flags, ctx, "culling", size_t(groups_) * sizeof(uint32_t));
+  cl_kernel kq = ctx.impl().kernel("cull.cl", "cull_groups");
+  set_kernel_args(kq, group_bounds_.mem(), cl_uint(groups_), sides.centre, sides.a, sides.b, sides.c,
+                  group_flags.mem());
+  const size_t groups_global = groups_;
+  enqueue_kernel(ctx.compute_queue(), kq, "cull_groups", 1, &groups_global, nullptr);
   const Buffer& flags = sized(scratch_.cell_flags, ctx, "culling", size_t(cells_) * sizeof(uint32_t));
   cl_kernel kc = ctx.impl().kernel("cull.cl", "cull_cells");
-  set_kernel_args(kc, bounds_.mem(), cl_uint(cells_), sides.centre, sides.a, sides.b, sides.c, flags.mem());
+  set_kernel_args(kc, bounds_.mem(), cl_uint(cells_), sides.centre, sides.a, sides.b, sides.c, group_flags.mem(),
+                  cl_uint(kCullGroupCells), flags.mem());
   const size_t global = cells_;
   enqueue_kernel(ctx.compute_queue(), kc, "cull_cells", 1, &global, nullptr);
   return flags;

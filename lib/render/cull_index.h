@@ -13,6 +13,8 @@
 namespace gss {
 
 inline constexpr uint32_t kCullCellSize = 32;
+// Cells per group: a view tests the groups' bounds first and the cells of the groups it keeps.
+inline constexpr uint32_t kCullGroupCells = 32;
 
 class CullIndex {
  public:
@@ -48,6 +50,7 @@ class CullIndex {
   struct Stats {
     uint64_t builds = 0, refits = 0, culls = 0, recycled_slot_maps = 0;
     uint32_t cells = 0, candidate_cells = 0;  // of the last cull
+    uint32_t groups = 0;
     uint64_t device_bytes = 0;                // the index's own buffers (ledger owner "cull index")
   };
   const Stats& stats() const { return stats_; }
@@ -63,7 +66,7 @@ class CullIndex {
 
   bool enabled_ = true;
   bool built_ = false;
-  uint32_t n_ = 0, cells_ = 0;
+  uint32_t n_ = 0, cells_ = 0, groups_ = 0;
   cl_mem means_ = nullptr, quats_ = nullptr, log_scales_ = nullptr;  // the model the index was built for
   uint64_t refits_since_build_ = 0;
   float min_tolerance_ = 0;
@@ -71,10 +74,12 @@ class CullIndex {
   Buffer cell_of_;  // [N] uint: the cell of each Gaussian
   Buffer bounds_;   // [cells, 2] float4: (box low, log-scale limit), (box high, always): cl/cull.cl
   Buffer dirty_;    // [cells] uint: a Gaussian left the bounds: refit
+  Buffer group_bounds_;  // [groups, 2] float4: the union of the bounds of kCullGroupCells consecutive cells
+  Buffer group_dirty_;   // [groups] uint: a cell of the group was refitted: refit the group
   // The cull's scratch, kept from one view to the next (ledger owner "culling"), and the recycled slot map
   // with the ids whose slots it still holds.
   struct Scratch {
-    Buffer cell_flags, cell_offsets, cells, bits, word_counts, word_offsets;
+    Buffer group_flags, cell_flags, cell_offsets, cells, bits, word_counts, word_offsets;
   } scratch_;
   Buffer spare_slots_, spare_ids_;
   uint32_t spare_count_ = 0;

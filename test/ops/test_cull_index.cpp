@@ -223,8 +223,10 @@ TEST_CASE("the indexed cull returns cull_visible's ids and slots on many views",
   // The cells prune: far fewer Gaussians tested than the views' total.
   CHECK(candidates < uint64_t(views.size()) * g.size() * 6 / 10);
   CHECK(candidates < 4 * visible);
-  // The index's own bytes (permutation, cell of each Gaussian, bounds, dirty flags) are in the ledger.
-  CHECK(index.stats().device_bytes == g.size() * 8 + index.stats().cells * 36);
+  // The index's own bytes (permutation, cell of each Gaussian, bounds and dirty flags of the cells and of
+  // their groups) are in the ledger.
+  CHECK(index.stats().groups == (index.stats().cells + kCullGroupCells - 1) / kCullGroupCells);
+  CHECK(index.stats().device_bytes == g.size() * 8 + (index.stats().cells + index.stats().groups) * 36);
   uint64_t ledger_bytes = 0;
   for (const auto& h : ctx.ledger().holders(Residency::device))
     if (h.owner == "cull index") ledger_bytes += h.bytes;
