@@ -28,6 +28,8 @@ int main(int argc, char** argv) {
       std::printf("    fp64               %s\n", d.fp64 ? "yes" : "no");
       std::printf("    64-bit atomics     %s\n", d.int64_atomics ? "yes" : "no");
       std::printf("    float atomics      %s\n", d.float_atomics ? "yes" : "no");
+      std::printf("    shares host memory %s\n",
+                  d.host_unified_memory ? "yes (the gsscale step stages without copies)" : "no");
     }
     const gss::DeviceChoice choice = gss::choose_device(device);
     std::printf("gsscale uses [%d] %s (%s)\n", choice.device.index, choice.device.label.c_str(),
