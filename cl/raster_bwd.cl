@@ -98,6 +98,7 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
     const __global float* conics,       // [N, 3]
     const __global float* colors,       // [N, 3]
     const __global float* opacities,    // [N]
+    const __global float* cuts,         // [N] the forward's sigma cuts (raster_cuts in raster_fwd.cl)
     const float4 background, const int width, const int height, const int tiles_x,
     const __global float* T_final,      // [H, W] forward output
     const __global int* last_pos,       // [H, W] forward output
@@ -164,7 +165,7 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_bwd(
       const float o = opacities[g];
       s_taken[j] = 0;
       s_slot[j] = slot;
-      s_xyo[j] = (float4)(vload2(g, means2d), o, sigma_cut(o));
+      s_xyo[j] = (float4)(vload2(g, means2d), o, cuts[g]);
       const float3 conic = vload3(g, conics);
       s_conic[j] = (float4)(conic, row_reach(s_xyo[j].xy, conic, s_xyo[j].w, tile_x0));
       s_color[j] = (float4)(vload3(g, colors), 0.f);

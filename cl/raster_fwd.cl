@@ -14,6 +14,18 @@
 // Pixel-row vector types (float or, with GSS_FP64, double arithmetic), NX and sigma_cut: cl/common.cl
 // (GSS_PIX section).
 
+// raster_cuts: one work-item per Gaussian: its sigma cut (a log), once, for raster_fwd and raster_bwd,
+// which stage it with each of its tile intersections; 0 for a Gaussian without one (never read).
+__kernel void raster_cuts(const __global float* opacities,  // [N]
+                          const __global uint* offsets,     // [N + 1] the binning's scanned tile counts
+                          const uint n,
+                          __global float* cuts)             // [N]
+{
+  const uint g = get_global_id(0);
+  if (g >= n) return;
+  cuts[g] = offsets[g + 1] > offsets[g] ? sigma_cut(opacities[g]) : 0.f;
+}
+
 __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
     const __global uint* tile_ranges,   // [tiles, 2] [start, end) into the sorted intersections
     const __global uint* sorted_slots,  // [M] emission slot per sorted intersection
@@ -22,6 +34,7 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
     const __global float* conics,       // [N, 3]
     const __global float* colors,       // [N, 3]
     const __global float* opacities,    // [N]
+    const __global float* cuts,         // [N] sigma_cut of each binned Gaussian's opacity (raster_cuts)
     const float4 background, const int width, const int height, const int tiles_x,
     __global float* render,     // [H, W, 3]
     __global float* alphas,     // [H, W] 1 - T_final
@@ -56,7 +69,7 @@ __kernel __attribute__((reqd_work_group_size(NX, GSS_TILE, 1))) void raster_fwd(
     for (int j = lid; j < count; j += NITEMS) {
       const uint g = slot_gauss[sorted_slots[batch + j]];
       const float o = opacities[g];
-      s_xyo[j] = (float4)(vload2(g, means2d), o, sigma_cut(o));
+      s_xyo[j] = (float4)(vload2(g, means2d), o, cuts[g]);
       const float3 conic = vload3(g, conics);
       s_conic[j] = (float4)(conic, row_reach(s_xyo[j].xy, conic, s_xyo[j].w, tile_x0));
       s_color[j] = (float4)(vload3(g, colors), 0.f);

@@ -70,11 +70,20 @@ RasterImage raster_fwd(Context& ctx, const Splats& s, const TileBins& bins, int 
   img.T_final = Buffer(ctx, "raster state", pixels * sizeof(float));
   img.last_pos = Buffer(ctx, "raster state", pixels * sizeof(int));
   if (pixels == 0) return img;
+  // The cut is a log of the opacity: once per Gaussian here, instead of at every tile intersection it is
+  // staged with, in both passes.
+  img.cuts = Buffer(ctx, "raster state", size_t(s.n) * sizeof(float));
+  if (s.n > 0) {
+    cl_kernel kc = ctx.impl().kernel("raster_fwd.cl", "raster_cuts", raster_options(pix));
+    set_kernel_args(kc, s.opacities->mem(), bins.offsets.mem(), cl_uint(s.n), img.cuts.mem());
+    const size_t n_global = s.n;
+    enqueue_kernel(ctx.compute_queue(), kc, "raster_cuts", 1, &n_global, nullptr);
+  }
   cl_kernel k = ctx.impl().kernel("raster_fwd.cl", "raster_fwd", raster_options(pix));
   set_kernel_args(k, bins.tile_ranges.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem(), s.means2d->mem(),
-                  s.conics->mem(), s.colors->mem(), s.opacities->mem(), background_arg(background), cl_int(width),
-                  cl_int(height), cl_int(bins.tiles_x), img.render.mem(), img.alphas.mem(), img.T_final.mem(),
-                  img.last_pos.mem());
+                  s.conics->mem(), s.colors->mem(), s.opacities->mem(), img.cuts.mem(), background_arg(background),
+                  cl_int(width), cl_int(height), cl_int(bins.tiles_x), img.render.mem(), img.alphas.mem(),
+                  img.T_final.mem(), img.last_pos.mem());
   const size_t global[2] = {size_t(bins.tiles_x) * (kTileSize / pix), size_t(bins.tiles_y) * kTileSize};
   const size_t local[2] = {size_t(kTileSize / pix), kTileSize};
   enqueue_kernel(ctx.compute_queue(), k, "raster_fwd", 2, global, local);
@@ -98,9 +107,9 @@ RasterGrads raster_bwd(Context& ctx, const Splats& s, const TileBins& bins, cons
     cl_kernel k = ctx.impl().kernel("raster_bwd.cl", "raster_bwd", options);
     const cl_mem no_buffer = nullptr;
     set_kernel_args(k, bins.tile_ranges.mem(), bins.sorted_slots.mem(), bins.slot_gauss.mem(), s.means2d->mem(),
-                    s.conics->mem(), s.colors->mem(), s.opacities->mem(), background_arg(background),
-                    cl_int(img.width), cl_int(img.height), cl_int(bins.tiles_x), img.T_final.mem(),
-                    img.last_pos.mem(), v_render.mem(), v_alphas ? v_alphas->mem() : no_buffer, partials.mem());
+                    s.conics->mem(), s.colors->mem(), s.opacities->mem(), img.cuts.mem(), background_arg(background),
+                    cl_int(img.width), cl_int(img.height), cl_int(bins.tiles_x), img.T_final.mem(), img.last_pos.mem(),
+                    v_render.mem(), v_alphas ? v_alphas->mem() : no_buffer, partials.mem());
     const size_t global[2] = {size_t(bins.tiles_x) * (kTileSize / pix), size_t(bins.tiles_y) * kTileSize};
     const size_t local[2] = {size_t(kTileSize / pix), kTileSize};
     enqueue_kernel(ctx.compute_queue(), k, "raster_bwd", 2, global, local);

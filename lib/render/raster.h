@@ -23,6 +23,7 @@ struct RasterImage {
   Buffer alphas;    // [H, W] float, 1 - T_final
   Buffer T_final;   // [H, W] float
   Buffer last_pos;  // [H, W] int
+  Buffer cuts;      // [N] float: each binned Gaussian's sigma cut (raster_cuts), computed once for both passes
 };
 
 RasterImage raster_fwd(Context& ctx, const Splats& splats, const TileBins& bins, int width, int height,
