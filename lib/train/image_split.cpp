@@ -192,7 +192,7 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
       stage_stop(timer, ctx, "loss");
       // Where the device shares host memory, sh_bwd writes the SH gradients into their host vector: no copy.
       const bool zero_copy = ctx.impl().zero_copy;
-      if (zero_copy) out.v_sh = sh_grad_storage(in, m * K3);
+      out.v_sh = sh_grad_storage(in, m * K3);
       SceneGrads grads = render_backward(ctx, subset, frame, loss.v_render, nullptr, nullptr, nullptr,
                                          zero_copy ? out.v_sh.data() : nullptr);
       stage_stop(timer, ctx, "backward");
@@ -203,12 +203,10 @@ ViewGrads view_gradients(Context& ctx, const ViewInputs& in, const Camera& cam, 
       out.v_log_scales = std::move(grads.geometry.v_log_scales);
       out.v_means2d = std::move(grads.raster.v_means2d);
       out.v_opacity = grads.geometry.v_opacity_logits.download<float>(m);
-      if (zero_copy) {
+      if (zero_copy)
         grads.v_sh_coeffs.sync_host();
-      } else {
-        out.v_sh = sh_grad_storage(in, m * K3);
+      else
         grads.v_sh_coeffs.read(out.v_sh.data(), out.v_sh.size() * sizeof(float));
-      }
       out.render = download_render(frame);
       out.radii = std::move(frame.projection.radii);
       stage_stop(timer, ctx, "download");

@@ -304,11 +304,16 @@ class GsscaleMode final : public OffloadMode {
     try {
       uploaded_opacity_ = Buffer::wrap_host(s_.ctx, "visible appearance", opacity_.data(), size_t(m) * sizeof(float));
       uploaded_sh_ = Buffer::wrap_host(s_.ctx, "visible appearance", sh_.data(), size_t(m) * K3 * sizeof(float));
-    } catch (const OutOfDeviceMemory&) {  // the budget refuses even the rows: render in parts
-      uploaded_opacity_ = Buffer();
-      uploaded_sh_ = Buffer();
-      whole_ = false;
+    } catch (const OutOfDeviceMemory&) {
+      render_in_parts();
     }
+  }
+
+  // The budget refuses even the whole view's rows: the view is rendered in parts, from the host rows.
+  void render_in_parts() {
+    uploaded_opacity_ = Buffer();
+    uploaded_sh_ = Buffer();
+    whole_ = false;
   }
 
   // A view rendered whole has its staged rows sent in ~32 MB chunks on the transfer queue as soon as each
@@ -318,10 +323,8 @@ class GsscaleMode final : public OffloadMode {
       try {
         uploaded_opacity_ = Buffer(s_.ctx, "visible appearance", size_t(m) * sizeof(float));
         uploaded_sh_ = Buffer(s_.ctx, "visible appearance", size_t(m) * K3 * sizeof(float));
-      } catch (const OutOfDeviceMemory&) {  // the budget refuses even the rows: render in parts
-        uploaded_opacity_ = Buffer();
-        uploaded_sh_ = Buffer();
-        whole_ = false;
+      } catch (const OutOfDeviceMemory&) {
+        render_in_parts();
       }
     }
     std::vector<cl_event> uploads;
