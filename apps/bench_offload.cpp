@@ -1,6 +1,7 @@
 #include "bench_offload.h"
 
 #include <stdlib.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -18,12 +19,20 @@
 #include "gsscale/ledger.h"
 #include "render/stage_timer.h"
 #include "train/host_appearance.h"
+#include "train/host_threads.h"
 #include "train/trainer.h"
 
 namespace gss::bench {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// CPU seconds of every thread of this process (the host's and the CPU device's worker threads alike).
+double process_cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -220,7 +229,9 @@ class OffloadRun {
         Schedule* sc = schedules_.empty() ? nullptr : &schedules_[size_t(done_ / kPerBlock) % schedules_.size()];
         const HostAdamTraffic before = traffic_;
         if (sc) trainer_->impl().set_host_schedule(sc->forwarding, sc->host_threads, sc->idle, sc->serial_threads);
+        const double cpu_start = process_cpu_seconds();
         const StepStats s = trainer_->step();
+        cpu_ms_.push_back((process_cpu_seconds() - cpu_start) * 1e3);
         if (sc && done_ % kPerBlock > 0) {
           sc->ms.push_back(s.seconds * 1e3);
           sc->visible.push_back(s.visible);
@@ -280,6 +291,14 @@ class OffloadRun {
     const int steps = int(step_ms_.size());
     row_["ms_per_step"] = median(step_ms_);
     row_["ms_per_step_all"] = step_ms_;
+    // How busy the cores were during the measured steps: the process's CPU time over wall time x cores.
+    // A step near 1 has no idle core left for overlap to fill (forwarding can only hide what is idle).
+    row_["cpu_ms_per_step"] = median(cpu_ms_);
+    std::vector<double> busy;
+    const double cores = available_cores();
+    for (size_t i = 0; i < step_ms_.size(); ++i)
+      if (step_ms_[i] > 0) busy.push_back(cpu_ms_[i] / (step_ms_[i] * cores));
+    row_["cpu_busy"] = median(busy);
     row_["visible_fraction"] = visible_ / std::max(steps, 1);
     row_["parts_per_step"] = parts_ / std::max(steps, 1);
     row_["loss_first"] = loss_first_;
@@ -379,8 +398,9 @@ class OffloadRun {
     if (row_.contains("error")) {
       std::printf(" FAILED: %s\n", row_["error"].get<std::string>().c_str());
     } else {
-      std::printf(" %8.1f ms/step  peak device %s (%s with the pool's idle buffers)  visible %.3f",
-                  row_["ms_per_step"].get<double>(), format_bytes(row_["peak_device_bytes"].get<uint64_t>()).c_str(),
+      std::printf(" %8.1f ms/step (cores %.0f%% busy)  peak device %s (%s with the pool's idle buffers)  visible %.3f",
+                  row_["ms_per_step"].get<double>(), 100.0 * row_["cpu_busy"].get<double>(),
+                  format_bytes(row_["peak_device_bytes"].get<uint64_t>()).c_str(),
                   format_bytes(row_["peak_device_reserved_bytes"].get<uint64_t>()).c_str(),
                   row_["visible_fraction"].get<double>());
       if (!row_["host_adam_gbps"].is_null())
@@ -409,7 +429,7 @@ class OffloadRun {
   Context ctx_;
   HostAdamTraffic traffic_;
   std::unique_ptr<Trainer> trainer_;
-  std::vector<double> step_ms_, turn_adam_gbps_, triads_;
+  std::vector<double> step_ms_, cpu_ms_, turn_adam_gbps_, triads_;
   double visible_ = 0, parts_ = 0, loss_first_ = 0, loss_last_ = 0;
 };
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# gsscale-bench's Adam figures exist and are consistent (their values are not judged here): offload on a
+# gsscale-bench's Adam and CPU figures exist and are consistent (their values are not judged here): offload on a
 # tiny city, where every gsscale row must report its host Adam (issue 14: the counter was once left
 # unconnected and every row said null) and its ratio to the triad measured after each of its turns, with
 # the modes taking turns (--interleave) and one after the other; host-adam on a few thousand rows, with
@@ -32,6 +32,11 @@ for r, turns in [(r, 2) for r in runs] + [(r, 1) for r in one]:
         continue
     if len(r.get("ms_per_step_all", [])) != 2:
         bad.append(f"{mode}: {len(r.get('ms_per_step_all', []))} measured steps, expected 2")
+    # The step's CPU time (every thread of the process) over wall time x cores: a fraction, up to a little
+    # over 1 for the clocks' granularity, and CPU time was spent (the step ran).
+    busy, cpu = r.get("cpu_busy"), r.get("cpu_ms_per_step")
+    if not isinstance(busy, (int, float)) or not 0 < busy <= 1.05 or not isinstance(cpu, (int, float)) or not cpu > 0:
+        bad.append(f"{mode}: cpu_busy = {busy!r}, cpu_ms_per_step = {cpu!r}")
     triads = r.get("triad_gbps_all", [])
     if len(triads) != turns or not all(t > 0 for t in triads):
         bad.append(f"{mode}: triad_gbps_all = {triads!r}, expected {turns} positive figures")
