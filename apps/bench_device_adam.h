@@ -3,6 +3,8 @@
 //  - geometry: adam_step_slots over means, log-scales and quaternions (3 + 3 + 4 floats a row), a
 //    `visible` fraction of the rows with a gradient, in runs of `run_length` ids (bench_rows.h; the
 //    gsscale mode's geometry Adam every step);
+//  - geometry_and_cull_check: that geometry step followed by the cull index's check of the moved rows,
+//    separate (cull_check's own pass) and fused (adam_geometry_slots), in turn, on a spatially ordered cloud;
 //  - appearance: adam_step over opacity (1 float) and SH (48 floats, the SH rest at its own learning
 //    rate: period 48, head 3), the device-resident mode's appearance Adam.
 // Bytes: p, m and v read and written (24 B a float), the gradient read (dense: 4 B a float; slots: the
@@ -22,7 +24,8 @@ struct DeviceAdamBenchOptions {
   int repeats = 10;
 };
 
-// "geometry" and "appearance" entries (ms: median of `repeats` after one warm-up; GB/s; x triad).
+// "geometry", "geometry_and_cull_check" and "appearance" entries (ms: median of `repeats` after one warm-up; GB/s; x
+// triad).
 nlohmann::json run_device_adam_bench(const std::string& device, const DeviceAdamBenchOptions& o);
 
 }  // namespace gss::bench

@@ -15,6 +15,7 @@ set(GSS_CL_SOURCES
   adam.cl
   densify.cl
   gather.cl
+  cull_cell.cl
   cull.cl
   window.cl
   image_split.cl

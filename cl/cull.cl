@@ -2,6 +2,7 @@
 // docs/offload.md "Culling from a spatial index"). Cells are runs of `cell_size` consecutive entries of a
 // Morton-order permutation of the Gaussians; each cell keeps the box of its means and the largest scale.
 
+#include "cull_cell.cl"
 #include "projection_math.cl"
 
 // The indexed cull's test of one side of a view (cull_cells, cull_exact; lib/render/cull_index.cpp view_sides):
@@ -19,10 +20,6 @@ inline bool side_meets(float8 P, float3 dc, float3 h, float mag, float S) {
   const float margin = 1e-5f * (P.s5 * mag + P.s3 * S + fabs(P.s4));
   return v + margin > 0.f;
 }
-
-// Bit tests instead of isfinite/isnan: -cl-fast-relaxed-math may assume finite values and fold those away.
-inline bool finite_bits(float x) { return (as_uint(x) & 0x7f800000u) != 0x7f800000u; }
-inline bool nan_bits(float x) { return (as_uint(x) & 0x7fffffffu) > 0x7f800000u; }
 
 // Means this large could overflow the cell test's float arithmetic: their cell always passes instead.
 #define GSS_CULL_HUGE 1e30f
@@ -76,7 +73,7 @@ __kernel void cull_refit(const __global float* means,       // [N, 3]
 }
 
 // cull_check: one work-item per Gaussian, in id order (sequential reads): marks the cell of a Gaussian with
-// a finite mean that left the cell's box or whose largest log-scale passed the cell's limit.
+// a finite mean that left the cell's box or whose largest log-scale passed the cell's limit (check_cell).
 __kernel void cull_check(const __global float* means,       // [N, 3]
                          const __global float* log_scales,  // [N, 3]
                          const __global uint* cell_of,      // [N]
@@ -86,16 +83,7 @@ __kernel void cull_check(const __global float* means,       // [N, 3]
 {
   const uint g = get_global_id(0);
   if (g >= n) return;
-  const float3 m = vload3(g, means);
-  if (!finite_bits(m.x) || !finite_bits(m.y) || !finite_bits(m.z)) return;
-  const uint c = cell_of[g];
-  const float4 l = bounds[2 * c], u = bounds[2 * c + 1];
-  if (u.w > 0.5f) return;  // passes every view anyway
-  const float3 ls = vload3(g, log_scales);
-  const float lim = l.w;
-  if (m.x < l.x || m.y < l.y || m.z < l.z || m.x > u.x || m.y > u.y || m.z > u.z || ls.x > lim || ls.y > lim ||
-      ls.z > lim)
-    dirty[c] = 1u;
+  check_cell(means, log_scales, g, cell_of[g], bounds, dirty);
 }
 
 // cull_group_refit: one work-item per group of `group_cells` consecutive cells, for the groups marked in

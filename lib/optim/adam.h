@@ -15,6 +15,7 @@
 #include <limits>
 #include <string>
 
+#include "render/cull_cell.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
 
@@ -59,5 +60,19 @@ void adam_step(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq,
 // where slot[r] < 0 (slot: [rows] int). The same bits as adam_step on the scattered gradient.
 void adam_step_slots(Context& ctx, Buffer& param, Buffer& exp_avg, Buffer& exp_avg_sq, const Buffer& grad,
                      const Buffer& slot, size_t rows, uint32_t width, const AdamParams& p, int step);
+
+// One [rows, width] tensor of adam_step_slots: its parameters, moments, compact gradient and rate.
+struct SlotTensor {
+  Buffer& param;
+  AdamState& moments;
+  const Buffer& grad;
+  AdamParams params;
+};
+
+// adam_step_slots on the means and the log-scales ([rows, 3] each, sharing the slot map) in one pass, and,
+// with `check`, the cull index's check of every moved row: the same bits, and the same marked cells, as
+// the two adam_step_slots calls followed by the index's own pass over the geometry (cull_check).
+void adam_geometry_slots(Context& ctx, const SlotTensor& means, const SlotTensor& log_scales, const Buffer& slot,
+                         size_t rows, int step, const CellCheck* check);
 
 }  // namespace gss

@@ -244,16 +244,27 @@ void CullIndex::refit_dirty(Context& ctx, const GaussianBuffers& g) {
   enqueue_kernel(ctx.compute_queue(), kg, "cull_group_refit", 1, &groups_global, nullptr);
 }
 
-void CullIndex::geometry_moved(Context& ctx, const GaussianBuffers& g) {
+bool CullIndex::refits_next(const GaussianBuffers& g) const {
+  return same_model(g) && refits_since_build_ + 1 < kRebuildEvery;
+}
+
+std::optional<CellCheck> CullIndex::moved_rows_check(const GaussianBuffers& g) {
+  if (!enabled_ || !built_ || !refits_next(g)) return std::nullopt;
+  return CellCheck{&cell_of_, &bounds_, &dirty_};
+}
+
+void CullIndex::geometry_moved(Context& ctx, const GaussianBuffers& g, bool checked) {
   if (!enabled_ || !built_) return;
-  if (!same_model(g) || refits_since_build_ + 1 >= kRebuildEvery) {
+  if (!refits_next(g)) {
     built_ = false;  // the next cull rebuilds
     return;
   }
-  cl_kernel k = ctx.impl().kernel("cull.cl", "cull_check");
-  set_kernel_args(k, g.means->mem(), g.log_scales->mem(), cell_of_.mem(), cl_uint(n_), bounds_.mem(), dirty_.mem());
-  const size_t global = n_;
-  enqueue_kernel(ctx.compute_queue(), k, "cull_check", 1, &global, nullptr);
+  if (!checked) {
+    cl_kernel k = ctx.impl().kernel("cull.cl", "cull_check");
+    set_kernel_args(k, g.means->mem(), g.log_scales->mem(), cell_of_.mem(), cl_uint(n_), bounds_.mem(), dirty_.mem());
+    const size_t global = n_;
+    enqueue_kernel(ctx.compute_queue(), k, "cull_check", 1, &global, nullptr);
+  }
   refit_dirty(ctx, g);
   ++refits_since_build_;
   ++stats_.refits;

@@ -6,8 +6,10 @@
 // it keeps, and compacts a visibility bitmap into the ascending id list: the same VisibleSet as cull_visible.
 #pragma once
 #include <cstdint>
+#include <optional>
 #include <vector>
 
+#include "render/cull_cell.h"
 #include "render/gather.h"
 
 namespace gss {
@@ -33,7 +35,12 @@ class CullIndex {
   // The geometry's values changed in place (an optimizer step): on the device (enqueued), one pass in id
   // order marks the cells a Gaussian left (mean out of the box or log-scale past the limit), and only those
   // are refitted. Must be called after every in-place update.
-  void geometry_moved(Context& ctx, const GaussianBuffers& geometry);
+  // `checked`: the optimizer ran that pass itself as it moved the rows (adam_geometry_slots with
+  // moved_rows_check()), so only the marked cells are refitted.
+  void geometry_moved(Context& ctx, const GaussianBuffers& geometry, bool checked = false);
+  // The buffers of that pass for an optimizer that runs it as it moves the rows; none when the next
+  // geometry_moved() has nothing to check (the index is off or not built) or rebuilds instead.
+  std::optional<CellCheck> moved_rows_check(const GaussianBuffers& geometry);
   // The model was replaced (densification, resume, load): the next cull rebuilds.
   void model_changed() { built_ = false; }
   // Hands back a set (one this index's cull() returned, or any VisibleSet of this model) once every reader of
@@ -63,6 +70,7 @@ class CullIndex {
   void release();
   void refit_dirty(Context& ctx, const GaussianBuffers& geometry);
   bool same_model(const GaussianBuffers& geometry) const;
+  bool refits_next(const GaussianBuffers& geometry) const;  // geometry_moved() refits (does not rebuild)
 
   bool enabled_ = true;
   bool built_ = false;

@@ -152,18 +152,28 @@ class GsscaleMode final : public OffloadMode {
 
   // Geometry: device Adam over every Gaussian (zero gradient where unseen, as in the resident mode) reading
   // the compact subset gradients through the slot map, so no full-size gradient is ever allocated. The
-  // appearance gradients (on the host already) are applied by the next step: on its thread under the device
-  // work, or (without forwarding) in the step after the device work.
+  // means and log-scales move in one pass that also marks the cull index's cells they leave (so the index
+  // refits those cells without reading the geometry again). The appearance gradients (on the host already)
+  // are applied by the next step: on its thread under the device work, or (without forwarding) in the step
+  // after the device work.
   void optimize(const StepView& v) override {
     const uint32_t n = s_.scene.size();
-    for (const ParamGroup& g : kParamGroups) {
-      if (!g.geometry) continue;
-      AdamState& moments = s_.scene.*g.adam;
-      adam_step_slots(s_.ctx, s_.scene.params.*g.param, moments.exp_avg, moments.exp_avg_sq, (*grads_).*g.view_grad,
-                      visible_.slots, n, g.width, adam_params(s_.lr(g, v.step), g.width), v.t);
+    auto tensor = [&](size_t group) {
+      const ParamGroup& g = kParamGroups[group];
+      return SlotTensor{s_.scene.params.*g.param, s_.scene.*g.adam, (*grads_).*g.view_grad,
+                        adam_params(s_.lr(g, v.step), g.width)};
+    };
+    const std::optional<CellCheck> check = cull_index_.moved_rows_check(s_.scene.params.geometry());
+    adam_geometry_slots(s_.ctx, tensor(kMeansGroup), tensor(kLogScalesGroup), visible_.slots, n, v.t,
+                        check ? &*check : nullptr);
+    for (size_t group = 0; group < kParamGroups.size(); ++group) {  // the other geometry: the quaternions
+      if (!kParamGroups[group].geometry || group == kMeansGroup || group == kLogScalesGroup) continue;
+      const SlotTensor t = tensor(group);
+      adam_step_slots(s_.ctx, t.param, t.moments.exp_avg, t.moments.exp_avg_sq, t.grad, visible_.slots, n,
+                      kParamGroups[group].width, t.params, v.t);
     }
     stage_stop(s_.timer, s_.ctx, "adam");
-    cull_index_.geometry_moved(s_.ctx, s_.scene.params.geometry());  // refit the cull index's cells
+    cull_index_.geometry_moved(s_.ctx, s_.scene.params.geometry(), check.has_value());  // refit the marked cells
     stage_stop(s_.timer, s_.ctx, "cull_refit");
 
     if (host_adam_.joinable()) {

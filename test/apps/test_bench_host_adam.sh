@@ -3,7 +3,7 @@
 # tiny city, where every gsscale row must report its host Adam (issue 14: the counter was once left
 # unconnected and every row said null) and its ratio to the triad measured after each of its turns, with
 # the modes taking turns (--interleave) and one after the other; host-adam on a few thousand rows, with
-# exact mode's arithmetic ceiling, and device-adam's two groups of kernels.
+# exact mode's arithmetic ceiling, and device-adam's groups of kernels.
 # Usage: test_bench_host_adam.sh APPS_DIR
 set -uo pipefail
 apps="$1"
@@ -110,7 +110,7 @@ sys.exit(1 if bad else 0)
 PY
 [ $? -eq 0 ] || exit 1
 
-# device-adam: both groups timed, their bytes those of the tensors; a bad option is refused.
+# device-adam: both groups, and the geometry with the cull check both ways, timed; their bytes those of the tensors; a bad option is refused.
 if ! "$apps/gsscale-bench" device-adam --rows 5000 --repeats 2 --json "$tmp/device-adam.json" >"$tmp/out" 2>&1; then
   echo "FAIL: gsscale-bench device-adam exited non-zero"; sed 's/^/    /' "$tmp/out"; exit 1
 fi
@@ -125,6 +125,13 @@ for name, least in (("geometry", 5000 * 244), ("appearance", 5000 * 49 * 28)):
             bad.append(f"{name}: {key} = {e.get(key)!r}")
     if not least <= e.get("bytes", 0) <= least * 1.2:
         bad.append(f"{name}: {e.get('bytes')} bytes, expected about {least}")
+# The geometry step with the cull index's check, both ways, and their ratio.
+check = j.get("geometry_and_cull_check") or {}
+for way in ("separate", "fused"):
+    if not isinstance((check.get(way) or {}).get("ms"), (int, float)) or not check[way]["ms"] > 0:
+        bad.append(f"geometry_and_cull_check: {way} = {check.get(way)!r}")
+if not bad and abs(check.get("fused_vs_separate", 0) - check["fused"]["ms"] / check["separate"]["ms"]) > 1e-9:
+    bad.append(f"geometry_and_cull_check: fused_vs_separate = {check.get('fused_vs_separate')!r}")
 for b in bad:
     print("FAIL:", b)
 sys.exit(1 if bad else 0)

@@ -242,6 +242,48 @@ TEST_CASE("adam_step_slots gives adam_step's bits on the scattered gradient, for
   }
 }
 
+TEST_CASE("adam_geometry_slots gives adam_step_slots' bits on the means and the log-scales", "[kernel]") {
+  Context& ctx = test::context();
+  // 16 rows a work-item: 1031 leaves a partial last group; one row in `every` visible.
+  for (const size_t rows : {size_t(1031), size_t(1024), size_t(7)})
+    for (const uint32_t every : {3u, 40u}) {
+      const size_t n = rows * 3;
+      const std::vector<float> means0 = test::random_normal(n, 50), scales0 = test::random_normal(n, 51);
+      Buffer means_ref = make_buffer(ctx, "test", means0), means = make_buffer(ctx, "test", means0);
+      Buffer scales_ref = make_buffer(ctx, "test", scales0), scales = make_buffer(ctx, "test", scales0);
+      AdamState means_ref_adam = make_adam_state(ctx, n, "test"), means_adam = make_adam_state(ctx, n, "test");
+      AdamState scales_ref_adam = make_adam_state(ctx, n, "test"), scales_adam = make_adam_state(ctx, n, "test");
+      std::mt19937 rng(uint32_t(rows) * 10 + every);
+      for (int t = 1; t <= 5; ++t) {
+        std::vector<int> slot(rows, -1);
+        std::vector<uint32_t> visible;
+        for (uint32_t r = 0; r < rows; ++r)
+          if (rng() % every == 0) visible.push_back(r);
+        std::shuffle(visible.begin(), visible.end(), rng);
+        for (size_t s = 0; s < visible.size(); ++s) slot[visible[s]] = int(s);
+        const size_t m = std::max<size_t>(visible.size(), 1) * 3;
+        Buffer v_means = make_buffer(ctx, "test", test::random_normal(m, 200 + t));
+        Buffer v_scales = make_buffer(ctx, "test", test::random_normal(m, 300 + t));
+        Buffer slot_buffer = make_buffer(ctx, "test", slot);
+        const AdamParams means_p{1.6e-4f * float(t)}, scales_p{5e-3f};  // their own rates (the means' decays)
+        adam_step_slots(ctx, means_ref, means_ref_adam.exp_avg, means_ref_adam.exp_avg_sq, v_means, slot_buffer, rows,
+                        3, means_p, t);
+        adam_step_slots(ctx, scales_ref, scales_ref_adam.exp_avg, scales_ref_adam.exp_avg_sq, v_scales, slot_buffer,
+                        rows, 3, scales_p, t);
+        adam_geometry_slots(ctx, SlotTensor{means, means_adam, v_means, means_p},
+                            SlotTensor{scales, scales_adam, v_scales, scales_p}, slot_buffer, rows, t, nullptr);
+        ctx.finish();
+      }
+      CAPTURE(rows, every);
+      CHECK(same_bits(means.download<float>(n), means_ref.download<float>(n)));
+      CHECK(same_bits(means_adam.exp_avg.download<float>(n), means_ref_adam.exp_avg.download<float>(n)));
+      CHECK(same_bits(means_adam.exp_avg_sq.download<float>(n), means_ref_adam.exp_avg_sq.download<float>(n)));
+      CHECK(same_bits(scales.download<float>(n), scales_ref.download<float>(n)));
+      CHECK(same_bits(scales_adam.exp_avg.download<float>(n), scales_ref_adam.exp_avg.download<float>(n)));
+      CHECK(same_bits(scales_adam.exp_avg_sq.download<float>(n), scales_ref_adam.exp_avg_sq.download<float>(n)));
+    }
+}
+
 TEST_CASE("adam_step with zero gradient and zero moments leaves the parameter unchanged", "[kernel]") {
   // What makes a deferred (skipped) update equivalent to a dense one for never-touched Gaussians. With the
   // smallest eps, eps sqrt(1 - b2^t) rounds to 0 in float: adam_eps_hat keeps it a normal float, else

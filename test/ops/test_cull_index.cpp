@@ -10,6 +10,7 @@
 #include <random>
 
 #include "gsscale/ledger.h"
+#include "optim/adam.h"
 #include "render/cull_index.h"
 #include "render/gather.h"
 #include "render/project.h"
@@ -257,6 +258,73 @@ TEST_CASE("the indexed cull returns cull_visible's ids and slots on many views",
     check_views(index, scene, random_views(g, 30, 12));
     CHECK(index.stats().builds == 1);
     CHECK(index.stats().refits == 1);
+  }
+  SECTION("after Adam moves the geometry and marks the cells itself (adam_geometry_slots)") {
+    // The same model twice: one index refitted after adam_step_slots by its own pass (cull_check), the
+    // other after the fused step that checks the rows it moves. Large rates, so that many Gaussians leave
+    // their cells. In the cloud's order consecutive rows lie in different cells (the row-by-row check); in
+    // the index's Morton order, as the trainer's spatial order leaves them, most runs of 16 share one cell
+    // (the vector check).
+    // Two pairs of rates: the means leave their cells' boxes (the log-scales stay under their limits), or
+    // the log-scales pass their limits (the means stay in), so every comparison of the check decides some
+    // cells and not all.
+    const std::vector<uint32_t> morton = index.permutation();
+    for (const bool ordered : {false, true})
+      for (const bool means_leave : {true, false}) {
+        CAPTURE(ordered, means_leave);
+        GaussianSet h = g;
+        if (ordered)
+          for (size_t i = 0; i < g.size(); ++i) {
+            std::copy_n(g.means.begin() + 3 * morton[i], 3, h.means.begin() + 3 * i);
+            std::copy_n(g.log_scales.begin() + 3 * morton[i], 3, h.log_scales.begin() + 3 * i);
+            std::copy_n(g.quats.begin() + 4 * morton[i], 4, h.quats.begin() + 4 * i);
+          }
+        SceneBuffers plain = upload_scene_buffers(ctx, h), fused = upload_scene_buffers(ctx, h);
+        CullIndex plain_index(true), fused_index(true);
+        check_views(plain_index, plain, random_views(h, 4, 20));
+        check_views(fused_index, fused, random_views(h, 4, 20));
+        const size_t n = h.size();
+        AdamState means_a = make_adam_state(ctx, 3 * n, "test"), scales_a = make_adam_state(ctx, 3 * n, "test");
+        AdamState means_b = make_adam_state(ctx, 3 * n, "test"), scales_b = make_adam_state(ctx, 3 * n, "test");
+        const AdamParams means_p{means_leave ? 0.3f : 0.01f}, scales_p{means_leave ? 0.02f : 0.3f};
+        Rng rng(9);
+        for (int t = 1; t <= 3; ++t) {
+          std::vector<int> slot(n, -1);
+          std::vector<float> v_means, v_scales;
+          for (size_t i = 0; i < n; ++i) {
+            if (rng() % 4 != 0) continue;  // a quarter seen
+            slot[i] = int(v_means.size() / 3);
+            for (int a = 0; a < 3; ++a) {
+              v_means.push_back(float(normal(rng)));
+              v_scales.push_back(float(normal(rng)));
+            }
+          }
+          const Buffer slots = make_buffer(ctx, "test", slot), gm = make_buffer(ctx, "test", v_means),
+                       gs = make_buffer(ctx, "test", v_scales);
+          adam_step_slots(ctx, plain.means, means_a.exp_avg, means_a.exp_avg_sq, gm, slots, n, 3, means_p, t);
+          adam_step_slots(ctx, plain.log_scales, scales_a.exp_avg, scales_a.exp_avg_sq, gs, slots, n, 3, scales_p, t);
+          plain_index.geometry_moved(ctx, plain.geometry());
+          const std::optional<CellCheck> check = fused_index.moved_rows_check(fused.geometry());
+          REQUIRE(check.has_value());
+          adam_geometry_slots(ctx, SlotTensor{fused.means, means_b, gm, means_p},
+                              SlotTensor{fused.log_scales, scales_b, gs, scales_p}, slots, n, t, &*check);
+          fused_index.geometry_moved(ctx, fused.geometry(), true);
+          REQUIRE(fused.means.download<uint32_t>(3 * n) == plain.means.download<uint32_t>(3 * n));  // the same bits
+          REQUIRE(fused.log_scales.download<uint32_t>(3 * n) == plain.log_scales.download<uint32_t>(3 * n));
+          // The same cells marked, so the same refitted bounds: the cells each view keeps agree.
+          for (const View& view : random_views(h, 8, 30 + t)) {
+            const auto a = plain_index.cell_flags(ctx, view.cam, view.params, view.window);
+            const auto b = fused_index.cell_flags(ctx, view.cam, view.params, view.window);
+            REQUIRE(a == b);
+          }
+          check_views(fused_index, fused, random_views(h, 4, 40 + t));
+        }
+        CHECK(fused_index.stats().builds == 1);
+        CHECK(fused_index.stats().refits == 3);
+      }
+    // Moving a model the index was not built for: nothing to check, the next cull rebuilds.
+    const SceneBuffers other = upload_scene_buffers(ctx, random_cloud(1000, 8));
+    CHECK_FALSE(index.moved_rows_check(other.geometry()).has_value());
   }
   SECTION("after the model changes size (densification) and from a fresh index (resume)") {
     GaussianSet grown = g;
