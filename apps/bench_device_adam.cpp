@@ -17,6 +17,7 @@
 #include "render/cull_index.h"
 #include "runtime/buffer.h"
 #include "runtime/context.h"
+#include "train/spatial_order.h"
 
 namespace gss::bench {
 
@@ -63,19 +64,21 @@ nlohmann::json entry(const char* name, double ms, double bytes, double triad) {
 // step each, so that the machine's drift hits both alike): the three adam_step_slots calls and then the
 // index's own pass over the geometry (cull_check), against the means and log-scales in one pass that checks
 // the rows it moves (adam_geometry_slots). The geometry is a random cloud in the spatial order the trainer
-// gives the ids (consecutive ids lie in the same cells), indexed from one view.
+// gives the ids (so runs of consecutive ids share the index's cells), indexed from one view.
 nlohmann::json geometry_and_cull_check(Context& ctx, const DeviceAdamBenchOptions& o, const Buffer& slots,
                                        size_t visible_rows, double triad) {
   std::vector<DeviceTensor> geometry;
   for (const uint32_t w : {3u, 3u, 4u}) geometry.emplace_back(ctx, o.rows, w, visible_rows);
   DeviceTensor &means = geometry[0], &log_scales = geometry[1], &quats = geometry[2];
-  // Rows along a 3D grid in x-fastest order: neighbours in id are neighbours in space.
-  const size_t side = size_t(std::ceil(std::cbrt(double(o.rows))));
-  std::vector<float> m(o.rows * 3), ls(o.rows * 3, -3.f), q(o.rows * 4, 0.f);
+  // A uniform random cloud, its ids in the trainer's spatial order (morton_order, train/spatial_order.h).
+  const float side = float(std::cbrt(double(o.rows)));
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> coord(0.f, side);
+  std::vector<float> cloud(o.rows * 3), m(o.rows * 3), ls(o.rows * 3, -3.f), q(o.rows * 4, 0.f);
+  for (float& x : cloud) x = coord(rng);
+  const std::vector<uint32_t> order = morton_order(cloud);
   for (size_t i = 0; i < o.rows; ++i) {
-    m[3 * i] = float(i % side);
-    m[3 * i + 1] = float(i / side % side);
-    m[3 * i + 2] = float(i / (side * side));
+    std::copy_n(cloud.begin() + 3 * size_t(order[i]), 3, m.begin() + 3 * i);
     q[4 * i] = 1.f;
   }
   means.p.write(m.data(), m.size() * 4);
@@ -84,7 +87,7 @@ nlohmann::json geometry_and_cull_check(Context& ctx, const DeviceAdamBenchOption
   Buffer opacity(ctx, "bench", o.rows * 4);
   opacity.fill_zero();
   const GaussianBuffers g{uint32_t(o.rows), &means.p, &quats.p, &log_scales.p, &opacity};
-  const float eye[3] = {0.5f * side, -float(side), 2.f * side}, target[3] = {0.5f * side, 0.5f * side, 0.f},
+  const float eye[3] = {0.5f * side, -side, 2.f * side}, target[3] = {0.5f * side, 0.5f * side, 0.f},
               up[3] = {0.f, 0.f, 1.f};
   CullIndex index(true);
   index.cull(ctx, g, look_at(eye, target, up, 320, 240, 60.f));
