@@ -70,12 +70,16 @@ nlohmann::json geometry_and_cull_check(Context& ctx, const DeviceAdamBenchOption
   std::vector<DeviceTensor> geometry;
   for (const uint32_t w : {3u, 3u, 4u}) geometry.emplace_back(ctx, o.rows, w, visible_rows);
   DeviceTensor &means = geometry[0], &log_scales = geometry[1], &quats = geometry[2];
-  // A uniform random cloud, its ids in the trainer's spatial order (morton_order, train/spatial_order.h).
+  // A uniform random cloud, its ids in the trainer's spatial order (morton_order, train/spatial_order.h), with
+  // log-scales over six octaves: the index sorts its cells by scale class before the Morton code, so, as
+  // in training, a run of consecutive ids spans cells of several classes.
   const float side = float(std::cbrt(double(o.rows)));
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> coord(0.f, side);
-  std::vector<float> cloud(o.rows * 3), m(o.rows * 3), ls(o.rows * 3, -3.f), q(o.rows * 4, 0.f);
+  std::uniform_real_distribution<float> octave(-6.f, 0.f);
+  std::vector<float> cloud(o.rows * 3), m(o.rows * 3), ls(o.rows * 3), q(o.rows * 4, 0.f);
   for (float& x : cloud) x = coord(rng);
+  for (float& x : ls) x = octave(rng) * 0.6931472f;
   const std::vector<uint32_t> order = morton_order(cloud);
   for (size_t i = 0; i < o.rows; ++i) {
     std::copy_n(cloud.begin() + 3 * size_t(order[i]), 3, m.begin() + 3 * i);

@@ -118,50 +118,13 @@ __kernel void adam_step_slots(__global float* param,        // [rows * width]
                  beta1, one_minus_beta1, beta2, one_minus_beta2, eps_hat);
 }
 
-// Any lane set (OR tree; PoCL's any() tests the lanes one by one).
-inline bool any_set16(int16 v) {
-  const int8 a = v.lo | v.hi;
-  const int4 b = a.lo | a.hi;
-  const int2 c = b.lo | b.hi;
-  return (c.x | c.y) != 0;
-}
-
-// check_cell for the 16 rows 16 j .. 16 j + 15 at once, as vectors, when they all lie in one cell and have
-// finite means (the rows are in spatial order, so most groups of 16 do): the means' 48 floats hold x, y, z
-// in turn, so each float16 is compared with the bounds in the same rotation. Returns false (nothing done)
-// otherwise, for check_cell row by row: the same cells marked either way.
-inline bool check_cell16(const __global float* means, const __global float* log_scales, uint j,
-                         const __global uint* cell_of, const __global float4* bounds, __global uint* dirty) {
-  const uint16 cells = vload16(j, cell_of);
-  if (any_set16(as_int16(cells ^ (uint16)(cells.s0)))) return false;
-  const float16 m0 = vload16(3u * j, means), m1 = vload16(3u * j + 1u, means), m2 = vload16(3u * j + 2u, means);
-  const int16 exponent = (int16)(0x7f800000);
-  if (any_set16(((as_int16(m0) & exponent) == exponent) | ((as_int16(m1) & exponent) == exponent) |
-                ((as_int16(m2) & exponent) == exponent)))
-    return false;
-  const uint c = cells.s0;
-  const float4 l = bounds[2 * c], u = bounds[2 * c + 1];
-  if (u.w > 0.5f) return true;  // passes every view anyway
-  // Elements 0-15 start at x, 16-31 at y, 32-47 at z.
-  const float16 l0 = (float16)(l.xyz, l.xyz, l.xyz, l.xyz, l.xyz, l.x);
-  const float16 l1 = (float16)(l.yz, l.xyz, l.xyz, l.xyz, l.xyz, l.xy);
-  const float16 l2 = (float16)(l.z, l.xyz, l.xyz, l.xyz, l.xyz, l.xyz);
-  const float16 u0 = (float16)(u.xyz, u.xyz, u.xyz, u.xyz, u.xyz, u.x);
-  const float16 u1 = (float16)(u.yz, u.xyz, u.xyz, u.xyz, u.xyz, u.xy);
-  const float16 u2 = (float16)(u.z, u.xyz, u.xyz, u.xyz, u.xyz, u.xyz);
-  const float lim = l.w;
-  const int16 out = (m0 < l0) | (m0 > u0) | (m1 < l1) | (m1 > u1) | (m2 < l2) | (m2 > u2) |
-                    (vload16(3u * j, log_scales) > lim) | (vload16(3u * j + 1u, log_scales) > lim) |
-                    (vload16(3u * j + 2u, log_scales) > lim);
-  if (any_set16(out)) dirty[c] = 1u;
-  return true;
-}
-
 // adam_step_slots on the means and the log-scales together, then, where `dirty` is given, the cull index's
 // check of the moved rows (check_cell, cl/cull_cell.cl; CullIndex::geometry_moved). One work-item per 16
 // rows: 48 floats of each tensor, three float16 of the same operations as adam_step_slots element by
 // element, so the same bits. The check reads each row's new values back while they are in cache, so
 // after this step the index needs no second pass over the geometry, only the refit of the marked cells.
+// (A vector form of the check for 16 rows of one cell found no such runs in training: the index orders its
+// cells by scale class before the Morton code, so consecutive ids fall in cells of several classes.)
 __kernel void adam_geometry_slots(__global float* means, __global float* means_m, __global float* means_v,
                                   const __global float* v_means,       // [M, 3] compact
                                   const float means_step_size, const float means_eps_hat,
@@ -206,6 +169,5 @@ __kernel void adam_geometry_slots(__global float* means, __global float* means_m
     }
   }
   if (!cell_of) return;
-  if (r1 - r0 == 16u && check_cell16(means, log_scales, j, cell_of, bounds, dirty)) return;
   for (uint r = r0; r < r1; ++r) check_cell(means, log_scales, r, cell_of[r], bounds, dirty);
 }

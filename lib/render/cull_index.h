@@ -51,6 +51,8 @@ class CullIndex {
 
   // For tests: the index's permutation and, for one view, which cells cull_cells keeps ([cells] 0/1).
   std::vector<uint32_t> permutation() const { return perm_.download<uint32_t>(n_); }
+  // [cells, 8]: each cell's (box low, log-scale limit, box high, always), as cl/cull.cl keeps them.
+  std::vector<float> cell_bounds() const { return bounds_.download<float>(size_t(cells_) * 8); }
   std::vector<uint32_t> cell_flags(Context& ctx, const Camera& cam, const ProjectParams& params,
                                    const PixelRect& window = {});
 

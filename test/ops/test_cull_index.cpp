@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstring>
 #include <random>
 
 #include "gsscale/ledger.h"
@@ -125,11 +126,11 @@ void check_projected(const SceneBuffers& scene, const VisibleSet& set, const Vie
   Context& ctx = test::context();
   REQUIRE(set.projected.bytes() == size_t(set.count) * 8 * sizeof(float));
   if (set.count == 0) return;
-  const Buffer means = gather_rows(ctx, scene.means, set, 3, "test"), quats = gather_rows(ctx, scene.quats, set, 4, "test");
+  const Buffer means = gather_rows(ctx, scene.means, set, 3, "test"),
+               quats = gather_rows(ctx, scene.quats, set, 4, "test");
   const Buffer log_scales = gather_rows(ctx, scene.log_scales, set, 3, "test");
   const Buffer logits = gather_rows(ctx, scene.opacity_logits, set, 1, "test");
-  const Projection want =
-      project_fwd(ctx, {set.count, &means, &quats, &log_scales, &logits}, view.cam, view.params);
+  const Projection want = project_fwd(ctx, {set.count, &means, &quats, &log_scales, &logits}, view.cam, view.params);
   const Projection got = project_unpack(ctx, set.projected, logits, set.count);
   const size_t m = set.count;
   CHECK(got.means2d.download<uint32_t>(2 * m) == want.means2d.download<uint32_t>(2 * m));
@@ -210,6 +211,38 @@ bool cell_test_ref(const double lo[3], const double hi[3], double S, const Camer
          box_max(z, -p.near_plane) > 0 && box_max(minus_z, p.far_plane) > 0;
 }
 
+// After geometry_moved: the cells whose Gaussians (finite means) all stayed in their old bounds (box, and
+// every log-scale under the limit) keep those bounds bit for bit, unless they pass every view (`always`);
+// every other cell was refitted (its bounds changed), and every cell's bounds now hold its Gaussians.
+void expect_refits(const CullIndex& index, const std::vector<float>& before, const std::vector<float>& means,
+                   const std::vector<float>& log_scales) {
+  const std::vector<float> after = index.cell_bounds();
+  const std::vector<uint32_t> perm = index.permutation();
+  size_t kept = 0, refitted = 0;
+  for (size_t c = 0; c * 8 < before.size(); ++c) {
+    const float* b = before.data() + 8 * c;
+    if (b[7] > 0.5f) continue;  // always: never checked
+    const float* a = after.data() + 8 * c;
+    bool left = false, held = true;
+    for (size_t s = c * kCullCellSize; s < std::min(perm.size(), (c + 1) * kCullCellSize); ++s) {
+      const float* m = means.data() + 3 * size_t(perm[s]);
+      const float* ls = log_scales.data() + 3 * size_t(perm[s]);
+      if (!std::isfinite(m[0]) || !std::isfinite(m[1]) || !std::isfinite(m[2])) continue;
+      for (int k = 0; k < 3; ++k) {
+        left = left || m[k] < b[k] || m[k] > b[4 + k] || ls[k] > b[3];
+        held = held && m[k] >= a[k] && m[k] <= a[4 + k] && !(ls[k] > a[3]);
+      }
+    }
+    const bool same = std::memcmp(b, a, 8 * sizeof(float)) == 0;
+    INFO("cell " << c << (left ? ": a Gaussian left its bounds" : ": its Gaussians stayed in bounds"));
+    CHECK(same == !left);  // refitted exactly when one left
+    CHECK(held);
+    ++(left ? refitted : kept);
+  }
+  CHECK(kept > 0);  // the rates leave some cells alone and move some Gaussians out of others
+  CHECK(refitted > 0);
+}
+
 }  // namespace
 
 TEST_CASE("the indexed cull returns cull_visible's ids and slots on many views", "[kernel][cull]") {
@@ -261,67 +294,57 @@ TEST_CASE("the indexed cull returns cull_visible's ids and slots on many views",
   }
   SECTION("after Adam moves the geometry and marks the cells itself (adam_geometry_slots)") {
     // The same model twice: one index refitted after adam_step_slots by its own pass (cull_check), the
-    // other after the fused step that checks the rows it moves. Large rates, so that many Gaussians leave
-    // their cells. In the cloud's order consecutive rows lie in different cells (the row-by-row check); in
-    // the index's Morton order, as the trainer's spatial order leaves them, most runs of 16 share one cell
-    // (the vector check).
-    // Two pairs of rates: the means leave their cells' boxes (the log-scales stay under their limits), or
-    // the log-scales pass their limits (the means stay in), so every comparison of the check decides some
-    // cells and not all.
-    const std::vector<uint32_t> morton = index.permutation();
-    for (const bool ordered : {false, true})
-      for (const bool means_leave : {true, false}) {
-        CAPTURE(ordered, means_leave);
-        GaussianSet h = g;
-        if (ordered)
-          for (size_t i = 0; i < g.size(); ++i) {
-            std::copy_n(g.means.begin() + 3 * morton[i], 3, h.means.begin() + 3 * i);
-            std::copy_n(g.log_scales.begin() + 3 * morton[i], 3, h.log_scales.begin() + 3 * i);
-            std::copy_n(g.quats.begin() + 4 * morton[i], 4, h.quats.begin() + 4 * i);
+    // other after the fused step that checks the rows it moves. Two pairs of rates: the means leave their
+    // cells' boxes (the log-scales stay under their limits), or the log-scales pass their limits (the means
+    // stay in), so that each kind of comparison decides some cells and not all.
+    for (const bool means_leave : {true, false}) {
+      CAPTURE(means_leave);
+      const GaussianSet& h = g;
+      SceneBuffers plain = upload_scene_buffers(ctx, h), fused = upload_scene_buffers(ctx, h);
+      CullIndex plain_index(true), fused_index(true);
+      check_views(plain_index, plain, random_views(h, 4, 20));
+      check_views(fused_index, fused, random_views(h, 4, 20));
+      const size_t n = h.size();
+      AdamState means_a = make_adam_state(ctx, 3 * n, "test"), scales_a = make_adam_state(ctx, 3 * n, "test");
+      AdamState means_b = make_adam_state(ctx, 3 * n, "test"), scales_b = make_adam_state(ctx, 3 * n, "test");
+      const AdamParams means_p{means_leave ? 0.3f : 0.01f}, scales_p{means_leave ? 0.02f : 0.3f};
+      Rng rng(9);
+      for (int t = 1; t <= 3; ++t) {
+        std::vector<int> slot(n, -1);
+        std::vector<float> v_means, v_scales;
+        for (size_t i = 0; i < n; ++i) {
+          if (rng() % 4 != 0) continue;  // a quarter seen
+          slot[i] = int(v_means.size() / 3);
+          for (int a = 0; a < 3; ++a) {
+            v_means.push_back(float(normal(rng)));
+            v_scales.push_back(float(normal(rng)));
           }
-        SceneBuffers plain = upload_scene_buffers(ctx, h), fused = upload_scene_buffers(ctx, h);
-        CullIndex plain_index(true), fused_index(true);
-        check_views(plain_index, plain, random_views(h, 4, 20));
-        check_views(fused_index, fused, random_views(h, 4, 20));
-        const size_t n = h.size();
-        AdamState means_a = make_adam_state(ctx, 3 * n, "test"), scales_a = make_adam_state(ctx, 3 * n, "test");
-        AdamState means_b = make_adam_state(ctx, 3 * n, "test"), scales_b = make_adam_state(ctx, 3 * n, "test");
-        const AdamParams means_p{means_leave ? 0.3f : 0.01f}, scales_p{means_leave ? 0.02f : 0.3f};
-        Rng rng(9);
-        for (int t = 1; t <= 3; ++t) {
-          std::vector<int> slot(n, -1);
-          std::vector<float> v_means, v_scales;
-          for (size_t i = 0; i < n; ++i) {
-            if (rng() % 4 != 0) continue;  // a quarter seen
-            slot[i] = int(v_means.size() / 3);
-            for (int a = 0; a < 3; ++a) {
-              v_means.push_back(float(normal(rng)));
-              v_scales.push_back(float(normal(rng)));
-            }
-          }
-          const Buffer slots = make_buffer(ctx, "test", slot), gm = make_buffer(ctx, "test", v_means),
-                       gs = make_buffer(ctx, "test", v_scales);
-          adam_step_slots(ctx, plain.means, means_a.exp_avg, means_a.exp_avg_sq, gm, slots, n, 3, means_p, t);
-          adam_step_slots(ctx, plain.log_scales, scales_a.exp_avg, scales_a.exp_avg_sq, gs, slots, n, 3, scales_p, t);
-          plain_index.geometry_moved(ctx, plain.geometry());
-          const std::optional<CellCheck> check = fused_index.moved_rows_check(fused.geometry());
-          REQUIRE(check.has_value());
-          adam_geometry_slots(ctx, SlotTensor{fused.means, means_b, gm, means_p},
-                              SlotTensor{fused.log_scales, scales_b, gs, scales_p}, slots, n, t, &*check);
-          fused_index.geometry_moved(ctx, fused.geometry(), true);
-          REQUIRE(fused.means.download<uint32_t>(3 * n) == plain.means.download<uint32_t>(3 * n));  // the same bits
-          REQUIRE(fused.log_scales.download<uint32_t>(3 * n) == plain.log_scales.download<uint32_t>(3 * n));
-          // The same cells marked, so the same refitted bounds: the cells each view keeps agree.
-          for (const View& view : random_views(h, 8, 30 + t)) {
-            const auto a = plain_index.cell_flags(ctx, view.cam, view.params, view.window);
-            const auto b = fused_index.cell_flags(ctx, view.cam, view.params, view.window);
-            REQUIRE(a == b);
-          }
-          check_views(fused_index, fused, random_views(h, 4, 40 + t));
         }
-        CHECK(fused_index.stats().builds == 1);
-        CHECK(fused_index.stats().refits == 3);
+        const Buffer slots = make_buffer(ctx, "test", slot), gm = make_buffer(ctx, "test", v_means),
+                     gs = make_buffer(ctx, "test", v_scales);
+        adam_step_slots(ctx, plain.means, means_a.exp_avg, means_a.exp_avg_sq, gm, slots, n, 3, means_p, t);
+        adam_step_slots(ctx, plain.log_scales, scales_a.exp_avg, scales_a.exp_avg_sq, gs, slots, n, 3, scales_p, t);
+        const std::vector<float> before = plain_index.cell_bounds();
+        plain_index.geometry_moved(ctx, plain.geometry());
+        expect_refits(plain_index, before, plain.means.download<float>(3 * n), plain.log_scales.download<float>(3 * n));
+        const std::optional<CellCheck> check = fused_index.moved_rows_check(fused.geometry());
+        REQUIRE(check.has_value());
+        adam_geometry_slots(ctx, SlotTensor{fused.means, means_b, gm, means_p},
+                            SlotTensor{fused.log_scales, scales_b, gs, scales_p}, slots, n, t, &*check);
+        fused_index.geometry_moved(ctx, fused.geometry(), true);
+        REQUIRE(fused.means.download<uint32_t>(3 * n) == plain.means.download<uint32_t>(3 * n));  // the same bits
+        REQUIRE(fused.log_scales.download<uint32_t>(3 * n) == plain.log_scales.download<uint32_t>(3 * n));
+        // The same cells marked, so the same refitted bounds: the cells each view keeps agree.
+        for (const View& view : random_views(h, 8, 30 + t)) {
+          const auto a = plain_index.cell_flags(ctx, view.cam, view.params, view.window);
+          const auto b = fused_index.cell_flags(ctx, view.cam, view.params, view.window);
+          REQUIRE(a == b);
+        }
+        check_views(fused_index, fused, random_views(h, 4, 40 + t));
       }
+      CHECK(fused_index.stats().builds == 1);
+      CHECK(fused_index.stats().refits == 3);
+    }
     // Moving a model the index was not built for: nothing to check, the next cull rebuilds.
     const SceneBuffers other = upload_scene_buffers(ctx, random_cloud(1000, 8));
     CHECK_FALSE(index.moved_rows_check(other.geometry()).has_value());
