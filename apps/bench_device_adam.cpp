@@ -39,19 +39,26 @@ struct DeviceTensor {
   }
 };
 
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+// Wall ms of `step` and a device wait.
+double timed_ms(Context& ctx, const std::function<void()>& step) {
+  const auto t0 = std::chrono::steady_clock::now();
+  step();
+  ctx.finish();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
 // Median ms of `repeats` calls of `step(t)` (t = 1, 2, ...: the Adam step), each waited for, after one.
 double median_ms(Context& ctx, int repeats, const std::function<void(int)>& step) {
   step(1);
   ctx.finish();
   std::vector<double> ms;
-  for (int t = 2; t < repeats + 2; ++t) {
-    const auto t0 = std::chrono::steady_clock::now();
-    step(t);
-    ctx.finish();
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::nth_element(ms.begin(), ms.begin() + std::ptrdiff_t(ms.size() / 2), ms.end());
-  return ms[ms.size() / 2];
+  for (int t = 2; t < repeats + 2; ++t) ms.push_back(timed_ms(ctx, [&] { step(t); }));
+  return median(ms);
 }
 
 nlohmann::json entry(const char* name, double ms, double bytes, double triad) {
@@ -103,27 +110,22 @@ nlohmann::json geometry_and_cull_check(Context& ctx, const DeviceAdamBenchOption
   int t = 1;
   for (int r = 0; r <= o.repeats; ++r)
     for (const bool fuse : {false, true}) {
-      const auto t0 = std::chrono::steady_clock::now();
-      if (fuse) {
-        const std::optional<CellCheck> check = index.moved_rows_check(g);
-        adam_geometry_slots(ctx, SlotTensor{means.p, means.mv, means.g, {1.6e-4f}},
-                            SlotTensor{log_scales.p, log_scales.mv, log_scales.g, {1.6e-4f}}, slots, o.rows, t,
-                            check ? &*check : nullptr);
-        adam(quats, t);
-        index.geometry_moved(ctx, g, check.has_value());
-      } else {
-        for (DeviceTensor& x : geometry) adam(x, t);
-        index.geometry_moved(ctx, g);
-      }
-      ctx.finish();
-      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      const double ms = timed_ms(ctx, [&] {
+        if (fuse) {
+          const std::optional<CellCheck> check = index.moved_rows_check(g);
+          adam_geometry_slots(ctx, SlotTensor{means.p, means.mv, means.g, {1.6e-4f}},
+                              SlotTensor{log_scales.p, log_scales.mv, log_scales.g, {1.6e-4f}}, slots, o.rows, t,
+                              check ? &*check : nullptr);
+          adam(quats, t);
+          index.geometry_moved(ctx, g, check.has_value());
+        } else {
+          for (DeviceTensor& x : geometry) adam(x, t);
+          index.geometry_moved(ctx, g);
+        }
+      });
       if (r > 0) (fuse ? fused : separate).push_back(ms);  // the first of each: warm-up
       ++t;
     }
-  auto median = [](std::vector<double> v) {
-    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
-    return v[v.size() / 2];
-  };
   const double bytes = double(o.rows) * (10 * 24 + 4) + double(visible_rows) * 10 * 4;
   nlohmann::json e;
   e["separate"] = entry("separate", median(separate), bytes, triad);

@@ -1,9 +1,8 @@
 // Dense device Adam (cl/adam.cl) against the float64 reference, plus the edge cases the training loop
 // relies on: eps = 1e-15 with vanishing moments, empty tensors, zero gradients and determinism; the
 // compact-gradient form (adam_step_slots) against the dense one.
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -75,6 +74,15 @@ double param_rel_error(const std::vector<float>& dev, const RefRun& r) {
 
 bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0);
+}
+
+// About one row in `every` visible, in a shuffled compact order (the slots must not depend on the cull's).
+std::vector<uint32_t> shuffled_visible(size_t rows, uint32_t every, std::mt19937& rng) {
+  std::vector<uint32_t> visible;
+  for (uint32_t r = 0; r < rows; ++r)
+    if (rng() % every == 0) visible.push_back(r);
+  std::shuffle(visible.begin(), visible.end(), rng);
+  return visible;
 }
 
 // Random gradients over a wide range of magnitudes, with zero stretches per element (a Gaussian out of
@@ -210,36 +218,32 @@ TEST_CASE("adam_step_slots gives adam_step's bits on the scattered gradient, for
   // Work-items take 16 elements: of widths 1 to 5 and 16 rows spanning one (width 1) to several groups.
   // One row in `every` is visible: with 3 most groups of 16 read some gradient, with 40 most read none.
   for (const uint32_t width : {1u, 3u, 4u, 5u, 16u})
-  for (const uint32_t every : {3u, 40u}) {
-    const size_t n = rows * width;
-    const std::vector<float> p0 = test::random_normal(n, 40 + width);
-    Buffer dense_param = make_buffer(ctx, "test", p0), slot_param = make_buffer(ctx, "test", p0);
-    AdamState dense = make_adam_state(ctx, n, "test"), slots = make_adam_state(ctx, n, "test");
-    std::mt19937 rng(width * 100 + every);
-    for (int t = 1; t <= 6; ++t) {
-      // About one row in `every` visible, in a shuffled compact order.
-      std::vector<int> slot(rows, -1);
-      std::vector<uint32_t> visible;
-      for (uint32_t r = 0; r < rows; ++r)
-        if (rng() % every == 0) visible.push_back(r);
-      std::shuffle(visible.begin(), visible.end(), rng);
-      const std::vector<float> compact = test::random_normal(std::max<size_t>(visible.size(), 1) * width, 100 + t);
-      std::vector<float> scattered(n, 0.f);
-      for (size_t s = 0; s < visible.size(); ++s) {
-        slot[visible[s]] = int(s);
-        for (uint32_t c = 0; c < width; ++c) scattered[visible[s] * width + c] = compact[s * width + c];
+    for (const uint32_t every : {3u, 40u}) {
+      const size_t n = rows * width;
+      const std::vector<float> p0 = test::random_normal(n, 40 + width);
+      Buffer dense_param = make_buffer(ctx, "test", p0), slot_param = make_buffer(ctx, "test", p0);
+      AdamState dense = make_adam_state(ctx, n, "test"), slots = make_adam_state(ctx, n, "test");
+      std::mt19937 rng(width * 100 + every);
+      for (int t = 1; t <= 6; ++t) {
+        std::vector<int> slot(rows, -1);
+        const std::vector<uint32_t> visible = shuffled_visible(rows, every, rng);
+        const std::vector<float> compact = test::random_normal(std::max<size_t>(visible.size(), 1) * width, 100 + t);
+        std::vector<float> scattered(n, 0.f);
+        for (size_t s = 0; s < visible.size(); ++s) {
+          slot[visible[s]] = int(s);
+          for (uint32_t c = 0; c < width; ++c) scattered[visible[s] * width + c] = compact[s * width + c];
+        }
+        Buffer g_dense = make_buffer(ctx, "test", scattered), g_compact = make_buffer(ctx, "test", compact);
+        Buffer slot_buffer = make_buffer(ctx, "test", slot);
+        adam_step(ctx, dense_param, dense.exp_avg, dense.exp_avg_sq, g_dense, n, ap, t);
+        adam_step_slots(ctx, slot_param, slots.exp_avg, slots.exp_avg_sq, g_compact, slot_buffer, rows, width, ap, t);
+        ctx.finish();
       }
-      Buffer g_dense = make_buffer(ctx, "test", scattered), g_compact = make_buffer(ctx, "test", compact);
-      Buffer slot_buffer = make_buffer(ctx, "test", slot);
-      adam_step(ctx, dense_param, dense.exp_avg, dense.exp_avg_sq, g_dense, n, ap, t);
-      adam_step_slots(ctx, slot_param, slots.exp_avg, slots.exp_avg_sq, g_compact, slot_buffer, rows, width, ap, t);
-      ctx.finish();
+      CAPTURE(width, every);
+      CHECK(same_bits(slot_param.download<float>(n), dense_param.download<float>(n)));
+      CHECK(same_bits(slots.exp_avg.download<float>(n), dense.exp_avg.download<float>(n)));
+      CHECK(same_bits(slots.exp_avg_sq.download<float>(n), dense.exp_avg_sq.download<float>(n)));
     }
-    CAPTURE(width, every);
-    CHECK(same_bits(slot_param.download<float>(n), dense_param.download<float>(n)));
-    CHECK(same_bits(slots.exp_avg.download<float>(n), dense.exp_avg.download<float>(n)));
-    CHECK(same_bits(slots.exp_avg_sq.download<float>(n), dense.exp_avg_sq.download<float>(n)));
-  }
 }
 
 TEST_CASE("adam_geometry_slots gives adam_step_slots' bits on the means and the log-scales", "[kernel]") {
@@ -256,10 +260,7 @@ TEST_CASE("adam_geometry_slots gives adam_step_slots' bits on the means and the 
       std::mt19937 rng(uint32_t(rows) * 10 + every);
       for (int t = 1; t <= 5; ++t) {
         std::vector<int> slot(rows, -1);
-        std::vector<uint32_t> visible;
-        for (uint32_t r = 0; r < rows; ++r)
-          if (rng() % every == 0) visible.push_back(r);
-        std::shuffle(visible.begin(), visible.end(), rng);
+        const std::vector<uint32_t> visible = shuffled_visible(rows, every, rng);
         for (size_t s = 0; s < visible.size(); ++s) slot[visible[s]] = int(s);
         const size_t m = std::max<size_t>(visible.size(), 1) * 3;
         Buffer v_means = make_buffer(ctx, "test", test::random_normal(m, 200 + t));
@@ -304,7 +305,8 @@ TEST_CASE("adam_step with zero gradient and zero moments leaves the parameter un
   g.fill_zero();
   AdamParams ap{1.f};
   ap.eps = eps;
-  for (const int step : {1, 2, 7, 1000, 100000}) adam_step(ctx, param, st.exp_avg, st.exp_avg_sq, g, p0.size(), ap, step);
+  for (const int step : {1, 2, 7, 1000, 100000})
+    adam_step(ctx, param, st.exp_avg, st.exp_avg_sq, g, p0.size(), ap, step);
   CHECK(same_bits(param.download<float>(p0.size()), p0));
   CHECK(same_bits(st.exp_avg.download<float>(p0.size()), std::vector<float>(p0.size(), 0.f)));
   CHECK(same_bits(st.exp_avg_sq.download<float>(p0.size()), std::vector<float>(p0.size(), 0.f)));
